@@ -1,0 +1,57 @@
+"""The ``spgfem`` command line.
+
+Subcommands live one per module in :mod:`spgfem.commands`; each module defines
+``register(subparsers)`` which adds its parser and sets ``func(args) -> int``. Errors the user can
+fix (:class:`spgfem.errors.UserError`, material card errors) exit with code 2 and one line.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import pkgutil
+import sys
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from . import __version__, commands
+
+    parser = argparse.ArgumentParser(
+        prog="spgfem",
+        description="SPG soil + FEM solids: blade shear of root-soil composites, virtual lab, calibration.",
+    )
+    parser.add_argument("--version", action="version", version=f"spgfem {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for info in sorted(pkgutil.iter_modules(commands.__path__), key=lambda i: i.name):
+        if info.name.startswith("_"):
+            continue
+        mod = importlib.import_module(f"spgfem.commands.{info.name}")
+        mod.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    from .errors import UserError
+
+    try:
+        from materials.registry import MaterialCardError
+    except Exception:  # pragma: no cover
+        MaterialCardError = UserError  # type: ignore
+
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except (UserError, MaterialCardError, FileNotFoundError) as exc:
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        print(f"spgfem {args.command}: error: {msg}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"spgfem {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""One module per ``spgfem`` subcommand; each defines ``register(subparsers)``."""

@@ -1,0 +1,1 @@
+"""Verification cases of spgfem, one module per case (see :mod:`verification.harness`)."""
