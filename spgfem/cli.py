@@ -24,9 +24,24 @@ def build_parser() -> argparse.ArgumentParser:
     for info in sorted(pkgutil.iter_modules(commands.__path__), key=lambda i: i.name):
         if info.name.startswith("_"):
             continue
-        mod = importlib.import_module(f"spgfem.commands.{info.name}")
-        mod.register(sub)
+        try:
+            mod = importlib.import_module(f"spgfem.commands.{info.name}")
+            mod.register(sub)
+        except Exception as exc:  # a broken subcommand must not take the others down
+            _register_broken(sub, info.name, exc)
     return parser
+
+
+def _register_broken(sub, name: str, exc: Exception) -> None:
+    from .errors import UserError
+
+    reason = f"{type(exc).__name__}: {exc}"
+    p = sub.add_parser(name.replace("_", "-"), help=f"(unavailable: {reason})", add_help=True)
+
+    def fail(args):
+        raise UserError(f"command {name!r} is unavailable: {reason}")
+
+    p.set_defaults(func=fail)
 
 
 def main(argv: list[str] | None = None) -> int:

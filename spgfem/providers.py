@@ -69,7 +69,8 @@ class ForceProvider:
         """Called once after the global mass is assembled, before the first step."""
 
     def stable_dt(self, state: State) -> float:
-        """Largest stable time step this provider allows (s); inf when it imposes none."""
+        """Critical time step estimate of this provider (s) WITHOUT the TSSFAC safety factor
+        (the integrator multiplies the minimum over providers by TSSFAC); inf when it imposes none."""
         return np.inf
 
     def add_forces(self, state: State, f: np.ndarray) -> None:

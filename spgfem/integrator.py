@@ -1,0 +1,374 @@
+"""Explicit central-difference integrator over force providers (lumped mass).
+
+With f_n = Σ_k f_k(u_n, v_{n−½}) the force on the nodes at t_n (each provider ADDS its part),
+mass-proportional damping α (1/s, 0 = off) and Δt_{n} = (Δt_{n−½} + Δt_{n+½}) / 2:
+
+    v_{n+½} = [ (1 − αΔt_{n}/2) v_{n−½} + Δt_{n} f_n / m ] / (1 + αΔt_{n}/2)
+    v_{n+½} ← constraints (fixed, SPC, prescribed velocity)
+    u_{n+1} = u_n + Δt_{n+½} v_{n+½}
+
+Stable step: Δt = TSSFAC · min_k Δt_crit,k (providers return their critical estimate without TSSFAC).
+A user time step above that bound is refused unless ``allow_unstable_dt=True``.
+
+Energy accounting (J) follows the exact discrete balance of the update (see :func:`step_energies`):
+with v̄ = (v_{n−½} + v_{n+½})/2 the work of provider k in step n is W_k += Δt_n f_k,n · v̄, booked
+by the provider's ``energy_kind`` (internal: E_int −= W, external/contact/boundary: += W);
+constraint reactions do W_constraint += m (v_{n+½} − v_free) · v̄; damping dissipates
+E_damp += αΔt_n m v̄_free · v̄; the kinetic energy is ½ m |v_{n+½}|². Balance error:
+
+    e = |E_kin + E_int + E_damp + E_contact_dissipated − E_kin,0 − W_ext − W_constraint| / max(|W_ext| + |W_constraint|, E_kin + |E_int|, tiny)
+
+The time loop stays in Python; one step is a handful of kernel calls with no allocation (all buffers
+are created by :meth:`Simulation.__init__`). Non-finite forces or velocities stop the run with
+:class:`spgfem.errors.SimulationError` naming the step, the node and the quantity, after the
+``on_failure`` callback has saved the last good state.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+import numpy as np
+from numba import njit
+
+from .errors import SimulationError, UserError
+from .providers import Constraint, ForceProvider, State
+
+
+@njit(cache=True)
+def first_nonfinite(a):
+    """Flat index of the first non-finite entry of ``a`` (2-D), or −1."""
+    n, k = a.shape
+    for i in range(n):
+        for j in range(k):
+            if not np.isfinite(a[i, j]):
+                return i * k + j
+    return -1
+
+
+@njit(cache=True)
+def velocity_update(v, f, inv_mass, dt_avg, alpha, active):
+    """In-place central-difference velocity update with mass-proportional damping.
+
+    Nodes without mass (``active`` false) keep their velocity (they belong to no provider).
+    """
+    c1 = 1.0 - 0.5 * alpha * dt_avg
+    c2 = 1.0 / (1.0 + 0.5 * alpha * dt_avg)
+    for i in range(v.shape[0]):
+        if not active[i]:
+            continue
+        for k in range(3):
+            v[i, k] = (c1 * v[i, k] + dt_avg * f[i, k] * inv_mass[i]) * c2
+
+
+@njit(cache=True)
+def weighted_sq(v, mass, active):
+    s = 0.0
+    for i in range(v.shape[0]):
+        if active[i]:
+            s += mass[i] * (v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1] + v[i, 2] * v[i, 2])
+    return s
+
+
+@njit(cache=True)
+def step_energies(v_minus, v_free, v_plus, mass, dt_avg, alpha):
+    """(kinetic energy ½ m |v_{n+½}|², constraint work, damping dissipation) of one step.
+
+    Exact discrete balance of the central-difference update (per node):
+    ½m(|v₊|² − |v₋|²) = Δt_n f·v̄ − αΔt_n m v̄_free·v̄ + m(v₊ − v_free)·v̄, with v̄ = (v₊ + v₋)/2
+    and v̄_free = (v_free + v₋)/2, so the three terms are booked as provider work, damping and
+    constraint work respectively.
+    """
+    ke = 0.0
+    wc = 0.0
+    dd = 0.0
+    for i in range(v_plus.shape[0]):
+        m = mass[i]
+        if m <= 0.0:
+            continue
+        for k in range(3):
+            vp = v_plus[i, k]
+            vm = v_minus[i, k]
+            vbar = 0.5 * (vp + vm)
+            ke += 0.5 * m * vp * vp
+            wc += m * (vp - v_free[i, k]) * vbar
+            dd += alpha * dt_avg * m * 0.5 * (v_free[i, k] + vm) * vbar
+    return ke, wc, dd
+
+
+@njit(cache=True)
+def mid_dot(f, v_minus, v_plus):
+    """Σ f · (v₋ + v₊)/2."""
+    s = 0.0
+    for i in range(f.shape[0]):
+        for k in range(3):
+            if f[i, k] != 0.0:
+                s += f[i, k] * 0.5 * (v_minus[i, k] + v_plus[i, k])
+    return s
+
+
+@dataclass
+class Energies:
+    kinetic: float = 0.0
+    internal: float = 0.0
+    external_work: float = 0.0
+    constraint_work: float = 0.0
+    contact: float = 0.0
+    boundary: float = 0.0
+    damping: float = 0.0
+    provider: dict = field(default_factory=dict)
+    kinetic0: float = 0.0
+    internal0: float = 0.0
+
+    def balance_error(self) -> float:
+        total_in = self.external_work + self.constraint_work
+        stored = self.kinetic + self.internal + self.damping - self.contact - self.boundary
+        ref = max(abs(total_in), self.kinetic + abs(self.internal), 1e-30)
+        return abs(stored - self.kinetic0 - self.internal0 - total_in) / ref
+
+
+class Simulation:
+    """Central-difference explicit dynamics over force providers and constraints.
+
+    Parameters
+    ----------
+    state : global :class:`State` (X, u, v, mass); ``state.mass`` is assembled here from the providers
+        (plus ``added_mass`` when given, e.g. mass scaling).
+    providers : force providers (SPG parts, FEM parts, tools, loads, dampers).
+    constraints : kinematic constraints applied to v_{n+½}.
+    tssfac : time-step scale factor TSSFAC on the critical step (LS-DYNA *CONTROL_TIMESTEP), (0, 1].
+    dt : fixed user time step (s); refused above the stable bound unless ``allow_unstable_dt``.
+    damping : mass-proportional damping α (1/s).
+    dt_update_interval : recompute the stable time step every this many steps.
+    """
+
+    def __init__(self, state: State, providers: Sequence[ForceProvider],
+                 constraints: Sequence[Constraint] = (), *, tssfac: float = 0.9,
+                 dt: float | None = None, allow_unstable_dt: bool = False, damping: float = 0.0,
+                 dt_update_interval: int = 1, added_mass: np.ndarray | None = None,
+                 check_interval: int = 1):
+        if not (0.0 < tssfac <= 1.0):
+            raise UserError(f"tssfac = {tssfac:g} is outside the allowed range (0, 1]")
+        if damping < 0 or not math.isfinite(damping):
+            raise UserError(f"damping = {damping:g} is outside the allowed range [0, inf)")
+        if dt is not None and not (dt > 0 and math.isfinite(dt)):
+            raise UserError(f"dt = {dt!r} must be a positive finite time step in s")
+        if dt_update_interval < 1:
+            raise UserError(f"dt_update_interval = {dt_update_interval} must be ≥ 1")
+        self.state = state
+        self.providers = list(providers)
+        self.constraints = list(constraints)
+        self.tssfac = float(tssfac)
+        self.user_dt = dt
+        self.allow_unstable_dt = allow_unstable_dt
+        self.damping = float(damping)
+        self.dt_update_interval = int(dt_update_interval)
+        self.check_interval = max(1, int(check_interval))
+        n = state.n_nodes
+        state.mass[:] = 0.0
+        for p in self.providers:
+            p.add_mass(state.mass)
+        if added_mass is not None:
+            state.mass += added_mass
+        self.active = state.mass > 0.0
+        self.inv_mass = np.zeros(n)
+        self.inv_mass[self.active] = 1.0 / state.mass[self.active]
+        for p in self.providers:
+            p.initialize(state)
+        self.f = np.zeros((n, 3))
+        self.f_k = [np.zeros((n, 3)) for _ in self.providers]
+        self.v_free = np.zeros((n, 3))
+        self.u_prev = state.u.copy()
+        self.v_prev = state.v.copy()
+        self.energies = Energies(provider={p.name: 0.0 for p in self.providers})
+        self.dt_prev = 0.0
+        self.dt = self._stable_dt()
+        self.energies.kinetic0 = 0.5 * weighted_sq(state.v, state.mass, self.active)
+        self.energies.kinetic = self.energies.kinetic0
+        self.wall_time = 0.0
+        self.steps_done = 0
+        self._t_end = math.inf
+
+    # ------------------------------------------------------------------
+    def critical_dt(self) -> float:
+        """min_k Δt_crit,k over the providers (s), without TSSFAC."""
+        dts = [p.stable_dt(self.state) for p in self.providers]
+        return float(min(dts)) if dts else math.inf
+
+    def _stable_dt(self) -> float:
+        crit = self.critical_dt()
+        bound = self.tssfac * crit
+        if self.user_dt is not None:
+            if self.user_dt > bound and not self.allow_unstable_dt:
+                raise UserError(f"dt = {self.user_dt:.4g} s is above the stable bound TSSFAC·Δt_crit = "
+                                f"{bound:.4g} s; lower it or pass allow_unstable_dt=True")
+            return float(self.user_dt)
+        if not math.isfinite(bound) or bound <= 0:
+            raise UserError(f"no finite stable time step (critical step {crit!r}): give dt explicitly")
+        return bound
+
+    # ------------------------------------------------------------------
+    def step(self) -> None:
+        st = self.state
+        dt_prev = self.dt_prev
+        if st.step % self.dt_update_interval == 0:
+            self.dt = self._stable_dt()
+        dt = self.dt
+        if st.t + dt > self._t_end:  # land exactly on the requested end time
+            dt = max(self._t_end - st.t, 1e-12 * dt)
+        dt_avg = 0.5 * (dt_prev + dt) if dt_prev > 0 else 0.5 * dt
+        st.dt = dt
+        self.u_prev[:] = st.u
+        self.v_prev[:] = st.v
+        f = self.f
+        f.fill(0.0)
+        ff = f.ravel()
+        for k, p in enumerate(self.providers):
+            fk = self.f_k[k]
+            fk.fill(0.0)
+            p.add_forces(st, fk)
+            np.add(ff, fk.ravel(), out=ff)
+        if st.step % self.check_interval == 0:
+            bad = first_nonfinite(f)
+            if bad >= 0:
+                self._fail("non-finite force", bad // 3, "force", bad % 3)
+        velocity_update(st.v, f, self.inv_mass, dt_avg, self.damping, self.active)
+        self.v_free[:] = st.v
+        if self.constraints:
+            t_half = st.t + 0.5 * dt
+            for c in self.constraints:
+                c.apply(st, st.v, t_half)
+        ke, wc, dd = step_energies(self.v_prev, self.v_free, st.v, st.mass, dt_avg, self.damping)
+        E = self.energies
+        E.kinetic = ke
+        E.constraint_work += wc
+        E.damping += dd
+        for k, p in enumerate(self.providers):
+            w = dt_avg * mid_dot(self.f_k[k], self.v_prev, st.v)
+            E.provider[p.name] += w
+            kind = p.energy_kind
+            if kind == "internal":
+                E.internal -= w
+            elif kind == "external":
+                E.external_work += w
+            elif kind == "contact":
+                E.contact += w
+            elif kind == "boundary":
+                E.boundary += w
+            elif kind == "damping":
+                E.damping -= w
+        vv = st.v.ravel()
+        # u_{n+1} = u_n + Δt v_{n+½}
+        uu = st.u.ravel()
+        uu += dt * vv
+        st.t += dt
+        st.step += 1
+        self.dt_prev = dt
+        self.dt_last = dt
+        for p in self.providers:
+            p.post_step(st)
+        if st.step % self.check_interval == 0:
+            bad = first_nonfinite(st.v)
+            if bad >= 0:
+                self._fail("non-finite velocity", bad // 3, "velocity", bad % 3)
+            for p in self.providers:
+                info = p.check_finite()
+                if info is not None:
+                    q, idx, what = info
+                    self._fail(f"non-finite {q} in {p.name}", idx, q, None, entity=what)
+        self.steps_done += 1
+
+    def _fail(self, message: str, node: int, quantity: str, comp: int | None, entity: str = "node"):
+        st = self.state
+        # restore the last good state (before this step) so that it can be written
+        failed_step = st.step
+        st.u[:] = self.u_prev
+        st.v[:] = self.v_prev
+        saved = None
+        if self.on_failure is not None:
+            try:
+                saved = self.on_failure(self)
+            except Exception as exc:  # pragma: no cover - saving must not hide the failure
+                saved = f"(saving failed: {exc})"
+        q = quantity + ("" if comp is None else f"[{'xyz'[comp]}]")
+        raise SimulationError(message, step=failed_step, entity=entity, index=int(node), quantity=q,
+                              saved=saved)
+
+    on_failure: Callable[["Simulation"], str | None] | None = None
+
+    # ------------------------------------------------------------------
+    def run(self, end_time: float | None = None, n_steps: int | None = None,
+            callback: Callable[["Simulation"], None] | None = None, callback_interval: float | None = None,
+            callback_every: int | None = None, progress: Callable[["Simulation"], None] | None = None,
+            stop: Callable[["Simulation"], bool] | None = None) -> "Simulation":
+        """Advance until ``end_time`` (s) or for ``n_steps`` steps, whichever comes first.
+
+        ``callback(sim)`` runs at t = 0, then every ``callback_interval`` seconds of simulated time
+        (or every ``callback_every`` steps) and at the end — the output writer hooks in here.
+        ``stop(sim) -> bool`` ends the run early (e.g. a kinetic-energy bound).
+        On KeyboardInterrupt the callback runs once more (partial outputs) before re-raising.
+        """
+        if end_time is None and n_steps is None:
+            raise UserError("run: give end_time or n_steps")
+        st = self.state
+        t_end = math.inf if end_time is None else float(end_time)
+        step_end = math.inf if n_steps is None else st.step + int(n_steps)
+        next_cb = st.t if callback_interval else None
+        self._t_end = t_end
+        t0 = time.perf_counter()
+        if callback is not None and st.step == 0:
+            callback(self)
+            if callback_interval:
+                next_cb = st.t + callback_interval
+        last_cb_step = st.step
+        try:
+            while st.t < t_end * (1 - 1e-12) and st.step < step_end:
+                self.step()
+                if progress is not None:
+                    progress(self)
+                due = False
+                if callback is not None:
+                    if callback_interval and st.t >= next_cb * (1 - 1e-12):
+                        due = True
+                        while next_cb <= st.t * (1 + 1e-12):
+                            next_cb += callback_interval
+                    elif callback_every and st.step % callback_every == 0:
+                        due = True
+                    if due:
+                        callback(self)
+                        last_cb_step = st.step
+                if stop is not None and stop(self):
+                    break
+        except KeyboardInterrupt:
+            self.wall_time += time.perf_counter() - t0
+            if callback is not None and last_cb_step != st.step:
+                callback(self)
+            raise
+        self.wall_time += time.perf_counter() - t0
+        if callback is not None and last_cb_step != st.step:
+            callback(self)
+        return self
+
+    def history_row(self) -> dict:
+        """Scalars for the CSV history at the current state."""
+        E = self.energies
+        row = {"step": self.state.step, "time": self.state.t, "dt": self.dt,
+               "kinetic_energy": E.kinetic, "internal_energy": E.internal,
+               "external_work": E.external_work, "constraint_work": E.constraint_work,
+               "contact_energy": E.contact, "boundary_energy": E.boundary,
+               "damping_energy": E.damping, "energy_balance_error": E.balance_error()}
+        for p in self.providers:
+            for k, v in p.history().items():
+                row[f"{p.name}.{k}"] = v
+            for k, v in p.energies().items():
+                row[f"{p.name}.{k}"] = v
+        return row
+
+
+def new_state(X: np.ndarray) -> State:
+    """A zero state (u = v = 0) on reference coordinates X."""
+    X = np.ascontiguousarray(X, dtype=np.float64)
+    n = X.shape[0]
+    return State(X=X, u=np.zeros((n, 3)), v=np.zeros((n, 3)), mass=np.zeros(n))

@@ -1,0 +1,120 @@
+"""Central-difference integrator: accuracy, energy balance, stability guard, failure handling."""
+import math
+
+import numpy as np
+import pytest
+
+from spgfem.errors import SimulationError, UserError
+from spgfem.integrator import Simulation, new_state
+from spgfem.providers import FixedComponents, ForceProvider, PrescribedVelocity
+
+
+class SpringChain(ForceProvider):
+    """Linear springs k between consecutive nodes (x-direction), node mass m each."""
+
+    name = "chain"
+
+    def __init__(self, n, k, m):
+        self.i = np.arange(n - 1)
+        self.j = np.arange(1, n)
+        self.k, self.m = k, m
+        self.blow_up_at = None
+
+    def add_mass(self, mass):
+        mass += self.m
+
+    def stable_dt(self, st):
+        return 2.0 / math.sqrt(4.0 * self.k / self.m)
+
+    def add_forces(self, st, f):
+        d = st.u[self.j] - st.u[self.i]
+        np.add.at(f, self.i, self.k * d)
+        np.add.at(f, self.j, -self.k * d)
+        if self.blow_up_at is not None and st.step >= self.blow_up_at:
+            f[3, 1] = np.nan
+
+
+def chain(n=12):
+    X = np.column_stack([np.arange(n, dtype=float), np.zeros(n), np.zeros(n)])
+    return new_state(X), SpringChain(n, 100.0, 1.0)
+
+
+def test_single_oscillator_period_and_amplitude():
+    # two nodes, one fixed: ω = √(k/m)
+    st, p = chain(2)
+    st.v[1, 0] = 1.0
+    omega = 10.0
+    period = 2 * math.pi / omega
+    sim = Simulation(st, [p], [FixedComponents(np.array([0]))], dt=period / 1000)
+    sim.run(end_time=period)
+    assert st.step == 1000 and st.t == pytest.approx(period, rel=1e-12)
+    # after one period the displacement returns to 0 and the velocity to 1 (phase error O((ωΔt)²))
+    assert abs(st.u[1, 0]) < 1e-4 / omega
+    assert st.v[1, 0] == pytest.approx(1.0, abs=1e-4)
+
+
+def test_energy_balance_exact_without_damping():
+    st, p = chain()
+    st.v[-1, 0] = 1.0
+    sim = Simulation(st, [p], [FixedComponents(np.array([0]))])
+    sim.run(n_steps=3000)
+    assert sim.energies.balance_error() < 1e-12
+    assert sim.energies.internal > 0.01
+
+
+def test_energy_balance_with_damping_and_prescribed_velocity():
+    st, p = chain()
+    bcs = [FixedComponents(np.array([0])), PrescribedVelocity(np.array([11]), (0.2, None, None), rise_time=0.5)]
+    sim = Simulation(st, [p], bcs, damping=0.5)
+    sim.run(end_time=5.0)
+    E = sim.energies
+    assert E.damping > 0 and E.constraint_work > 0
+    assert E.balance_error() < 1e-10
+
+
+def test_user_dt_above_stable_bound_is_refused_unless_overridden():
+    st, p = chain()
+    crit = p.stable_dt(st)
+    with pytest.raises(UserError, match="above the stable bound"):
+        Simulation(st, [p], dt=crit)
+    Simulation(st, [p], dt=crit, allow_unstable_dt=True)
+    with pytest.raises(UserError, match=r"tssfac = 1.5 is outside the allowed range \(0, 1\]"):
+        Simulation(st, [p], tssfac=1.5)
+
+
+def test_non_finite_state_stops_with_step_node_quantity_after_saving():
+    st, p = chain()
+    st.v[-1, 0] = 1.0
+    p.blow_up_at = 40
+    sim = Simulation(st, [p])
+    saved = {}
+
+    def save(s):
+        saved["step"] = s.state.step
+        saved["u"] = s.state.u.copy()
+        return "memory"
+
+    sim.on_failure = save
+    with pytest.raises(SimulationError, match=r"non-finite force; step 40; node 3; quantity force\[y\]; last good state saved to memory"):
+        sim.run(n_steps=100)
+    assert saved["step"] == 40 and np.isfinite(saved["u"]).all()
+
+
+def test_run_callback_interval_and_interrupt_writes_partial_output():
+    st, p = chain()
+    st.v[-1, 0] = 1.0
+    sim = Simulation(st, [p], dt=0.01)
+    times = []
+    sim.run(end_time=1.0, callback=lambda s: times.append(s.state.t), callback_interval=0.25)
+    assert np.allclose(times, [0.0, 0.25, 0.5, 0.75, 1.0], atol=0.011)
+
+    calls = []
+
+    def progress(s):
+        if s.state.step == 150:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        sim.run(n_steps=1000, callback=lambda s: calls.append(s.state.step), callback_interval=10.0,
+                progress=progress)
+    assert calls[-1] == 150
