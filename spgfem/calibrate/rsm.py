@@ -447,6 +447,26 @@ def overall_desirability(x, fits: dict[str, Fit], goals: list[Goal]) -> np.ndarr
     return np.exp(logd / wsum)
 
 
+def _polish(obj, z0, lo, hi, minimize, rounds: int = 20):
+    """Alternate bounded Powell and Nelder–Mead until neither improves: D has kinks (targets),
+    where one method alone can stall on a ridge."""
+    z = np.clip(np.asarray(z0, dtype=float), lo, hi)
+    best = obj(z)
+    bounds = list(zip(lo, hi))
+    for _ in range(rounds):
+        prev = best
+        for method, opts in (("Powell", {"xtol": 1e-10, "ftol": 1e-13, "maxiter": 20000}),
+                             ("Nelder-Mead", {"xatol": 1e-10, "fatol": 1e-13, "maxiter": 20000})):
+            r = minimize(obj, z, method=method, bounds=bounds, options=opts)
+            zn = np.clip(r.x, lo, hi)
+            fn = obj(zn)
+            if fn < best:
+                z, best = zn, fn
+        if best >= prev - 1e-13:
+            break
+    return z, -best
+
+
 @dataclass
 class Optimum:
     coded: np.ndarray
@@ -457,7 +477,8 @@ class Optimum:
 def optimise(fits: dict[str, Fit], goals: list[Goal], k: int, *, restarts: int = 20, seed: int = 0,
              lower=-1.0, upper=1.0, distinct_tol: float = 0.05) -> list[Optimum]:
     """Maximise the overall desirability D within the coded box [lower, upper]^k from ``restarts``
-    Latin-hypercube starting points (scipy Powell, bounded; D has kinks at the targets).
+    Latin-hypercube starting points (scipy Powell and Nelder–Mead alternated, bounded; D has kinks
+    at the targets).
     Returns all distinct optima (coded distance > ``distinct_tol``) with D > 0, best first."""
     from scipy.optimize import minimize
 
@@ -478,10 +499,7 @@ def optimise(fits: dict[str, Fit], goals: list[Goal], k: int, *, restarts: int =
 
     found: list[Optimum] = []
     for z0 in starts:
-        r = minimize(obj, z0, method="Powell", bounds=list(zip(lo, hi)),
-                     options={"xtol": 1e-10, "ftol": 1e-12, "maxiter": 20000})
-        z = np.clip(r.x, lo, hi)
-        d = -obj(z)
+        z, d = _polish(obj, z0, lo, hi, minimize)
         if d <= 0:
             continue
         pred = {name: float(f.predict(z[None, :])[0]) for name, f in fits.items()}
