@@ -2,8 +2,21 @@
 
 This package imports neither ``spgfem`` nor ``geometry``. See :mod:`materials.registry` for the
 kernel signature shared by every model.
-"""
-from .registry import MaterialCardError, MaterialModel, N_DIAG, get, names, register
-from . import elastic  # noqa: F401  (registers "elastic")
 
-__all__ = ["MaterialCardError", "MaterialModel", "N_DIAG", "get", "names", "register"]
+Models (``materials.get(name)``): ``elastic``, ``fhwa_soil`` (:mod:`materials.fhwa`),
+``mohr_coulomb`` (:mod:`materials.mohr_coulomb`), ``plastic_kinematic`` and ``isotropic_plastic``
+(:mod:`materials.plastic`), ``rigid`` (:mod:`materials.rigid`). Erosion add-on:
+:mod:`materials.erosion`. Published cards: :mod:`materials.library`. Material-point driver:
+:mod:`materials.point_driver`.
+"""
+from .registry import (MaterialCardError, MaterialModel, N_DIAG, count_unconverged, get, load_card, names,
+                       plastic_fraction, register)
+from . import elastic  # noqa: F401  (registers "elastic")
+from . import mohr_coulomb  # noqa: F401
+from . import plastic  # noqa: F401
+from . import rigid  # noqa: F401
+from . import fhwa  # noqa: F401
+from . import erosion  # noqa: F401
+
+__all__ = ["MaterialCardError", "MaterialModel", "N_DIAG", "count_unconverged", "get", "load_card", "names",
+           "plastic_fraction", "register"]

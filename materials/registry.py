@@ -27,7 +27,14 @@ from typing import Any, Callable
 import numpy as np
 
 N_DIAG = 3
-"""Columns of the diagnostics array: plastic flag, iterations, yield residual."""
+"""Columns of the diagnostics array: plastic flag, iterations, yield residual.
+
+diag[:, 0]: 0 elastic step, 1 plastic step whose return converged, 2 plastic step whose return did
+NOT reach the surface within the model's iteration limit (e.g. fhwa_soil INTRMX) — such points must
+be counted and reported by the caller (:func:`count_unconverged`), never silently accepted.
+diag[:, 1]: return iterations (for mohr_coulomb: the active-set candidate id).
+diag[:, 2]: final yield-function residual, normalised by the model's strength scale.
+"""
 
 
 class MaterialCardError(ValueError):
@@ -102,6 +109,25 @@ def names() -> list[str]:
     return sorted(_REGISTRY)
 
 
+def count_unconverged(diag: np.ndarray) -> int:
+    """Number of points whose stress return did not converge (diag[:, 0] == 2)."""
+    return int(np.count_nonzero(diag[:, 0] >= 1.5))
+
+
+def plastic_fraction(diag: np.ndarray) -> float:
+    """Fraction of points that took a plastic step."""
+    return float(np.count_nonzero(diag[:, 0] >= 0.5)) / max(diag.shape[0], 1)
+
+
+def load_card(card: dict) -> tuple[MaterialModel, dict, np.ndarray]:
+    """(model, validated card, packed params) of a card dict carrying its ``model`` name."""
+    if not isinstance(card, dict) or "model" not in card:
+        raise MaterialCardError("material card must be a table with a 'model' field naming the model")
+    model = get(str(card["model"]))
+    body = {k: v for k, v in card.items() if k != "model"}
+    return model, model.validate(body), model.pack(body)
+
+
 def check_fields(card: dict, model: str, allowed: dict[str, tuple[float, float, bool, bool]],
                  required: tuple[str, ...], defaults: dict[str, float]) -> dict:
     """Validate a flat numeric card.
@@ -134,8 +160,12 @@ def check_fields(card: dict, model: str, allowed: dict[str, tuple[float, float, 
     for key in required:
         if key not in out:
             raise MaterialCardError(f"{model}: required card field {key!r} is missing")
-    for key in ("source", "erosion", "comment", "name"):
+    for key in ("source", "comment", "name"):
         if key in card:
             out[key] = card[key]
+    if "erosion" in card:
+        from .erosion import validate as _validate_erosion
+
+        out["erosion"] = _validate_erosion(card["erosion"], model)
     out["model"] = model
     return out
