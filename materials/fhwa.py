@@ -429,3 +429,15 @@ FHWA_SOIL = register(
         extras={"return_tol": RETURN_TOL},
     )
 )
+
+
+@njit(cache=True)
+def yield_gradient(sig, sphi, A, e):
+    """∂F/∂σ at a Voigt stress ``sig`` as a (6,) array (tensor components; B1, tests)."""
+    i1, j2, j3, _a, _b, _c = invariants(sig[0], sig[1], sig[2], sig[3], sig[4], sig[5])
+    scale = abs(i1) + math.sqrt(max(j2, 0.0)) + 1e-30
+    g = gradient(sig[0], sig[1], sig[2], sig[3], sig[4], sig[5], sphi, A, e, 1e-24 * scale * scale)
+    out = np.empty(6)
+    for k in range(6):
+        out[k] = g[k]
+    return out

@@ -7,8 +7,8 @@ i.e. off; 0 ≤ TCUT ≤ c·cotφ).
 Yield surfaces in ordered principal stresses σ₁ ≥ σ₂ ≥ σ₃ (tension positive):
 
     F₁ = (σ₁ − σ₃) + (σ₁ + σ₃) sinφ − 2c cosφ              (main plane)
-    F₂ = (σ₂ − σ₃) + (σ₂ + σ₃) sinφ − 2c cosφ              (right edge, σ₁ = σ₂: triaxial extension)
-    F₃ = (σ₁ − σ₂) + (σ₁ + σ₂) sinφ − 2c cosφ              (left edge, σ₂ = σ₃: triaxial compression)
+    F₂ = (σ₂ − σ₃) + (σ₂ + σ₃) sinφ − 2c cosφ              (edge σ₁ = σ₂: triaxial compression)
+    F₃ = (σ₁ − σ₂) + (σ₁ + σ₂) sinφ − 2c cosφ              (edge σ₂ = σ₃: triaxial extension)
     T_k = σ_k − σ_t,  k = 1, 2, 3                          (Rankine tension cut-off)
 
 Plastic potentials: the same planes with ψ in place of φ (non-associated when ψ < φ); the cut-off is
@@ -122,6 +122,9 @@ def mc_return_principal(s1, s2, s3, lam, G, sp, ss, r_mc, tcut, tcut_on, apex):
         m20 = _adg(j2, j0, lam, G2, sp, ss, r_mc, tcut)
         m21 = _adg(j2, j1, lam, G2, sp, ss, r_mc, tcut)
         m22 = _adg(j2, j2, lam, G2, sp, ss, r_mc, tcut)
+        if j1 < 0 and j2 < 0:  # two padding rows: keep them independent (identity block)
+            m12 = 0.0
+            m21 = 0.0
         b0 = _ftrial(j0, s1, s2, s3, sp, ss, r_mc, tcut) if j0 >= 0 else 0.0
         b1 = _ftrial(j1, s1, s2, s3, sp, ss, r_mc, tcut) if j1 >= 0 else 0.0
         b2 = _ftrial(j2, s1, s2, s3, sp, ss, r_mc, tcut) if j2 >= 0 else 0.0
