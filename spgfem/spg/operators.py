@@ -1,0 +1,147 @@
+"""SPG operators on a particle set: neighbour pattern, S and G (CSR), VCI correction, linear stiffness.
+
+:class:`SPGOperators` owns the CSR arrays of SPG.md §2 (one int32 index array shared by the four
+float64 value arrays S, Gx, Gy, Gz, plus ``tpos`` for the transposed gather) and gives them to
+scipy as ``scipy.sparse.csr_matrix`` for verification (:meth:`matrices`, :meth:`stiffness`).
+
+Linear stiffness (small strain, the operator the explicit step applies to a small increment):
+    K = Bᵀ diag(V) D B  +  ((I − S)ᵀ W (I − S)) ⊗ I₃,     W = diag(V η C / h²)
+with B the engineering-strain operator from G ([ε_xx, ε_yy, ε_zz, γ_xy, γ_yz, γ_zx] = B d), D the
+isotropic elasticity matrix, DOFs interleaved (3J + i). With VCI the test side uses
+∇̂Ψ_J = ∇Ψ_J + ξ_J Ψ_J (B̂ᵀ instead of Bᵀ; K is then not symmetric).
+"""
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from spgfem.errors import ModelError
+
+from . import kernels, rk
+
+
+class SPGOperators:
+    """Neighbour pattern and RK operators of one particle set.
+
+    Parameters: X (n,3) positions the operators are built on (m); a (n,3) support sizes (m);
+    sphere: spherical support. ``alive`` (uint8 per entry) masks broken bonds.
+    """
+
+    def __init__(self, X: np.ndarray, a: np.ndarray, sphere: bool, alive_fn=None, check: bool = True,
+                 ids: np.ndarray | None = None):
+        self.X = np.ascontiguousarray(X, dtype=np.float64)
+        self.a = np.ascontiguousarray(a, dtype=np.float64)
+        self.sphere = bool(sphere)
+        self.n = self.X.shape[0]
+        self.indptr, self.indices, self.tpos = rk.neighbour_search(self.X, self.a, self.sphere)
+        self.alive = np.ones(self.indices.shape[0], dtype=np.uint8)
+        if alive_fn is not None:
+            alive_fn(self)
+        self.S, self.Gx, self.Gy, self.Gz, self.cond = rk.shape_functions(
+            self.X, self.a, self.sphere, self.indptr, self.indices, self.alive)
+        if check:
+            self.check(ids)
+
+    # ------------------------------------------------------------------------------------
+    @property
+    def nnz(self) -> int:
+        return int(self.indices.shape[0])
+
+    def row_of(self) -> np.ndarray:
+        """Row index of every CSR entry (int64)."""
+        return np.repeat(np.arange(self.n, dtype=np.int64), np.diff(self.indptr))
+
+    def check(self, ids: np.ndarray | None = None) -> None:
+        """Refuse particles with too few (or coplanar) neighbours, naming the particle."""
+        bad = np.flatnonzero(~(self.cond <= rk.COND_MAX))
+        if bad.size:
+            i = int(bad[0])
+            gid = int(ids[i]) if ids is not None else i
+            cnt = int(np.sum(self.alive[self.indptr[i]:self.indptr[i + 1]]))
+            raise ModelError(
+                f"spg: particle {gid} has an ill-conditioned moment matrix (condition number "
+                f"{self.cond[i]:.3g} > {rk.COND_MAX:.0e}) with {cnt} neighbours in its support; too "
+                f"few or coplanar neighbours: refine the mesh or raise the dilation "
+                f"({bad.size} such particles)")
+
+    def operator_bytes(self) -> int:
+        """Bytes of the operator storage: indptr, indices, tpos, S, Gx, Gy, Gz."""
+        return int(self.indptr.nbytes + self.indices.nbytes + self.tpos.nbytes + self.S.nbytes
+                   + self.Gx.nbytes + self.Gy.nbytes + self.Gz.nbytes)
+
+    def rebuild_rows(self, rows: np.ndarray) -> None:
+        rk.shape_functions(self.X, self.a, self.sphere, self.indptr, self.indices, self.alive,
+                           rows=rows, out=(self.S, self.Gx, self.Gy, self.Gz, self.cond))
+
+    # ------------------------------------------------------------------------------------
+    def matrices(self):
+        """(S, Gx, Gy, Gz) as scipy CSR matrices (n × n)."""
+        shape = (self.n, self.n)
+        mk = lambda v: sp.csr_matrix((v, self.indices, self.indptr), shape=shape)  # noqa: E731
+        return mk(self.S), mk(self.Gx), mk(self.Gy), mk(self.Gz)
+
+    def vci_xi(self, V: np.ndarray, A: np.ndarray) -> np.ndarray:
+        """VCI vectors ξ_J (n,3), 1/m: Σ_N V_N (∇Ψ_J + ξ_J Ψ_J)(X_N) = Σ_b Ψ_J(X_b) A_b.
+
+        ξ_J = (Σ_b S_bJ A_b − Σ_N V_N ∇Ψ_J(X_N)) / Σ_N V_N S_NJ   (A: boundary area vectors, m²).
+        """
+        colS = np.empty(self.n)
+        colG = np.empty((self.n, 3))
+        colA = np.empty((self.n, 3))
+        kernels.column_sums_kernel(self.indptr, self.indices, self.tpos, self.S, self.Gx, self.Gy,
+                                   self.Gz, np.ascontiguousarray(V, dtype=np.float64),
+                                   np.ascontiguousarray(A, dtype=np.float64), colS, colG, colA)
+        xi = np.zeros((self.n, 3))
+        ok = np.abs(colS) > 0.0
+        xi[ok] = (colA[ok] - colG[ok]) / colS[ok, None]
+        return xi
+
+    def strain_matrix(self, xi: np.ndarray | None = None) -> sp.csr_matrix:
+        """B (6n × 3n): engineering strain [xx, yy, zz, γxy, γyz, γzx] per particle from the DOFs
+        (interleaved 3J + i). With ``xi`` the VCI-corrected gradients ∇̂ = ∇ + ξ Ψ are used."""
+        S, Gx, Gy, Gz = self.matrices()
+        if xi is not None:
+            # ∇̂Ψ_J(X_N) = ∇Ψ_J(X_N) + ξ_J Ψ_J(X_N): column scaling of S
+            Gx = (Gx + S @ sp.diags(xi[:, 0])).tocsr()
+            Gy = (Gy + S @ sp.diags(xi[:, 1])).tocsr()
+            Gz = (Gz + S @ sp.diags(xi[:, 2])).tocsr()
+        n = self.n
+        Z = None
+        blocks = [[Gx, Z, Z], [Z, Gy, Z], [Z, Z, Gz], [Gy, Gx, Z], [Z, Gz, Gy], [Gz, Z, Gx]]
+        B = sp.bmat(blocks, format="csr")  # rows: component-major (6 blocks of n); cols: [ux; uy; uz]
+        # reorder to interleaved rows (6N + c) and DOFs (3J + i)
+        rperm = (np.arange(6)[None, :] * n + np.arange(n)[:, None]).ravel()
+        cperm = (np.arange(3)[None, :] * n + np.arange(n)[:, None]).ravel()
+        return B[rperm][:, cperm].tocsr()
+
+    def stiffness(self, V: np.ndarray, K_bulk: float, G_shear: float, W: np.ndarray | None = None,
+                  xi: np.ndarray | None = None, fixed_dofs: np.ndarray | None = None) -> sp.csr_matrix:
+        """Assembled linear stiffness (3n × 3n, N/m) of SPG.md §3 for an isotropic elastic solid.
+
+        V (n,) particle volumes (m³), K_bulk, G_shear (Pa), W (n,) stabilisation weights
+        V η C / h² (N/m), xi VCI vectors (test side only).
+        """
+        lam = K_bulk - 2.0 * G_shear / 3.0
+        D = np.zeros((6, 6))
+        D[:3, :3] = lam
+        D[[0, 1, 2], [0, 1, 2]] += 2.0 * G_shear
+        D[[3, 4, 5], [3, 4, 5]] = G_shear
+        B = self.strain_matrix()
+        DV = sp.kron(sp.diags(np.asarray(V, dtype=np.float64)), sp.csr_matrix(D), format="csr")
+        Bt = B.T if xi is None else self.strain_matrix(xi).T
+        K = (Bt @ (DV @ B)).tocsr()
+        if W is not None and np.any(W != 0.0):
+            S = self.matrices()[0]
+            IS = (sp.identity(self.n, format="csr") - S).tocsr()
+            Ks = (IS.T @ sp.diags(np.asarray(W, dtype=np.float64)) @ IS).tocsr()
+            K = (K + sp.kron(Ks, sp.identity(3), format="csr")).tocsr()
+        return K
+
+
+def support_sizes(h: np.ndarray, dilation: float, sphere: bool) -> np.ndarray:
+    """a_{I,k} = dilation · h_{I,k} (box) or a_I = dilation · max_k h_{I,k} in all columns (sphere)."""
+    if not (1.0 <= dilation <= 2.0):
+        raise ModelError(f"spg.dilation = {dilation:g} is outside the allowed range [1, 2]")
+    if sphere:
+        return np.repeat(dilation * h.max(axis=1)[:, None], 3, axis=1)
+    return dilation * h

@@ -1,0 +1,365 @@
+"""The SPG soil part as a force provider (SPG.md §1–§6).
+
+``SPGPart(X, node_ids, cells, cell_type, card, options=SPGOptions(...), name="soil")``
+
+* X: the GLOBAL reference coordinates (n_nodes, 3), m; node_ids: the part's global node ids
+  (int64, sorted, unique); cells: the part's cells in GLOBAL node ids ((n_cells, 4) tetra or
+  (n_cells, 8) hexahedron, VTK order); card: a material card (``card["model"]`` names any model of
+  :mod:`materials` with ``spg_ok``).
+* Particles: V_I, m_I = ρ V_I, h_{I,k}, a_{I,k} (SPG.md §1); operators S, G (SPG.md §2).
+* ``add_forces`` ADDS −(g + f_s) for the current displacement (SPG.md §3, Lagrangian F, Jaumann
+  rate, SPG.md §4) and ADVANCES the material state: it must be called once per step.
+* ``post_step``: updated reference every ``update_interval`` steps (``kernel_update="updated"``),
+  bond failure (SPG.md §5).
+* ``stable_dt`` = min_N ℓ_N / c_N, ℓ_N the smallest current bonded distance, c = √(C/ρ),
+  C = K + 4G/3 (SPG.md §6); the integrator multiplies by TSSFAC. Verified against 2/ω_max
+  (verification A6).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+import materials
+from spgfem.errors import ModelError, UserError
+from spgfem.providers import ForceProvider, State
+
+from . import bonds, kernels, particles
+from .operators import SPGOperators, support_sizes
+from .options import SPGOptions
+
+EPS_P_NAMES = ("eps_p", "epsp", "effective_plastic_strain", "plastic_strain", "ep")
+"""History column names recognised as the effective plastic strain (bond failure IDAM 1)."""
+
+OFF = 1.0e10  # FS / STRETCH value meaning "off" (LS-DYNA default)
+
+
+class SPGPart(ForceProvider):
+    energy_kind = "internal"
+
+    def __init__(self, X, node_ids, cells, cell_type, card, options: SPGOptions | None = None,
+                 name: str = "soil"):
+        self.name = name
+        self.options = options if options is not None else SPGOptions()
+        if isinstance(self.options, dict):
+            self.options = SPGOptions.from_dict(self.options)
+        self.options.validate()
+        X = np.asarray(X, dtype=np.float64)
+        if X.ndim != 2 or X.shape[1] != 3:
+            raise ModelError(f"spg part {name!r}: X must have shape (n_nodes, 3), got {X.shape}")
+        node_ids = np.asarray(node_ids)
+        if node_ids.ndim != 1 or node_ids.size == 0:
+            raise ModelError(f"spg part {name!r}: node_ids is empty")
+        node_ids = node_ids.astype(np.int64)
+        if np.any(np.diff(node_ids) <= 0):
+            raise ModelError(f"spg part {name!r}: node_ids must be sorted and unique")
+        if node_ids[0] < 0 or node_ids[-1] >= X.shape[0]:
+            raise ModelError(f"spg part {name!r}: node id {int(node_ids[-1] if node_ids[-1] >= X.shape[0] else node_ids[0])} "
+                             f"outside [0, {X.shape[0] - 1}]")
+        self.node_ids = node_ids
+        self.n = node_ids.size
+        cells = np.asarray(cells, dtype=np.int64)
+        loc = np.searchsorted(node_ids, cells)
+        loc = np.clip(loc, 0, self.n - 1)
+        if cells.size and not np.all(node_ids[loc] == cells):
+            bad = cells[node_ids[loc] != cells][0]
+            raise ModelError(f"spg part {name!r}: cell node {int(bad)} is not one of the part's nodes")
+        self.cells = loc
+        self.cell_type = cell_type
+
+        # ---------------- material
+        if not isinstance(card, dict) or "model" not in card:
+            raise UserError(f"spg part {name!r}: material card needs a 'model' field")
+        self.model = materials.get(card["model"])
+        if not self.model.spg_ok:
+            raise UserError(f"spg part {name!r}: material model {card['model']!r} cannot be used by SPG parts")
+        self.card = card
+        self.rho = float(self.model.density(card))
+        if not (self.rho > 0.0 and np.isfinite(self.rho)):
+            raise UserError(f"spg part {name!r}: density RO = {self.rho:g} kg/m^3 must be in (0, inf)")
+        self.C = float(self.model.wave_modulus(card))
+        self.K_bulk = float(self.model.bulk_modulus(card))
+        self.G_shear = float(self.model.shear_modulus(card))
+        if not (self.C > 0.0 and np.isfinite(self.C)):
+            raise UserError(f"spg part {name!r}: P-wave modulus K + 4G/3 = {self.C:g} Pa must be in (0, inf)")
+        self.params = np.ascontiguousarray(self.model.pack(card), dtype=np.float64)
+        self.kernel = self.model.kernel
+        self.n_hist = self.model.n_hist
+        self.eps_col = next((self.model.history.index(h) for h in EPS_P_NAMES if h in self.model.history), -1)
+        opt = self.options
+        self.use_fs = opt.bond_failure == 1 and opt.fs < OFF
+        self.use_stretch = opt.stretch < OFF
+        if self.use_fs and self.eps_col < 0:
+            raise UserError(f"spg part {name!r}: bond_failure = 1 with fs = {opt.fs:g} needs an effective "
+                            f"plastic strain history variable, which model {card['model']!r} does not have "
+                            f"(history: {list(self.model.history)})")
+
+        # ---------------- particles
+        self.X0 = np.ascontiguousarray(X[node_ids])
+        self.V0, self.h = particles.nodal_volumes_and_spacing(self.X0, self.cells, cell_type)
+        self.V_init = self.V0.copy()
+        self.sphere = opt.kernel_shape == "cubic_sphere"
+        self.X_ref = self.X0.copy()
+        self.free = np.zeros(self.n, dtype=np.uint8)
+        self.broken_keys = np.empty(0, dtype=np.int64)
+        self._build_operators(check=True)
+
+        # ---------------- state and buffers (allocated once)
+        n = self.n
+        self.stress = np.zeros((n, 6))
+        self.hist = np.zeros((n, max(self.n_hist, 0)))
+        init = self.model.extras.get("init_history") if self.model.extras else None
+        if callable(init):
+            init(self.hist, card)
+        self.u_loc = np.zeros((n, 3))
+        self.u_prev = np.zeros((n, 3))
+        self.u_ref = np.zeros((n, 3))
+        self.F = np.zeros((n, 9))
+        self.F[:, [0, 4, 8]] = 1.0
+        self.Jdet = np.ones(n)
+        self.deps = np.zeros((n, 6))
+        self.dspin = np.zeros((n, 3))
+        self.w = np.zeros((n, 3))
+        self.P = np.zeros((n, 9))
+        self.f_int = np.zeros((n, 3))
+        self.diag = np.zeros((n, materials.N_DIAG))
+        self._ell = np.empty(n)
+        self._xcur = np.empty((n, 3))
+        self._newly = np.zeros(self.ops.nnz, dtype=np.uint8)
+        self.step = 0
+        self.return_tol = 1e-6 * self.C
+
+    # ------------------------------------------------------------------------------ operators
+    def _build_operators(self, check: bool) -> None:
+        opt = self.options
+        if self.X_ref is not self.X0:
+            # updated reference: spacing from the cells in the current reference configuration
+            _, self.h = particles.nodal_volumes_and_spacing(self.X_ref, self.cells, self.cell_type)
+        self.a = support_sizes(self.h, opt.dilation, self.sphere)
+        n = self.n
+        free = self.free
+        keys = self.broken_keys
+
+        def mask(ops):
+            if keys.size or free.any():
+                rows = ops.row_of()
+                cols = ops.indices.astype(np.int64)
+                dead = np.zeros(ops.nnz, dtype=bool)
+                if keys.size:
+                    k = bonds.pair_keys(rows, cols, n)
+                    pos = np.clip(np.searchsorted(keys, k), 0, keys.size - 1)
+                    dead |= keys[pos] == k
+                if free.any():
+                    dead |= (free[rows] != 0) | (free[cols] != 0)
+                dead &= rows != cols
+                ops.alive[dead] = 0
+
+        self.ops = SPGOperators(self.X_ref, self.a, self.sphere, alive_fn=mask, check=False)
+        if check:
+            self.ops.check(self.node_ids)
+        else:
+            self._free_cascade(np.flatnonzero(~(self.ops.cond <= 1e300)))
+        self.hN = self.h.max(axis=1)
+        self._update_weights()
+        self._newly = np.zeros(self.ops.nnz, dtype=np.uint8)
+
+    def _update_weights(self) -> None:
+        """W_N = V_N η C / h_N² (N/m), zero for free particles; VCI vectors ξ."""
+        opt = self.options
+        self.W = self.V0 * opt.stabilization_eta * self.C / self.hN ** 2
+        self.W[self.free != 0] = 0.0
+        self.use_vci = opt.integration == "vci"
+        if self.use_vci:
+            A = particles.boundary_area_vectors(self.X_ref, self.cells, self.cell_type)
+            self.A_boundary = A
+            self.xi = self.ops.vci_xi(self.V0, A)
+        else:
+            self.xi = np.zeros((self.n, 3))
+
+    def _free_cascade(self, candidates: np.ndarray) -> None:
+        """Make particles with a singular moment matrix free, breaking their remaining bonds, and
+        rebuild the neighbours' rows until no new free particle appears."""
+        from .rk import COND_MAX
+
+        ops = self.ops
+        cand = np.asarray(candidates, dtype=np.int64)
+        while True:
+            bad = cand[~(ops.cond[cand] <= COND_MAX) & (self.free[cand] == 0)]
+            if bad.size == 0:
+                return
+            self.free[bad] = 1
+            rowof = ops.row_of()
+            mark = np.zeros(self.n, dtype=bool)
+            mark[bad] = True
+            ent = np.flatnonzero(mark[rowof] & (ops.indices != rowof))
+            ops.alive[ent] = 0
+            ops.alive[ops.tpos[ent]] = 0
+            nb = np.unique(ops.indices[ent].astype(np.int64))
+            if hasattr(self, "stress"):
+                self.stress[bad] = 0.0
+            ops.rebuild_rows(np.concatenate([bad, nb]))
+            ops.cond[bad] = np.inf  # stays free
+            cand = nb
+
+    # ------------------------------------------------------------------------------ provider
+    def nodes(self) -> np.ndarray:
+        return self.node_ids
+
+    def add_mass(self, mass: np.ndarray) -> None:
+        mass[self.node_ids] += self.rho * self.V_init
+
+    def initialize(self, state: State) -> None:
+        kernels.gather_kernel(self.node_ids, state.u, self.u_prev)
+
+    def stable_dt(self, state: State | None = None) -> float:
+        if state is not None:
+            kernels.gather_kernel(self.node_ids, state.u, self.u_loc)
+        np.add(self.X0, self.u_loc, out=self._xcur)
+        kernels.min_bond_length_kernel(self.ops.indptr, self.ops.indices, self.ops.alive, self._xcur, self._ell)
+        c = np.sqrt(self.C / self.rho)
+        return float(np.min(self._ell) / c)
+
+    def add_forces(self, state: State, f: np.ndarray) -> None:
+        ops = self.ops
+        kernels.gather_kernel(self.node_ids, state.u, self.u_loc)
+        kernels.strain_kernel(ops.indptr, ops.indices, ops.S, ops.Gx, ops.Gy, ops.Gz, self.u_loc,
+                              self.u_prev, self.u_ref, self.W, self.F, self.deps, self.dspin, self.w)
+        self.kernel(self.stress, self.hist, self.deps, self.dspin, float(state.dt), self.params, self.diag)
+        kernels.pk1_kernel(self.F, self.stress, self.V0, self.P, self.Jdet)
+        kernels.force_kernel(ops.indptr, ops.indices, ops.tpos, ops.S, ops.Gx, ops.Gy, ops.Gz, self.P,
+                             self.w, self.xi, self.use_vci, self.node_ids, f, self.f_int)
+        kernels.copy3_kernel(self.u_loc, self.u_prev)
+
+    def post_step(self, state: State) -> None:
+        self.step += 1
+        opt = self.options
+        if self.use_fs or self.use_stretch:
+            self.check_bonds(state)
+        if opt.kernel_update == "updated" and self.step % opt.update_interval == 0:
+            self.update_reference()
+
+    # ------------------------------------------------------------------------------ large deformation
+    def update_reference(self) -> None:
+        """Reset the reference to the configuration of the last force evaluation (SPG.md §4):
+        X_ref = X⁰ + u_prev, V⁰ ← det F · V⁰, rebuild neighbours and operators (broken bonds stay
+        broken, free particles stay free), F ← I; the accumulated stress is kept."""
+        self.V0 = self.V0 * self.Jdet
+        self.X_ref = self.X0 + self.u_prev
+        self.u_ref[:] = self.u_prev
+        self._build_operators(check=False)
+        self.F[:] = 0.0
+        self.F[:, [0, 4, 8]] = 1.0
+        self.Jdet[:] = 1.0
+
+    # ------------------------------------------------------------------------------ bond failure
+    def check_bonds(self, state: State) -> int:
+        """Apply the bond criteria to the configuration of the last force evaluation; returns the
+        number of newly broken (directed) entries."""
+        ops = self.ops
+        np.add(self.X0, self.u_prev, out=self._xcur)
+        eps = self.hist[:, self.eps_col] if self.eps_col >= 0 else self._ell
+        bonds.mark_broken_kernel(ops.indptr, ops.indices, ops.alive, self.X_ref, self._xcur,
+                                 np.ascontiguousarray(eps), self.use_fs, float(self.options.fs),
+                                 self.use_stretch, float(self.options.stretch), self._newly)
+        ent = np.flatnonzero(self._newly)
+        if ent.size == 0:
+            return 0
+        self.break_entries(ent)
+        return int(ent.size)
+
+    def break_entries(self, ent: np.ndarray) -> None:
+        """Break the bonds at CSR entries ``ent`` (both directions), rebuild the affected rows,
+        free the particles left with a singular moment matrix."""
+        ops = self.ops
+        ent = np.asarray(ent, dtype=np.int64)
+        rows = np.searchsorted(ops.indptr, ent, side="right") - 1
+        cols = ops.indices[ent].astype(np.int64)
+        keep = rows != cols
+        ent, rows, cols = ent[keep], rows[keep], cols[keep]
+        ops.alive[ent] = 0
+        ops.alive[ops.tpos[ent]] = 0
+        self.broken_keys = np.union1d(self.broken_keys, bonds.pair_keys(rows, cols, self.n))
+        affected = np.unique(np.concatenate([rows, cols]))
+        ops.rebuild_rows(affected)
+        self._free_cascade(affected)
+        self._update_weights()
+
+    # ------------------------------------------------------------------------------ outputs
+    def _alive_counts(self):
+        cnt = np.empty(self.n, dtype=np.int64)
+        bonds.bond_counts_kernel(self.ops.indptr, self.ops.indices, self.ops.alive, cnt)
+        return cnt, np.diff(self.ops.indptr) - 1
+
+    def damage(self) -> np.ndarray:
+        """Broken-bond fraction per particle (LS-DYNA's SPG "damage"): dead / all off-diagonal
+        entries of the particle's row in the current neighbour pattern."""
+        cnt, tot = self._alive_counts()
+        return np.clip(1.0 - cnt / np.maximum(tot, 1), 0.0, 1.0)
+
+    def eps_p(self) -> np.ndarray:
+        return self.hist[:, self.eps_col].copy() if self.eps_col >= 0 else np.zeros(self.n)
+
+    def point_fields(self):
+        ids = self.node_ids
+        return {
+            "stress": (ids, self.stress.copy()),
+            "eps_p": (ids, self.eps_p()),
+            "damage": (ids, self.damage()),
+            "volume": (ids, self.V0 * self.Jdet),
+            "free_particle": (ids, self.free.astype(np.float64)),
+        }
+
+    def history(self):
+        cnt, tot = self._alive_counts()
+        return {
+            f"{self.name}_broken_bond_fraction": float(1.0 - cnt.sum() / max(int(tot.sum()), 1)),
+            f"{self.name}_free_particles": float(np.count_nonzero(self.free)),
+            f"{self.name}_plastic_return_failures": float(np.count_nonzero(~(self.diag[:, 2] <= self.return_tol))),
+        }
+
+    def check_finite(self):
+        for qty, arr in (("stress", self.stress), ("deformation gradient", self.F), ("internal force", self.f_int)):
+            bad = ~np.isfinite(arr)
+            if bad.any():
+                i = int(np.flatnonzero(bad.any(axis=1))[0])
+                return (qty, int(self.node_ids[i]), f"spg part {self.name!r}: non-finite {qty} at particle "
+                                                      f"{int(self.node_ids[i])}")
+        return None
+
+    def state_dict(self):
+        return {
+            "stress": self.stress.copy(), "hist": self.hist.copy(), "u_prev": self.u_prev.copy(),
+            "u_ref": self.u_ref.copy(), "X_ref": self.X_ref.copy(), "V0": self.V0.copy(),
+            "free": self.free.copy(), "broken_keys": self.broken_keys.copy(),
+            "step": np.array([self.step], dtype=np.int64),
+        }
+
+    def load_state_dict(self, data):
+        self.stress[:] = data["stress"]
+        self.hist[:] = data["hist"]
+        self.u_prev[:] = data["u_prev"]
+        self.u_ref[:] = data["u_ref"]
+        self.V0 = np.array(data["V0"], dtype=np.float64)
+        self.free = np.array(data["free"], dtype=np.uint8)
+        self.broken_keys = np.array(data["broken_keys"], dtype=np.int64)
+        self.step = int(np.asarray(data["step"])[0])
+        X_ref = np.array(data["X_ref"], dtype=np.float64)
+        self.X_ref = self.X0 if np.array_equal(X_ref, self.X0) else X_ref
+        self._build_operators(check=False)
+
+    # ------------------------------------------------------------------------------ verification
+    def matrices(self):
+        """(S, Gx, Gy, Gz) as scipy CSR (local particle numbering = order of node_ids)."""
+        return self.ops.matrices()
+
+    def stiffness(self, with_stabilization: bool = True):
+        """Assembled linear elastic stiffness (3n × 3n, local DOFs 3I + i) of the part, using the
+        card's elastic moduli; VCI test gradients when ``integration = "vci"``."""
+        return self.ops.stiffness(self.V0, self.K_bulk, self.G_shear,
+                                  W=self.W if with_stabilization else None,
+                                  xi=self.xi if self.use_vci else None)
+
+    def lumped_mass(self) -> np.ndarray:
+        return self.rho * self.V_init
+
+    def operator_bytes_per_particle(self) -> float:
+        return self.ops.operator_bytes() / self.n
