@@ -11,9 +11,12 @@
   rate, SPG.md §4) and ADVANCES the material state: it must be called once per step.
 * ``post_step``: updated reference every ``update_interval`` steps (``kernel_update="updated"``),
   bond failure (SPG.md §5).
-* ``stable_dt`` = min_N ℓ_N / c_N, ℓ_N the smallest current bonded distance, c = √(C/ρ),
-  C = K + 4G/3 (SPG.md §6); the integrator multiplies by TSSFAC. Verified against 2/ω_max
-  (verification A6).
+* ``stable_dt`` = β min_N ℓ_N / (c_N √(1 + η)), ℓ_N the smallest current bonded distance,
+  c = √(C/ρ), C = K + 4G/3 (SPG.md §6), β = ``DT_FACTOR`` = 0.9; the integrator multiplies by
+  TSSFAC. SPG.md §6's plain ℓ/c was MEASURED above the true bound 2/ω_max of M⁻¹K on regular
+  blocks (9³, lumped mass): ω_max·ℓ/c /2 = 1.008 (box, dilation 1.5), 1.077 (sphere 1.5),
+  1.05 (box/sphere 1.1–1.2), and the stabilisation raises ω_max (η = 10, dilation 2: 1.53);
+  β/√(1+η) keeps every measured case below the bound (verification A6).
 """
 from __future__ import annotations
 
@@ -29,6 +32,9 @@ from .options import SPGOptions
 
 EPS_P_NAMES = ("eps_p", "epsp", "effective_plastic_strain", "plastic_strain", "ep")
 """History column names recognised as the effective plastic strain (bond failure IDAM 1)."""
+
+DT_FACTOR = 0.9
+"""β of the stable time-step estimate (see the module docstring and verification A6)."""
 
 OFF = 1.0e10  # FS / STRETCH value meaning "off" (LS-DYNA default)
 
@@ -216,7 +222,7 @@ class SPGPart(ForceProvider):
         np.add(self.X0, self.u_loc, out=self._xcur)
         kernels.min_bond_length_kernel(self.ops.indptr, self.ops.indices, self.ops.alive, self._xcur, self._ell)
         c = np.sqrt(self.C / self.rho)
-        return float(np.min(self._ell) / c)
+        return float(DT_FACTOR * np.min(self._ell) / (c * np.sqrt(1.0 + self.options.stabilization_eta)))
 
     def add_forces(self, state: State, f: np.ndarray) -> None:
         ops = self.ops
