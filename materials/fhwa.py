@@ -251,6 +251,23 @@ def fhwa_kernel(stress, hist, deps, dspin, dt, params, diag):
                 P = -(xx + yy + zz) / 3.0
                 dFdphi = -P * cphi + A * A * sphi * cphi / R + c * math.sin(phi)
                 H = -dFdphi * dphi * SQ23 * ndev
+            if params[P_DAMAGE] > 0.5 and D < 1.0:
+                # softening by damage, consistent in the cutting-plane denominator:
+                # dF/dD = COH cosφ + ∂F/∂φ dφ/dD,  dD/dλ = tr n /(α − DINT) while ξ ∈ (DINT, α)
+                dint = params[P_DINT]
+                span = params[P_ALPHA] - dint
+                # growing damage: ξ beyond the value that set the step's initial D (ξ only grows)
+                if epsv > dint and epsv - dint >= (hist[i, 2] - 1e-9) * span:
+                    P = -(xx + yy + zz) / 3.0
+                    dFdphi = -P * cphi + A * A * sphi * cphi / R + c * math.sin(phi)
+                    phi_h, _c0 = strength(eps_p, 0.0, params)
+                    th = math.tan(phi_h)
+                    te = (1.0 - D) * th
+                    dphidD = -th / (1.0 + te * te) if math.atan(te) > min(params[P_PHIRES], phi_h) else 0.0
+                    dFdD = params[P_COH] * cphi + dFdphi * dphidD
+                    Hd = -dFdD * trn / span
+                    if nCn + H + Hd > 0.1 * nCn:
+                        H += Hd
             dl = F / (nCn + H)
             ltr = lam * trn * dl
             g2 = 2.0 * G * dl
@@ -286,19 +303,30 @@ def fhwa_kernel(stress, hist, deps, dspin, dt, params, diag):
             eps_p = hist[i, 0]
             epsv = hist[i, 1]
             D = hist[i, 2]
-            for _k in range(3):  # strength depends on the plastic strain of the apex return
-                phi, c = strength(eps_p, D, params)
-                sphi = math.sin(phi)
-                p_apex = A - c * math.cos(phi) / sphi
-                i1t, j2t, _j3t, _a, _b, _c = invariants(txx, tyy, tzz, txy, tyz, tzx)
+            # strength depends on the plastic strain of the apex return: fixed point on P_apex
+            # (a contraction: |dP_apex/dD · dD/dP_apex| ~ c·cotφ/(K(α − DINT)) ≪ 1 for soils)
+            i1t, j2t, _j3t, _a, _b, _c = invariants(txx, tyy, tzz, txy, tyz, tzx)
+            p_apex = A - c * math.cos(phi) / math.sin(phi)
+            converged = False
+            for _k in range(60):
                 eps_p = hist[i, 0] + SQ23 * math.sqrt(2.0 * j2t) / (2.0 * G)
                 epsv = hist[i, 1] + (i1t + 3.0 * p_apex) / (3.0 * K)
                 D = _damage(epsv, hist[i, 2], params)
+                phi, c = strength(eps_p, D, params)
+                p_new = A - c * math.cos(phi) / math.sin(phi)
+                dp = abs(p_new - p_apex)
+                p_apex = p_new
+                if dp <= RETURN_TOL * (c + abs(p_apex) * math.sin(phi)):
+                    converged = True
+                    break
+            epsv = hist[i, 1] + (i1t + 3.0 * p_apex) / (3.0 * K)
+            D = _damage(epsv, hist[i, 2], params)
+            phi, c = strength(eps_p, D, params)
+            p_apex = A - c * math.cos(phi) / math.sin(phi)
             xx = yy = zz = -p_apex
             xy = yz = zx = 0.0
-            converged = True
-            F = 0.0
-            scale = 1.0
+            F = 0.0 if converged else dp
+            scale = 1.0 if converged else c + abs(p_apex) * math.sin(phi)
             it += 1
         if visc > 0.0:
             xx += (txx - xx) * visc
