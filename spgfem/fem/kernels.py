@@ -1,0 +1,372 @@
+"""numba kernels of the explicit FEM solid: kinematics, internal force, element time step, reduction.
+
+Formulation: updated Lagrangian, hypoelastic–plastic with the Jaumann rate (Hughes–Winget midpoint
+kinematics). With the part's displacement u_{n−1} (kept by the part) and u_n (global state) of a
+step:
+
+    Δu_a = u_{a,n} − u_{a,n−1}                              (m, node a of the element)
+    x_mid = X + (u_n + u_{n−1}) / 2,   J_mid = Σ_a x_mid,a ⊗ ∂N_a/∂ξ,   ∂N_a/∂x = ∂N_a/∂ξ · J_mid⁻¹
+    ΔL_ij = Σ_a Δu_{a,i} ∂N_a/∂x_j        (velocity gradient × Δt at the midpoint configuration)
+    Δε = ½(ΔL + ΔLᵀ)  (deps, tensor shear),  Ω = ½(ΔL − ΔLᵀ)  (dspin: [Ω_xy, Ω_yz, Ω_zx])
+
+The material kernel rotates σ with Ω (Jaumann) and applies Δε. A rigid rotation R between n−1 and
+n gives ΔL = (R − I)·((R + I)/2)⁻¹ = 2(R − I)(R + I)⁻¹, the Cayley transform of R, which is exactly
+skew: the midpoint kinematics produce zero strain for any rigid rotation increment (verification C1).
+
+Internal force at the current configuration x_n = X + u_n (N):
+
+    f_int,a,i = Σ_q w_q det J_q Σ_j σ_ij,q ∂N_a/∂x_j,q ;  the part ADDS −f_int to the global f.
+
+Element critical time step (s), without TSSFAC:  Δt_e = ℓ_e / c,  c = √((K + 4G/3)/ρ) with
+ℓ_e = 3 V_e / A_max (the smallest altitude) for tetrahedra and ℓ_e = V_e / A_max for hexahedra
+(LS-DYNA's default characteristic lengths); A_max the largest face area at x_n.
+
+Every kernel over elements writes only its own element's entries; the nodal force is a CSR
+node → (element, local node) reduction (gather, no scatter), so ``prange`` is race free and the
+result does not depend on the thread count.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+_TET_FACES = np.array([[1, 2, 3], [0, 3, 2], [0, 1, 3], [0, 2, 1]], dtype=np.int64)
+_HEX_FACES = np.array([[0, 3, 2, 1], [4, 5, 6, 7], [0, 1, 5, 4], [1, 2, 6, 5], [2, 3, 7, 6], [3, 0, 4, 7]],
+                      dtype=np.int64)
+
+
+@njit(cache=True, inline="always")
+def _jac_inv(xe, dN, q, nn):
+    """(J⁻¹ as 9 floats row-major, det J) of J_ij = Σ_a x_a,i ∂N_a/∂ξ_j at quadrature point q."""
+    j00 = 0.0
+    j01 = 0.0
+    j02 = 0.0
+    j10 = 0.0
+    j11 = 0.0
+    j12 = 0.0
+    j20 = 0.0
+    j21 = 0.0
+    j22 = 0.0
+    for a in range(nn):
+        d0 = dN[q, a, 0]
+        d1 = dN[q, a, 1]
+        d2 = dN[q, a, 2]
+        x0 = xe[a, 0]
+        x1 = xe[a, 1]
+        x2 = xe[a, 2]
+        j00 += x0 * d0
+        j01 += x0 * d1
+        j02 += x0 * d2
+        j10 += x1 * d0
+        j11 += x1 * d1
+        j12 += x1 * d2
+        j20 += x2 * d0
+        j21 += x2 * d1
+        j22 += x2 * d2
+    c00 = j11 * j22 - j12 * j21
+    c01 = j12 * j20 - j10 * j22
+    c02 = j10 * j21 - j11 * j20
+    det = j00 * c00 + j01 * c01 + j02 * c02
+    inv = 1.0 / det if det != 0.0 else 0.0
+    # inverse = adj / det, adj = cofactorᵀ
+    i00 = c00 * inv
+    i01 = (j02 * j21 - j01 * j22) * inv
+    i02 = (j01 * j12 - j02 * j11) * inv
+    i10 = c01 * inv
+    i11 = (j00 * j22 - j02 * j20) * inv
+    i12 = (j02 * j10 - j00 * j12) * inv
+    i20 = c02 * inv
+    i21 = (j01 * j20 - j00 * j21) * inv
+    i22 = (j00 * j11 - j01 * j10) * inv
+    return i00, i01, i02, i10, i11, i12, i20, i21, i22, det
+
+
+@njit(parallel=True, cache=True)
+def strain_increments(X, u, u_prev, cells, cells_loc, dN, active, deps, dspin, strain, xe_buf, du_buf):
+    """Midpoint kinematics (module docstring): ``deps``, ``dspin`` (n_el·n_qp, 6/3) for one step.
+
+    ``u_prev`` is part-local (n_local, 3), indexed by ``cells_loc``; ``u``, ``X`` global. Inactive
+    (eroded) elements get zero increments. ``strain`` accumulates the total (hypoelastic) strain,
+    rotated objectively with the same Jaumann increment: ε ← ε + Ωε − εΩ + Δε.
+    Returns nothing; elements with det J_mid ≤ 0 get NaN increments (caught by the part).
+    ``xe_buf``, ``du_buf`` (n_el, n_nodes, 3): per-element gather buffers (allocated once by the part).
+    """
+    ne, nn = cells.shape
+    nq = dN.shape[0]
+    for e in prange(ne):
+        xe = xe_buf[e]
+        du = du_buf[e]
+        for a in range(nn):
+            g = cells[e, a]
+            l = cells_loc[e, a]
+            for k in range(3):
+                un = u[g, k]
+                up = u_prev[l, k]
+                du[a, k] = un - up
+                xe[a, k] = X[g, k] + 0.5 * (un + up)
+        for q in range(nq):
+            p = e * nq + q
+            if not active[e]:
+                for k in range(6):
+                    deps[p, k] = 0.0
+                for k in range(3):
+                    dspin[p, k] = 0.0
+                continue
+            i00, i01, i02, i10, i11, i12, i20, i21, i22, det = _jac_inv(xe, dN, q, nn)
+            if det <= 0.0:
+                for k in range(6):
+                    deps[p, k] = np.nan
+                for k in range(3):
+                    dspin[p, k] = np.nan
+                continue
+            L00 = 0.0
+            L01 = 0.0
+            L02 = 0.0
+            L10 = 0.0
+            L11 = 0.0
+            L12 = 0.0
+            L20 = 0.0
+            L21 = 0.0
+            L22 = 0.0
+            for a in range(nn):
+                d0 = dN[q, a, 0]
+                d1 = dN[q, a, 1]
+                d2 = dN[q, a, 2]
+                g0 = d0 * i00 + d1 * i10 + d2 * i20
+                g1 = d0 * i01 + d1 * i11 + d2 * i21
+                g2 = d0 * i02 + d1 * i12 + d2 * i22
+                u0 = du[a, 0]
+                u1 = du[a, 1]
+                u2 = du[a, 2]
+                L00 += u0 * g0
+                L01 += u0 * g1
+                L02 += u0 * g2
+                L10 += u1 * g0
+                L11 += u1 * g1
+                L12 += u1 * g2
+                L20 += u2 * g0
+                L21 += u2 * g1
+                L22 += u2 * g2
+            deps[p, 0] = L00
+            deps[p, 1] = L11
+            deps[p, 2] = L22
+            deps[p, 3] = 0.5 * (L01 + L10)
+            deps[p, 4] = 0.5 * (L12 + L21)
+            deps[p, 5] = 0.5 * (L20 + L02)
+            a_ = 0.5 * (L01 - L10)   # Ω_xy
+            b_ = 0.5 * (L12 - L21)   # Ω_yz
+            c_ = 0.5 * (L20 - L02)   # Ω_zx
+            dspin[p, 0] = a_
+            dspin[p, 1] = b_
+            dspin[p, 2] = c_
+            # objective rotation of the accumulated strain (same algebra as materials.jaumann_rotate)
+            sxx = strain[p, 0]
+            syy = strain[p, 1]
+            szz = strain[p, 2]
+            sxy = strain[p, 3]
+            syz = strain[p, 4]
+            szx = strain[p, 5]
+            strain[p, 0] = sxx + 2.0 * (a_ * sxy - c_ * szx) + L00
+            strain[p, 1] = syy + 2.0 * (-a_ * sxy + b_ * syz) + L11
+            strain[p, 2] = szz + 2.0 * (c_ * szx - b_ * syz) + L22
+            strain[p, 3] = sxy + (a_ * syy - c_ * syz) + (-a_ * sxx + b_ * szx) + deps[p, 3]
+            strain[p, 4] = syz + (-a_ * szx + b_ * szz) + (c_ * sxy - b_ * syy) + deps[p, 4]
+            strain[p, 5] = szx + (c_ * sxx - b_ * sxy) + (a_ * syz - c_ * szz) + deps[p, 5]
+
+
+@njit(cache=True, inline="always")
+def _tri_area(xe, i, j, k):
+    ax = xe[j, 0] - xe[i, 0]
+    ay = xe[j, 1] - xe[i, 1]
+    az = xe[j, 2] - xe[i, 2]
+    bx = xe[k, 0] - xe[i, 0]
+    by = xe[k, 1] - xe[i, 1]
+    bz = xe[k, 2] - xe[i, 2]
+    cx = ay * bz - az * by
+    cy = az * bx - ax * bz
+    cz = ax * by - ay * bx
+    return 0.5 * math.sqrt(cx * cx + cy * cy + cz * cz)
+
+
+@njit(cache=True, inline="always")
+def _quad_area(xe, i, j, k, l):
+    # ½ |d1 × d2| with the diagonals d1 = x_k − x_i, d2 = x_l − x_j (exact for planar quads)
+    ax = xe[k, 0] - xe[i, 0]
+    ay = xe[k, 1] - xe[i, 1]
+    az = xe[k, 2] - xe[i, 2]
+    bx = xe[l, 0] - xe[j, 0]
+    by = xe[l, 1] - xe[j, 1]
+    bz = xe[l, 2] - xe[j, 2]
+    cx = ay * bz - az * by
+    cy = az * bx - ax * bz
+    cz = ax * by - ay * bx
+    return 0.5 * math.sqrt(cx * cx + cy * cy + cz * cz)
+
+
+@njit(parallel=True, cache=True)
+def internal_forces(X, u, cells, dN, wq, stress, active, c_wave, dt_scale, fe, dt_el, vol, detmin, xe_buf):
+    """Element nodal forces ``fe`` (n_el, n_nodes, 3) = −f_int (N), at x = X + u.
+
+    Also writes the element critical step ``dt_el`` (s; inf for inactive elements), the current
+    volume ``vol`` (m³) and ``detmin`` (the smallest det J over the element's quadrature points;
+    ≤ 0 means an inverted element). ``dt_scale`` (n_el,) multiplies the step: √((m_e + Δm_e)/m_e)
+    under mass scaling (:mod:`spgfem.mass_scaling`), 1 otherwise.
+    """
+    ne, nn = cells.shape
+    nq = dN.shape[0]
+    for e in prange(ne):
+        xe = xe_buf[e]
+        for a in range(nn):
+            g = cells[e, a]
+            for k in range(3):
+                xe[a, k] = X[g, k] + u[g, k]
+        for a in range(nn):
+            for k in range(3):
+                fe[e, a, k] = 0.0
+        v = 0.0
+        dmin = np.inf
+        for q in range(nq):
+            i00, i01, i02, i10, i11, i12, i20, i21, i22, det = _jac_inv(xe, dN, q, nn)
+            if det < dmin:
+                dmin = det
+            wdet = wq[q] * det
+            v += wdet
+            if not active[e] or det <= 0.0:
+                continue
+            p = e * nq + q
+            sxx = stress[p, 0]
+            syy = stress[p, 1]
+            szz = stress[p, 2]
+            sxy = stress[p, 3]
+            syz = stress[p, 4]
+            szx = stress[p, 5]
+            for a in range(nn):
+                d0 = dN[q, a, 0]
+                d1 = dN[q, a, 1]
+                d2 = dN[q, a, 2]
+                g0 = d0 * i00 + d1 * i10 + d2 * i20
+                g1 = d0 * i01 + d1 * i11 + d2 * i21
+                g2 = d0 * i02 + d1 * i12 + d2 * i22
+                fe[e, a, 0] -= wdet * (sxx * g0 + sxy * g1 + szx * g2)
+                fe[e, a, 1] -= wdet * (sxy * g0 + syy * g1 + syz * g2)
+                fe[e, a, 2] -= wdet * (szx * g0 + syz * g1 + szz * g2)
+        vol[e] = v
+        detmin[e] = dmin
+        if not active[e] or dmin <= 0.0:
+            dt_el[e] = np.inf
+            continue
+        amax = 0.0
+        if nn == 4:
+            for fi in range(4):
+                ar = _tri_area(xe, _TET_FACES[fi, 0], _TET_FACES[fi, 1], _TET_FACES[fi, 2])
+                if ar > amax:
+                    amax = ar
+            ell = 3.0 * v / amax
+        else:
+            for fi in range(6):
+                ar = _quad_area(xe, _HEX_FACES[fi, 0], _HEX_FACES[fi, 1], _HEX_FACES[fi, 2], _HEX_FACES[fi, 3])
+                if ar > amax:
+                    amax = ar
+            ell = v / amax
+        dt_el[e] = ell / c_wave * dt_scale[e]
+
+
+@njit(parallel=True, cache=True)
+def gather_nodal(fe, ptr, ent, node_ids, f):
+    """f[node_ids[i]] += Σ_{k ∈ [ptr[i], ptr[i+1])} fe.flat[ent[k]] (CSR reduction, one writer per node)."""
+    n = node_ids.shape[0]
+    nn = fe.shape[1]
+    for i in prange(n):
+        s0 = 0.0
+        s1 = 0.0
+        s2 = 0.0
+        for k in range(ptr[i], ptr[i + 1]):
+            e = ent[k] // nn
+            a = ent[k] - e * nn
+            s0 += fe[e, a, 0]
+            s1 += fe[e, a, 1]
+            s2 += fe[e, a, 2]
+        g = node_ids[i]
+        f[g, 0] += s0
+        f[g, 1] += s1
+        f[g, 2] += s2
+
+
+@njit(parallel=True, cache=True)
+def copy_local(u, node_ids, out):
+    """out[i] = u[node_ids[i]] (part-local copy of a global nodal array)."""
+    for i in prange(node_ids.shape[0]):
+        g = node_ids[i]
+        out[i, 0] = u[g, 0]
+        out[i, 1] = u[g, 1]
+        out[i, 2] = u[g, 2]
+
+
+@njit(cache=True)
+def min_value(a):
+    m = np.inf
+    for i in range(a.shape[0]):
+        if a[i] < m:
+            m = a[i]
+    return m
+
+
+@njit(cache=True)
+def element_flags_from_points(pt_flags, nq, active, eroded_reason):
+    """Deactivate elements with any flagged point; returns the number newly deactivated."""
+    ne = active.shape[0]
+    n_new = 0
+    for e in range(ne):
+        if not active[e]:
+            continue
+        for q in range(nq):
+            r = pt_flags[e * nq + q]
+            if r != 0:
+                active[e] = False
+                eroded_reason[e] = r
+                n_new += 1
+                break
+    return n_new
+
+
+@njit(cache=True)
+def first_nonfinite_rows(a):
+    """Row index of the first non-finite entry of a 2-D array, or −1."""
+    n, k = a.shape
+    for i in range(n):
+        for j in range(k):
+            if not np.isfinite(a[i, j]):
+                return i
+    return -1
+
+
+@njit(cache=True)
+def min_active(a, active):
+    """Smallest a[e] over active elements (inf when none)."""
+    m = np.inf
+    for e in range(a.shape[0]):
+        if active[e] and a[e] < m:
+            m = a[e]
+    return m
+
+
+@njit(parallel=True, cache=True)
+def nodal_average(values, vol, active, ptr, ent, nn):
+    """Volume-weighted nodal average of element values (n_el, k) over active elements (output only)."""
+    n = ptr.shape[0] - 1
+    k = values.shape[1]
+    out = np.zeros((n, k))
+    for i in prange(n):
+        w = 0.0
+        for j in range(ptr[i], ptr[i + 1]):
+            e = ent[j] // nn
+            if active[e]:
+                w += vol[e]
+                for c in range(k):
+                    out[i, c] += vol[e] * values[e, c]
+        if w > 0.0:
+            for c in range(k):
+                out[i, c] /= w
+    return out
