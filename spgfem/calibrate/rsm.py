@@ -447,7 +447,7 @@ def overall_desirability(x, fits: dict[str, Fit], goals: list[Goal]) -> np.ndarr
     return np.exp(logd / wsum)
 
 
-def _polish(obj, z0, lo, hi, minimize, rounds: int = 20):
+def _polish(obj, z0, lo, hi, minimize, rounds: int = 8):
     """Alternate bounded Powell and Nelder–Mead until neither improves: D has kinks (targets),
     where one method alone can stall on a ridge."""
     z = np.clip(np.asarray(z0, dtype=float), lo, hi)
@@ -455,14 +455,14 @@ def _polish(obj, z0, lo, hi, minimize, rounds: int = 20):
     bounds = list(zip(lo, hi))
     for _ in range(rounds):
         prev = best
-        for method, opts in (("Powell", {"xtol": 1e-10, "ftol": 1e-13, "maxiter": 20000}),
-                             ("Nelder-Mead", {"xatol": 1e-10, "fatol": 1e-13, "maxiter": 20000})):
+        for method, opts in (("Powell", {"xtol": 1e-8, "ftol": 1e-12, "maxiter": 5000}),
+                             ("Nelder-Mead", {"xatol": 1e-8, "fatol": 1e-12, "maxiter": 5000})):
             r = minimize(obj, z, method=method, bounds=bounds, options=opts)
             zn = np.clip(r.x, lo, hi)
             fn = obj(zn)
             if fn < best:
                 z, best = zn, fn
-        if best >= prev - 1e-13:
+        if best >= prev - 1e-12 or best <= -1.0 + 1e-12:
             break
     return z, -best
 
