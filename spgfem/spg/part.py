@@ -116,16 +116,15 @@ class SPGPart(ForceProvider):
         init = self.model.extras.get("init_history") if self.model.extras else None
         if callable(init):
             init(self.hist, card)
-        self.u_loc = np.zeros((n, 3))
-        self.u_prev = np.zeros((n, 3))
+        self.d = np.zeros((n, 3))          # u − u_ref at the last force evaluation
         self.u_ref = np.zeros((n, 3))
         self.F = np.zeros((n, 9))
         self.F[:, [0, 4, 8]] = 1.0
+        self.F_prev = self.F.copy()
         self.Jdet = np.ones(n)
         self.deps = np.zeros((n, 6))
         self.dspin = np.zeros((n, 3))
-        self.w = np.zeros((n, 3))
-        self.P = np.zeros((n, 9))
+        self.Pw = np.zeros((n, 12))       # [P (9), w (3)] per particle
         self.f_int = np.zeros((n, 3))
         self.diag = np.zeros((n, materials.N_DIAG))
         self._ell = np.empty(n)
@@ -214,26 +213,33 @@ class SPGPart(ForceProvider):
         mass[self.node_ids] += self.rho * self.V_init
 
     def initialize(self, state: State) -> None:
-        kernels.gather_kernel(self.node_ids, state.u, self.u_prev)
+        kernels.gather_kernel(self.node_ids, state.u, self.u_ref, self.d)
+        self._refresh_F_prev()
+
+    def _refresh_F_prev(self) -> None:
+        """F_prev = I + G d of the last evaluation (after an operator change)."""
+        ops = self.ops
+        kernels.deformation_gradient_kernel(ops.indptr, ops.indices, ops.Gx, ops.Gy, ops.Gz, self.d, self.F_prev)
 
     def stable_dt(self, state: State | None = None) -> float:
         if state is not None:
-            kernels.gather_kernel(self.node_ids, state.u, self.u_loc)
-        np.add(self.X0, self.u_loc, out=self._xcur)
+            kernels.gather_kernel(self.node_ids, state.u, self.u_ref, self._xcur)
+            np.add(self.X_ref, self._xcur, out=self._xcur)
+        else:
+            np.add(self.X_ref, self.d, out=self._xcur)
         kernels.min_bond_length_kernel(self.ops.indptr, self.ops.indices, self.ops.alive, self._xcur, self._ell)
         c = np.sqrt(self.C / self.rho)
         return float(DT_FACTOR * np.min(self._ell) / (c * np.sqrt(1.0 + self.options.stabilization_eta)))
 
     def add_forces(self, state: State, f: np.ndarray) -> None:
         ops = self.ops
-        kernels.gather_kernel(self.node_ids, state.u, self.u_loc)
-        kernels.strain_kernel(ops.indptr, ops.indices, ops.S, ops.Gx, ops.Gy, ops.Gz, self.u_loc,
-                              self.u_prev, self.u_ref, self.W, self.F, self.deps, self.dspin, self.w)
+        kernels.gather_kernel(self.node_ids, state.u, self.u_ref, self.d)
+        kernels.strain_kernel(ops.indptr, ops.indices, ops.S, ops.Gx, ops.Gy, ops.Gz, self.d,
+                              self.F_prev, self.W, self.F, self.deps, self.dspin, self.Pw)
         self.kernel(self.stress, self.hist, self.deps, self.dspin, float(state.dt), self.params, self.diag)
-        kernels.pk1_kernel(self.F, self.stress, self.V0, self.P, self.Jdet)
-        kernels.force_kernel(ops.indptr, ops.indices, ops.tpos, ops.S, ops.Gx, ops.Gy, ops.Gz, self.P,
-                             self.w, self.xi, self.use_vci, self.node_ids, f, self.f_int)
-        kernels.copy3_kernel(self.u_loc, self.u_prev)
+        kernels.pk1_kernel(self.F, self.stress, self.V0, self.Pw, self.Jdet, self.F_prev)
+        kernels.force_kernel(ops.indptr, ops.indices, ops.tpos, ops.S, ops.Gx, ops.Gy, ops.Gz, self.Pw,
+                             self.xi, self.use_vci, self.node_ids, f, self.f_int)
 
     def post_step(self, state: State) -> None:
         self.step += 1
@@ -246,14 +252,16 @@ class SPGPart(ForceProvider):
     # ------------------------------------------------------------------------------ large deformation
     def update_reference(self) -> None:
         """Reset the reference to the configuration of the last force evaluation (SPG.md §4):
-        X_ref = X⁰ + u_prev, V⁰ ← det F · V⁰, rebuild neighbours and operators (broken bonds stay
-        broken, free particles stay free), F ← I; the accumulated stress is kept."""
+        X_ref ← X_ref + d, u_ref ← u_ref + d, V⁰ ← det F · V⁰, rebuild neighbours and operators
+        (broken bonds stay broken, free particles stay free), F ← I; the accumulated stress is kept."""
         self.V0 = self.V0 * self.Jdet
-        self.X_ref = self.X0 + self.u_prev
-        self.u_ref[:] = self.u_prev
+        self.X_ref = self.X_ref + self.d
+        self.u_ref += self.d
+        self.d[:] = 0.0
         self._build_operators(check=False)
         self.F[:] = 0.0
         self.F[:, [0, 4, 8]] = 1.0
+        self.F_prev[:] = self.F
         self.Jdet[:] = 1.0
 
     # ------------------------------------------------------------------------------ bond failure
@@ -261,7 +269,7 @@ class SPGPart(ForceProvider):
         """Apply the bond criteria to the configuration of the last force evaluation; returns the
         number of newly broken (directed) entries."""
         ops = self.ops
-        np.add(self.X0, self.u_prev, out=self._xcur)
+        np.add(self.X_ref, self.d, out=self._xcur)
         eps = self.hist[:, self.eps_col] if self.eps_col >= 0 else self._ell
         bonds.mark_broken_kernel(ops.indptr, ops.indices, ops.alive, self.X_ref, self._xcur,
                                  np.ascontiguousarray(eps), self.use_fs, float(self.options.fs),
@@ -288,6 +296,7 @@ class SPGPart(ForceProvider):
         ops.rebuild_rows(affected)
         self._free_cascade(affected)
         self._update_weights()
+        self._refresh_F_prev()
 
     # ------------------------------------------------------------------------------ outputs
     def _alive_counts(self):
@@ -333,7 +342,7 @@ class SPGPart(ForceProvider):
 
     def state_dict(self):
         return {
-            "stress": self.stress.copy(), "hist": self.hist.copy(), "u_prev": self.u_prev.copy(),
+            "stress": self.stress.copy(), "hist": self.hist.copy(), "d": self.d.copy(),
             "u_ref": self.u_ref.copy(), "X_ref": self.X_ref.copy(), "V0": self.V0.copy(),
             "free": self.free.copy(), "broken_keys": self.broken_keys.copy(),
             "step": np.array([self.step], dtype=np.int64),
@@ -342,7 +351,7 @@ class SPGPart(ForceProvider):
     def load_state_dict(self, data):
         self.stress[:] = data["stress"]
         self.hist[:] = data["hist"]
-        self.u_prev[:] = data["u_prev"]
+        self.d[:] = data["d"]
         self.u_ref[:] = data["u_ref"]
         self.V0 = np.array(data["V0"], dtype=np.float64)
         self.free = np.array(data["free"], dtype=np.uint8)
@@ -351,6 +360,7 @@ class SPGPart(ForceProvider):
         X_ref = np.array(data["X_ref"], dtype=np.float64)
         self.X_ref = self.X0 if np.array_equal(X_ref, self.X0) else X_ref
         self._build_operators(check=False)
+        self._refresh_F_prev()
 
     # ------------------------------------------------------------------------------ verification
     def matrices(self):
