@@ -115,3 +115,13 @@ def test_desirability_and_optimise_two_targets():
     np.testing.assert_allclose(g.desirability(np.array([0.5, 1.5, 2.0, 3.0, 5.0])), [0, 0.5, 1, 0.5, 0])
     with pytest.raises(UserError, match="target = 5 must lie"):
         rsm.Goal("y", target=5.0, low=1.0, high=4.0)
+
+
+def test_ascent_box_reproduces_wheat_table6_to_table7():
+    # wheat root paper Table 6 (path G, K, R_b and relative errors %) → Table 7 BBD levels
+    path = np.array([[6, 2, 0.25], [7, 4, 0.30], [8, 6, 0.35], [9, 8, 0.40], [10, 10, 0.45]])
+    err = np.array([49.73, 9.73, 21.08, 41.81, 96.49])
+    i, j, lo, hi = rsm.ascent_box(path, err)
+    assert (i, j) == (1, 2)
+    np.testing.assert_allclose(lo, [7, 4, 0.30])
+    np.testing.assert_allclose(hi, [8, 6, 0.35])

@@ -377,6 +377,23 @@ def steepest_path(first_order: Fit, n_steps: int, step: float = 1.0, direction: 
     return t[:, None] * unit[None, :]
 
 
+def ascent_box(path_actual, error):
+    """The box for the next design from a path and each point's error to the target: the best
+    point i (smallest error) and its better neighbour j on the path span [low, high] per factor
+    (the wheat paper, Table 6 → Table 7: levels 2 and 3). Returns (i, j, low, high)."""
+    a = np.atleast_2d(np.asarray(path_actual, dtype=float))
+    e = np.asarray(error, dtype=float)
+    if a.shape[0] != e.shape[0] or a.shape[0] < 2:
+        raise UserError(f"ascent_box: {a.shape[0]} path points and {e.shape[0]} errors (need >= 2 of each)")
+    e = np.where(np.isfinite(e), e, np.inf)
+    if not np.any(np.isfinite(e)):
+        raise UserError("ascent_box: no path point has a finite error")
+    i = int(np.argmin(e))
+    nb = [q for q in (i - 1, i + 1) if 0 <= q < len(e)]
+    j = min(nb, key=lambda q: e[q])
+    return i, j, np.minimum(a[i], a[j]), np.maximum(a[i], a[j])
+
+
 # ---------------------------------------------------------------------------------------------
 # Desirability optimisation
 # ---------------------------------------------------------------------------------------------

@@ -201,12 +201,10 @@ def _stages(study, ev) -> dict:
         if not np.any(np.isfinite(err)):
             raise UserError("ascent: every point on the path failed; see the points table")
         err = np.where(np.isfinite(err), err, np.inf)
-        i = int(np.argmin(err))
-        nb = [j for j in (i - 1, i + 1) if 0 <= j < len(err)]
-        j = min(nb, key=lambda q: err[q])
+        i, j, lows, highs = rsm.ascent_box(act, err)
         new = []
         for c, f in enumerate(active):
-            lo, hi = sorted((act[i, c], act[j, c]))
+            lo, hi = lows[c], highs[c]
             if hi - lo <= 1e-9 * (f.high - f.low):
                 lo, hi = f.low, f.high
             new.append(Factor(f.name, float(lo), float(hi), f.unit, f.label))
