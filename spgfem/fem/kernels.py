@@ -17,9 +17,14 @@ Internal force at the current configuration x_n = X + u_n (N):
 
     f_int,a,i = Σ_q w_q det J_q Σ_j σ_ij,q ∂N_a/∂x_j,q ;  the part ADDS −f_int to the global f.
 
-Element critical time step (s), without TSSFAC:  Δt_e = ℓ_e / c,  c = √((K + 4G/3)/ρ) with
+Element critical time step (s), without TSSFAC:  Δt_e = κ ℓ_e / c,  c = √((K + 4G/3)/ρ) with
 ℓ_e = 3 V_e / A_max (the smallest altitude) for tetrahedra and ℓ_e = V_e / A_max for hexahedra
-(LS-DYNA's default characteristic lengths); A_max the largest face area at x_n.
+(LS-DYNA's characteristic lengths); A_max the largest face area at x_n. κ is OUR safety factor:
+measured against the exact bound 2/ω_max (lumped mass, scikit-fem stiffness, ARPACK) the plain ℓ/c
+is conservative on jittered/unstructured meshes (0.66–0.90 of the bound) but ABOVE it on regular
+meshes: up to 1.127× for the Kuhn tet split and 1.21× for cubic hexahedra as ν → 0.5 (ν = 0, 0.3,
+0.45, 0.49, 0.499; boxes 1×1×1, 1×1.3×0.7, 1×0.5×0.5, 2×1×1). κ = 0.88 (tet) and 0.82 (hex) puts
+every measured case at or below the bound (tests/test_fem.py::test_stable_dt_against_true_bound).
 
 Every kernel over elements writes only its own element's entries; the nodal force is a CSR
 node → (element, local node) reduction (gather, no scatter), so ``prange`` is race free and the
@@ -32,6 +37,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+KAPPA_TET = 0.88
+KAPPA_HEX = 0.82
 _TET_FACES = np.array([[1, 2, 3], [0, 3, 2], [0, 1, 3], [0, 2, 1]], dtype=np.int64)
 _HEX_FACES = np.array([[0, 3, 2, 1], [4, 5, 6, 7], [0, 1, 5, 4], [1, 2, 6, 5], [2, 3, 7, 6], [3, 0, 4, 7]],
                       dtype=np.int64)
@@ -263,13 +270,13 @@ def internal_forces(X, u, cells, dN, wq, stress, active, c_wave, dt_scale, fe, d
                 ar = _tri_area(xe, _TET_FACES[fi, 0], _TET_FACES[fi, 1], _TET_FACES[fi, 2])
                 if ar > amax:
                     amax = ar
-            ell = 3.0 * v / amax
+            ell = KAPPA_TET * 3.0 * v / amax
         else:
             for fi in range(6):
                 ar = _quad_area(xe, _HEX_FACES[fi, 0], _HEX_FACES[fi, 1], _HEX_FACES[fi, 2], _HEX_FACES[fi, 3])
                 if ar > amax:
                     amax = ar
-            ell = v / amax
+            ell = KAPPA_HEX * v / amax
         dt_el[e] = ell / c_wave * dt_scale[e]
 
 
