@@ -35,12 +35,14 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from ._tensor import from_principal, sym_eig3
+from ._tensor import from_principal, invariants, sym_eig3
 from .elastic import jaumann_rotate
 from .registry import MaterialCardError, MaterialModel, check_fields, register
 
 INF = float("inf")
 HALF_PI = 0.5 * math.pi
+SQ3 = math.sqrt(3.0)
+TWO_PI3 = 2.0 * math.pi / 3.0
 
 # candidate active sets (surface ids: 0 F1, 1 F2, 2 F3, 3 T1, 4 T2, 5 T3; -1 = none)
 _CANDIDATES = np.array([
@@ -203,9 +205,31 @@ def mohr_coulomb_kernel(stress, hist, deps, dspin, dt, params, diag):
         txy = stress[i, 3] + 2.0 * G * deps[i, 3]
         tyz = stress[i, 4] + 2.0 * G * deps[i, 4]
         tzx = stress[i, 5] + 2.0 * G * deps[i, 5]
-        e = sym_eig3(txx, tyy, tzz, txy, tyz, tzx)
-        n1, n2, n3, e1, e2, e3, status, res = mc_return_principal(
-            e[0], e[1], e[2], lam, G, sp, ss, r_mc, tcut, tcut_on, apex)
+        # cheap elastic check with the trigonometric principal values (Lode angle); the Jacobi
+        # eigen-decomposition is only needed for a plastic step
+        i1, j2, j3, _sx, _sy, _sz = invariants(txx, tyy, tzz, txy, tyz, tzx)
+        m = i1 / 3.0
+        if j2 > 0.0:
+            c3 = 1.5 * SQ3 * j3 / (j2 * math.sqrt(j2))
+            c3 = min(1.0, max(-1.0, c3))
+            th = math.acos(c3) / 3.0
+            rr = 2.0 * math.sqrt(j2 / 3.0)
+            p1 = m + rr * math.cos(th)
+            p3 = m + rr * math.cos(th + TWO_PI3)
+        else:
+            p1 = m
+            p3 = m
+        f_el = (1.0 + sp) * p1 - (1.0 - sp) * p3 - r_mc
+        if tcut_on:
+            f_el = max(f_el, p1 - tcut)
+        scale_el = abs(p1) + abs(p3) + abs(m) + r_mc + 1.0
+        if f_el <= -1e-8 * scale_el:
+            status = 0
+            res = f_el / scale_el
+        else:
+            e = sym_eig3(txx, tyy, tzz, txy, tyz, tzx)
+            n1, n2, n3, e1, e2, e3, status, res = mc_return_principal(
+                e[0], e[1], e[2], lam, G, sp, ss, r_mc, tcut, tcut_on, apex)
         if status == 0:
             stress[i, 0] = txx
             stress[i, 1] = tyy

@@ -92,6 +92,8 @@ def resolve(card) -> tuple[MaterialModel, dict, np.ndarray]:
     if not isinstance(card, dict) or "model" not in card:
         raise MaterialCardError("point driver: the card must be a dict with a 'model' key (or a library card name)")
     model = get(str(card["model"]))
+    if model.extras.get("rigid"):
+        raise MaterialCardError(f"point driver: model {model.name!r} is rigid and has no constitutive response to test")
     body = {k: v for k, v in card.items() if k != "model"}
     valid = model.validate(body)
     return model, valid, model.pack(body)
