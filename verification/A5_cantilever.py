@@ -76,11 +76,18 @@ def run(ctx):
     errs = {m: tip_deflection(m) / ref - 1.0 for m in ms}
     rows = []
     for m in ms:
-        tol = 0.025 if m == 80 else PROTOTYPE[m]
-        rows.append(compare("A5_cantilever", f"tip deflection, h = L/{m}", ref * (1 + errs[m]), ref, tol,
-                            unit="m", source=SOURCE,
-                            note=f"error {100 * errs[m]:+.2f} % (prototype −{100 * PROTOTYPE[m]:.2f} %)"
-                                 + ("; L/20, L/40 bars are the prototype's errors" if m < 80 else "")))
+        if m == 80:
+            rows.append(compare("A5_cantilever", f"tip deflection, h = L/{m}", ref * (1 + errs[m]), ref, 0.025,
+                                unit="m", source=SOURCE,
+                                note=f"error {100 * errs[m]:+.2f} % (prototype −{100 * PROTOTYPE[m]:.2f} %)"))
+        else:
+            # no tolerance is given at L/20, L/40: cross-check against the spec's dense prototype
+            # of the same formulation (−12.0 %, −4.35 %) within 0.1 percentage point
+            rows.append(compare("A5_cantilever", f"tip deflection error vs Timoshenko, h = L/{m} "
+                                "(cross-check with the spec's dense prototype)", errs[m], -PROTOTYPE[m], 0.001,
+                                relative=False, source=SOURCE,
+                                note=f"error {100 * errs[m]:+.3f} % vs prototype −{100 * PROTOTYPE[m]:.2f} %; "
+                                     "cause: trapezoidal nodal quadrature 2(h/H)^2 + 3D clamp ≈ 1.4 % (module doc)"))
     hs = np.array([1.0 / m for m in ms])
     es = np.array([abs(errs[m]) for m in ms])
     order = float(np.polyfit(np.log(hs), np.log(es), 1)[0])

@@ -152,8 +152,10 @@ def pk1_kernel(F, stress, V0, Pw, J, F_prev):
 
 
 @njit(parallel=True, cache=True)
-def force_kernel(indptr, indices, tpos, S, Gx, Gy, Gz, Pw, xi, use_vci, node_ids, f, f_loc):
-    """Gather over column J through ``tpos``: f[node_ids[J]] −= g_J + fs_J (also into f_loc[J])."""
+def force_kernel(indptr, indices, tpos, S, Gx, Gy, Gz, Pw, xi, use_vci, fs_acc, node_ids, f, f_loc):
+    """Gather over column J through ``tpos``: f[node_ids[J]] −= g_J + fs_J + fs_acc_J (also into
+    f_loc[J]); ``fs_acc`` is the stabilisation force carried over reference resets (zero for the
+    Lagrangian reference)."""
     n = indptr.shape[0] - 1
     for jj in prange(n):
         g0 = 0.0; g1 = 0.0; g2 = 0.0
@@ -178,9 +180,9 @@ def force_kernel(indptr, indices, tpos, S, Gx, Gy, Gz, Pw, xi, use_vci, node_ids
             g0 += t00 * x0 + t01 * x1 + t02 * x2
             g1 += t10 * x0 + t11 * x1 + t12 * x2
             g2 += t20 * x0 + t21 * x1 + t22 * x2
-        r0 = g0 + Pw[jj, 9] - q0
-        r1 = g1 + Pw[jj, 10] - q1
-        r2 = g2 + Pw[jj, 11] - q2
+        r0 = g0 + Pw[jj, 9] - q0 + fs_acc[jj, 0]
+        r1 = g1 + Pw[jj, 10] - q1 + fs_acc[jj, 1]
+        r2 = g2 + Pw[jj, 11] - q2 + fs_acc[jj, 2]
         f_loc[jj, 0] = r0
         f_loc[jj, 1] = r1
         f_loc[jj, 2] = r2

@@ -1,0 +1,113 @@
+"""Bond failure of SPG parts (SPG.md §5): STRETCH and IDAM 1 (FS), permanence, symmetry, rebuilt
+rows that still reproduce linear fields, free particles."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import materials
+from materials.elastic import ELASTIC
+from spgfem.providers import State
+from spgfem.spg import SPGOptions, SPGPart
+from spgfem.spg.particles import lattice_hex_mesh
+
+CARD = {"model": "elastic", "RO": 1800.0, "E": 1.0e7, "PR": 0.3}
+
+
+def make(opts, n=6, card=CARD):
+    X, cells = lattice_hex_mesh(n, n, n, 1.0, 1.0, 1.0)
+    part = SPGPart(X, np.arange(X.shape[0]), cells, "hexahedron", card, opts)
+    st = State(X=X, u=np.zeros_like(X), v=np.zeros_like(X), mass=np.zeros(X.shape[0]), dt=1e-6)
+    part.initialize(st)
+    return X, part, st
+
+
+def assert_rows_reproduce(part, rows, X):
+    S, Gx, Gy, Gz = part.matrices()
+    rows = np.asarray(rows)
+    one = np.ones(part.n)
+    assert np.abs((S @ one)[rows] - 1).max() < 1e-12
+    assert np.abs((S @ X)[rows] - X[rows]).max() < 1e-12
+    for k, G in enumerate((Gx, Gy, Gz)):
+        assert np.abs((G @ one)[rows]).max() < 1e-10
+        assert np.abs((G @ X)[rows] - np.eye(3)[k]).max() < 1e-10
+
+
+def test_stretch_frees_a_pulled_particle_permanently():
+    X, part, st = make(SPGOptions(stretch=1.5))
+    h = 0.2
+    st.u[0] = [-2 * h, -2 * h, -2 * h]  # corner particle pulled far out
+    f = np.zeros_like(X)
+    part.add_forces(st, f)
+    part.post_step(st)
+    ops = part.ops
+    assert part.free[0] == 1 and part.damage()[0] == 1.0
+    assert np.all(ops.alive == ops.alive[ops.tpos])               # symmetric
+    hist = part.history()
+    assert hist["soil_free_particles"] == 1.0 and hist["soil_broken_bond_fraction"] > 0.0
+    others = np.arange(1, part.n)
+    assert_rows_reproduce(part, others, X)
+    S = part.matrices()[0]
+    assert np.abs(S[:, [0]].toarray()[1:]).max() == 0.0            # nobody sees particle 0
+    # back in place: the bonds stay broken, the free particle feels no internal force
+    st.u[0] = 0.0
+    f.fill(0.0)
+    part.add_forces(st, f)
+    part.post_step(st)
+    assert part.free[0] == 1 and np.all(f[0] == 0.0)
+    assert np.all(part.damage()[others][part.damage()[others] > 0] < 1.0)
+
+
+def test_crack_plane_splits_block_and_rows_still_reproduce():
+    X, part, st = make(SPGOptions())
+    ops = part.ops
+    rows = ops.row_of()
+    cols = ops.indices
+    cross = np.flatnonzero((X[rows, 0] < 0.5) != (X[cols, 0] < 0.5))
+    part.break_entries(cross)
+    assert part.free.sum() == 0
+    S = part.matrices()[0].toarray()
+    left = X[:, 0] < 0.5
+    assert np.abs(S[np.ix_(left, ~left)]).max() == 0.0 and np.abs(S[np.ix_(~left, left)]).max() == 0.0
+    assert_rows_reproduce(part, np.arange(part.n), X)
+    # rigid separation of the halves costs no energy
+    st.u[~left, 0] = 0.1
+    f = np.zeros_like(X)
+    part.add_forces(st, f)
+    assert np.abs(f).max() < 1e-9
+
+
+def _eps_model():
+    name = "test_elastic_with_eps_p"
+    try:
+        return materials.get(name)
+    except materials.MaterialCardError:
+        pass
+    from materials.registry import MaterialModel
+
+    return materials.register(MaterialModel(
+        name=name, kernel=ELASTIC.kernel, history=("eps_p",), validate=ELASTIC.validate, pack=ELASTIC.pack,
+        density=ELASTIC.density, bulk_modulus=ELASTIC.bulk_modulus, shear_modulus=ELASTIC.shear_modulus,
+        description="test only: elastic with an (externally set) eps_p history column"))
+
+
+def test_idam1_mean_plastic_strain_criterion():
+    _eps_model()
+    card = dict(CARD, model="test_elastic_with_eps_p")
+    X, part, st = make(SPGOptions(bond_failure=1, fs=0.3), card=card)
+    eps = np.zeros(part.n)
+    eps[X[:, 0] > 0.5] = 0.5      # mean with an unplastified neighbour = 0.25 < FS: intact
+    eps[X[:, 0] > 0.7] = 0.7      # mean of 0.5 and 0.7 = 0.6 ≥ FS: broken; 0 and 0.7 → 0.35 ≥ FS
+    part.hist[:, 0] = eps
+    f = np.zeros_like(X)
+    part.add_forces(st, f)
+    part.post_step(st)
+    ops = part.ops
+    rows = ops.row_of()
+    cols = ops.indices
+    mean = 0.5 * (eps[rows] + eps[cols])
+    off = rows != cols
+    assert np.all(ops.alive[off & (mean >= 0.3)] == 0)
+    assert np.all(ops.alive[off & (mean < 0.3)] == 1)
+    assert_rows_reproduce(part, np.flatnonzero(part.free == 0), X)
+    assert part.point_fields()["eps_p"][1].max() == 0.7

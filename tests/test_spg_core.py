@@ -1,0 +1,305 @@
+"""Unit tests of the SPG core (spgfem.spg): options, particles, neighbours, RK operators, provider."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from spgfem.errors import ModelError, UserError
+from spgfem.providers import State
+from spgfem.spg import SPGOptions, SPGPart
+from spgfem.spg import particles, rk
+from spgfem.spg.operators import SPGOperators, support_sizes
+from spgfem.spg.particles import lattice_hex_mesh
+
+CARD = {"model": "elastic", "RO": 1800.0, "E": 1.0e7, "PR": 0.3}
+
+
+def block(n=6, jitter=0.0, seed=0):
+    return lattice_hex_mesh(n, n, n, 1.0, 1.0, 1.0, jitter=jitter, seed=seed)
+
+
+def hex_to_tets(cells):
+    """Split each VTK hexahedron into 6 tetrahedra along the 0–6 diagonal (positive volumes)."""
+    t = [(0, 1, 2, 6), (0, 2, 3, 6), (0, 3, 7, 6), (0, 7, 4, 6), (0, 4, 5, 6), (0, 5, 1, 6)]
+    return np.concatenate([cells[:, list(q)] for q in t], axis=0)
+
+
+def state_for(X, dt=1e-6):
+    n = X.shape[0]
+    return State(X=X, u=np.zeros((n, 3)), v=np.zeros((n, 3)), mass=np.zeros(n), dt=dt)
+
+
+# ----------------------------------------------------------------------------- options
+def test_options_defaults_and_from_dict():
+    o = SPGOptions.from_dict({"dilation": 1.6, "kernel_shape": "cubic_sphere"})
+    assert o.dilation == 1.6 and not o.box and o.update_interval == 15 and o.fs == 1e10
+
+
+@pytest.mark.parametrize("bad, words", [
+    ({"dilation": 0.9}, ["dilation", "0.9", "[1, 2]"]),
+    ({"dilation": 2.5}, ["dilation", "2.5", "[1, 2]"]),
+    ({"dilaton": 1.5}, ["dilaton", "dilation"]),
+    ({"kernel_shape": "quintic"}, ["kernel_shape", "cubic_box"]),
+    ({"kernel_update": "eulerian"}, ["eulerian", "not implemented"]),
+    ({"update_interval": 0}, ["update_interval", "0"]),
+    ({"stretch": 0.5}, ["stretch", "0.5"]),
+    ({"stabilization_eta": -1}, ["stabilization_eta", "-1"]),
+    ({"bond_failure": 2}, ["bond_failure", "2"]),
+])
+def test_options_errors_name_field_value_range(bad, words):
+    with pytest.raises(UserError) as e:
+        SPGOptions.from_dict(bad)
+    for w in words:
+        assert w in str(e.value)
+
+
+# ----------------------------------------------------------------------------- particles
+@pytest.mark.parametrize("jitter", [0.0, 0.2])
+def test_nodal_volumes_hex_and_tet_sum_to_block_volume(jitter):
+    X, cells = block(5, jitter, seed=3)
+    V, h = particles.nodal_volumes_and_spacing(X, cells, "hexahedron")
+    assert V.sum() == pytest.approx(1.0, rel=1e-12)
+    Vt, ht = particles.nodal_volumes_and_spacing(X, hex_to_tets(cells), "tetra")
+    assert Vt.sum() == pytest.approx(1.0, rel=1e-12)
+    if jitter == 0.0:
+        assert np.allclose(h, 0.25) and np.allclose(ht, 0.25)
+        assert V[0] == pytest.approx(0.25 ** 3 / 8)  # corner: one cell, 1/8 of it
+
+
+def test_boundary_area_vectors_divergence_theorem():
+    X, cells = block(5, 0.2, seed=1)
+    tets = hex_to_tets(cells)
+    A = particles.boundary_area_vectors(X, tets, "tetra")
+    assert np.abs(A.sum(axis=0)).max() < 1e-13                       # ∮ n dA = 0
+    # ∮ x ⊗ n dA = V I, exact for flat triangles with the area lumped equally to the corners
+    assert np.allclose(X.T @ A, np.eye(3), atol=1e-12)
+
+
+def test_mesh_errors_name_the_entity():
+    X, cells = block(3)
+    bad = cells.copy()
+    bad[0] = bad[0][[4, 5, 6, 7, 0, 1, 2, 3]]  # inverted cell
+    with pytest.raises(ModelError, match="cell 0"):
+        particles.nodal_volumes_and_spacing(X, bad, "hexahedron")
+    with pytest.raises(ModelError, match="cell_type"):
+        particles.nodal_volumes_and_spacing(X, cells, "wedge")
+    X2 = np.vstack([X, [[5.0, 5.0, 5.0]]])
+    with pytest.raises(ModelError, match="particle 27 belongs to no cell"):
+        particles.nodal_volumes_and_spacing(X2, cells, "hexahedron")
+
+
+# ----------------------------------------------------------------------------- neighbours
+@pytest.mark.parametrize("sphere", [False, True])
+def test_neighbour_search_matches_brute_force(sphere):
+    rng = np.random.default_rng(4)
+    X = rng.uniform(0.0, 1.0, size=(400, 3))
+    a = rng.uniform(0.05, 0.2, size=(400, 3))
+    if sphere:
+        a[:, 1] = a[:, 2] = a[:, 0]
+    ip, ind, tp = rk.neighbour_search(X, a, sphere)
+    D = X[:, None, :] - X[None, :, :]
+    if sphere:
+        r = np.linalg.norm(D, axis=2)
+        ref = (r < np.maximum(a[:, None, 0], a[None, :, 0]))
+    else:
+        ad = np.abs(D)
+        ref = np.all(ad < a[:, None, :], axis=2) | np.all(ad < a[None, :, :], axis=2)
+    np.fill_diagonal(ref, True)
+    got = np.zeros_like(ref)
+    rows = np.repeat(np.arange(400), np.diff(ip))
+    got[rows, ind] = True
+    assert np.array_equal(got, ref)
+    assert np.all(ind[tp] == rows) and np.all(tp[tp] == np.arange(ind.size))
+    for i in range(0, 400, 37):  # rows sorted
+        assert np.all(np.diff(ind[ip[i]:ip[i + 1]]) > 0)
+
+
+# ----------------------------------------------------------------------------- RK operators
+@pytest.mark.parametrize("sphere", [False, True])
+@pytest.mark.parametrize("dil", [1.2, 1.5, 2.0])
+def test_reproducing_conditions_jittered(sphere, dil):
+    X, cells = block(6, 0.2, seed=9)
+    _, h = particles.nodal_volumes_and_spacing(X, cells, "hexahedron")
+    ops = SPGOperators(X, support_sizes(h, dil, sphere), sphere)
+    S, Gx, Gy, Gz = ops.matrices()
+    one = np.ones(ops.n)
+    assert np.abs(S @ one - 1).max() < 1e-12
+    assert np.abs(S @ X - X).max() < 1e-12
+    for k, G in enumerate((Gx, Gy, Gz)):
+        assert np.abs(G @ one).max() < 1e-10
+        assert np.abs(G @ X - np.eye(3)[k]).max() < 1e-10
+
+
+def test_gradient_matches_finite_difference_of_shape_function():
+    """∂Ψ_J/∂X at particle N vs central differences of Ψ_J evaluated at X_N ± ε e_k (the
+    evaluation point moved, the particle set fixed: an extra particle-free evaluation row)."""
+    X, cells = block(5, 0.15, seed=2)
+    _, h = particles.nodal_volumes_and_spacing(X, cells, "hexahedron")
+    a = support_sizes(h, 1.5, False)
+    ops = SPGOperators(X, a, False)
+    N = 62  # an interior particle
+    nb = ops.indices[ops.indptr[N]:ops.indptr[N + 1]].astype(np.int64)
+    eps = 1e-6
+    for k, G in enumerate((ops.Gx, ops.Gy, ops.Gz)):
+        vals = []
+        for sgn in (1.0, -1.0):
+            # evaluation point = a ghost particle at X_N ± ε e_k with N's support, neighbours nb
+            Xg = np.vstack([X[nb], X[N] + sgn * eps * np.eye(3)[k]])
+            ag = np.vstack([a[nb], a[N]])
+            m = len(nb)
+            ind = np.arange(m, dtype=np.int32)
+            Sg, _, _, _, cond = rk.shape_functions(Xg, ag, False, ip_row(m), ind, rows=np.array([m]))
+            assert cond[m] < rk.COND_MAX
+            vals.append(Sg[:m])
+        fd = (vals[0] - vals[1]) / (2 * eps)
+        assert np.abs(fd - G[ops.indptr[N]:ops.indptr[N + 1]]).max() < 1e-6 * np.abs(fd).max()
+
+
+def ip_row(m):
+    """CSR indptr where only the last row (index m) has the m entries 0..m-1."""
+    return np.concatenate([np.zeros(m + 1, dtype=np.int64), [m]]).astype(np.int64)
+
+
+def test_too_few_neighbours_names_the_particle():
+    X, cells = block(4)
+    with pytest.raises(ModelError, match=r"particle 0 has an ill-conditioned moment matrix"):
+        SPGPart(X, np.arange(X.shape[0]), cells, "hexahedron", CARD, SPGOptions(dilation=1.0))
+
+
+def test_non_positive_density_refused():
+    X, cells = block(3)
+    with pytest.raises(UserError, match="density"):
+        SPGPart(X, np.arange(X.shape[0]), cells, "hexahedron", {"model": "elastic", "RO": 0.0, "E": 1e6, "PR": 0.3})
+
+
+def test_fs_without_plastic_strain_refused():
+    X, cells = block(3)
+    with pytest.raises(UserError, match="effective plastic strain"):
+        SPGPart(X, np.arange(X.shape[0]), cells, "hexahedron", CARD, SPGOptions(fs=0.1))
+
+
+# ----------------------------------------------------------------------------- provider
+def test_part_subset_of_global_nodes_and_mass():
+    X, cells = block(5, 0.1, seed=5)
+    # embed in a larger global array with unrelated nodes around
+    Xg = np.vstack([np.full((3, 3), 9.0), X])
+    ids = np.arange(3, 3 + X.shape[0])
+    part = SPGPart(Xg, ids, cells + 3, "hexahedron", CARD)
+    m = np.zeros(Xg.shape[0])
+    part.add_mass(m)
+    assert m[:3].sum() == 0.0 and m.sum() == pytest.approx(1800.0, rel=1e-12)
+    st = state_for(Xg)
+    part.initialize(st)
+    rng = np.random.default_rng(0)
+    st.u[3:] = 1e-10 * rng.standard_normal(X.shape)
+    f = np.zeros_like(Xg)
+    part.add_forces(st, f)
+    K = part.stiffness()
+    Kd = (K @ st.u[3:].ravel()).reshape(-1, 3)
+    assert np.all(f[:3] == 0.0)
+    assert np.abs(f[3:] + Kd).max() < 1e-7 * np.abs(Kd).max()   # small-strain limit of the step
+
+
+def test_linear_field_zero_stabilisation_and_interior_equilibrium():
+    X, cells = block(7, 0.1, seed=6)
+    part = SPGPart(X, np.arange(X.shape[0]), cells, "hexahedron", CARD)
+    st = state_for(X)
+    part.initialize(st)
+    A = 1e-9 * np.array([[1.0, 0.3, 0.0], [0.3, -0.5, 0.2], [0.0, 0.2, 0.7]])
+    st.u[:] = X @ A.T
+    f = np.zeros_like(X)
+    part.add_forces(st, f)
+    assert np.abs(part.Pw[:, 9:]).max() < 1e-12 * np.abs(part.W).max() * 1e-9
+    sig = part.stress
+    assert np.allclose(sig, sig[0], rtol=1e-6, atol=1e-12 * np.abs(sig).max())
+    # net force of a constant stress state vanishes (Σ_J ∇Ψ_J = 0)
+    assert np.abs(f.sum(axis=0)).max() < 1e-12 * np.abs(f).max()
+
+
+def test_rigid_rotation_is_stress_free():
+    """90° about z in 90 steps (Lagrangian F, midpoint rate, Jaumann): zero stress."""
+    X, cells = block(5, 0.1, seed=7)
+    part = SPGPart(X, np.arange(X.shape[0]), cells, "hexahedron", CARD)
+    st = state_for(X)
+    part.initialize(st)
+    f = np.zeros_like(X)
+    c = X.mean(axis=0)
+    for k in range(1, 91):
+        th = np.deg2rad(k)
+        R = np.array([[np.cos(th), -np.sin(th), 0], [np.sin(th), np.cos(th), 0], [0, 0, 1]])
+        st.u[:] = (X - c) @ R.T + c - X
+        f.fill(0.0)
+        part.add_forces(st, f)
+    assert np.abs(part.stress).max() < 1e-8 * 1e7
+    assert np.abs(f).max() < 1e-8
+
+
+def test_stable_dt_positive_and_scales_with_spacing():
+    X, cells = block(5)
+    X2, cells2 = lattice_hex_mesh(9, 9, 9, 1.0, 1.0, 1.0)
+    p1 = SPGPart(X, np.arange(X.shape[0]), cells, "hexahedron", CARD)
+    p2 = SPGPart(X2, np.arange(X2.shape[0]), cells2, "hexahedron", CARD)
+    assert p1.stable_dt(state_for(X)) == pytest.approx(2 * p2.stable_dt(state_for(X2)), rel=1e-12)
+
+
+def test_check_finite_names_particle():
+    X, cells = block(3)
+    ids = np.arange(X.shape[0]) + 0
+    part = SPGPart(X, ids, cells, "hexahedron", CARD)
+    assert part.check_finite() is None
+    part.stress[5, 2] = np.nan
+    q, idx, what = part.check_finite()
+    assert q == "stress" and idx == 5 and "particle 5" in what
+
+
+def test_state_dict_round_trip_continues_identically():
+    X, cells = block(5, 0.1, seed=8)
+    rng = np.random.default_rng(3)
+    v = 1e-3 * rng.standard_normal(X.shape)
+    opts = SPGOptions(kernel_update="updated", update_interval=3)
+
+    def advance(part, st, k):
+        f = np.zeros_like(X)
+        for _ in range(k):
+            st.u += st.dt * v
+            f.fill(0.0)
+            part.add_forces(st, f)
+            part.post_step(st)
+        return f
+
+    p1 = SPGPart(X, np.arange(X.shape[0]), cells, "hexahedron", CARD, opts)
+    s1 = state_for(X, dt=1e-3)
+    p1.initialize(s1)
+    advance(p1, s1, 4)
+    saved = {k: v_.copy() for k, v_ in p1.state_dict().items()}
+    u_saved = s1.u.copy()
+    f1 = advance(p1, s1, 5)
+    p2 = SPGPart(X, np.arange(X.shape[0]), cells, "hexahedron", CARD, opts)
+    p2.load_state_dict(saved)
+    s2 = state_for(X, dt=1e-3)
+    s2.u[:] = u_saved
+    f2 = advance(p2, s2, 5)
+    assert np.abs(f1 - f2).max() <= 1e-12 * np.abs(f1).max()
+
+
+def test_updated_reference_matches_lagrangian_in_small_elastic_motion():
+    from spgfem.integrator import Simulation, new_state
+
+    X, cells = block(6, 0.1, seed=10)
+    v0 = 1e-4 * np.sin(np.pi * X)  # smooth initial velocity, no net momentum
+    v0 -= v0.mean(axis=0)
+    out = []
+    for opts in (SPGOptions(), SPGOptions(kernel_update="updated", update_interval=5),
+                 SPGOptions(kernel_update="updated", update_interval=1),
+                 SPGOptions(stabilization_eta=0.0), SPGOptions(stabilization_eta=0.0, kernel_update="updated",
+                                                               update_interval=5)):
+        part = SPGPart(X, np.arange(X.shape[0]), cells, "hexahedron", CARD, opts)
+        st = new_state(X)
+        st.v[:] = v0
+        sim = Simulation(st, [part], [], tssfac=0.9)
+        sim.run(n_steps=60)
+        out.append(st.u.copy())
+        assert sim.energies.balance_error() < 1e-6
+    # measured 3.4e-6 (η default, stabilisation force carried over resets) and 4.9e-6 (η = 0)
+    for a, b in ((0, 1), (0, 2), (3, 4)):
+        assert np.abs(out[a] - out[b]).max() < 1e-4 * np.abs(out[a]).max()
