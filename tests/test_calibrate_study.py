@@ -81,8 +81,11 @@ def test_unknown_keys_and_stages():
     with pytest.raises(UserError, match="did you mean 'optimise'"):
         parse_study(d)
     d = base()
-    d["study"]["runner"] = "case:examples/cases/elastic_block.toml"
-    with pytest.raises(UserError, match="'case' runner .* not available yet"):
+    d["study"]["runner"] = "case:no/such/case.toml"
+    with pytest.raises(UserError, match="case file 'no/such/case.toml' not found"):
+        parse_study(d)
+    d["study"]["runner"] = "python:spgfem.calibrate.analytic:mohr_coulomb_strenght"
+    with pytest.raises(UserError, match="did you mean 'mohr_coulomb_strength'"):
         parse_study(d)
     d = base()
     d["responses"]["ucs"] = {"target": 1.0, "tolerance": 0.0}

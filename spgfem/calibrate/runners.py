@@ -13,8 +13,10 @@ and returns ``{response: value}``. Runners are small picklable objects, sent to 
 * ``"python:module:function"`` — ``function(values: dict) -> dict`` of responses. If the function
   has an attribute ``parameters`` (the dotted names it accepts) or ``responses``, factor and
   response names are checked against them.
-* ``"case:PATH"`` — a full simulation case file; refused for now (the blade shear simulation that
-  would provide its responses is a later issue).
+* ``"case:PATH"`` — a simulation case file (:class:`CaseRunner`): factors are dotted paths into
+  the case (``materials.soil.CVAL``), responses dotted paths into the run's summary. The blade
+  shear case whose peak force item 6 of issue 8 calibrates is a later issue; the runner works for
+  any case :mod:`spgfem.run_case` can run today.
 """
 from __future__ import annotations
 
@@ -197,7 +199,140 @@ class MaterialPointRunner:
         return out
 
 
-def make_runner(spec: str, responses: dict[str, dict], runner_table: dict | None = None):
+class CaseRunner:
+    """``case:PATH`` runner: a simulation case file (:mod:`spgfem.case`) run by
+    :func:`spgfem.run_case.run`, with the factors written into the case by dotted names
+    (``materials.soil.CVAL``, ``run.end_time``, ``boundary.1.velocity.0`` — integers index arrays)
+    and the responses read from the run's ``summary.json`` by dotted ``quantity`` paths
+    (``energies.internal``; default: the response name). Each point runs in its own directory
+    ``<study out>/cases/<point id>``; a run that does not complete is a failed point.
+    """
+
+    kind = "case"
+
+    def __init__(self, spec: str, responses: dict[str, dict], base_dir=None):
+        import tomllib
+        from pathlib import Path
+
+        rel = spec[len("case:"):]
+        if not rel:
+            raise UserError(f"runner = {spec!r}: expected 'case:PATH' (a case file)")
+        path = Path(rel)
+        if not path.is_absolute() and base_dir is not None and not path.is_file():
+            path = Path(base_dir) / path
+        if not path.is_file():
+            raise UserError(f"runner = {spec!r}: case file {str(path)!r} not found")
+        self.spec, self.path = spec, path.resolve()
+        self.text = path.read_text()
+        try:
+            self.data = tomllib.loads(self.text)
+        except tomllib.TOMLDecodeError as exc:
+            raise UserError(f"runner case file {str(path)!r}: not valid TOML ({exc})") from None
+        self.quantities = {n: str(r.get("quantity", n)) for n, r in responses.items()}
+        for n, r in responses.items():
+            extra = [k for k in r if k != "quantity"]
+            if extra:
+                raise UserError(f"response {n!r}: {extra[0]!r} is not used by the case runner (only 'quantity')")
+        self.out_root = None
+
+    @property
+    def key(self) -> str:
+        import hashlib
+
+        h = hashlib.sha1(self.text.encode()).hexdigest()[:12]
+        return f"case:{self.path.name}:{h}:{sorted(self.quantities.items())}"
+
+    @staticmethod
+    def _set(data, name: str, value: float, check_only: bool = False):
+        parts = name.split(".")
+        node = data
+        for depth, key in enumerate(parts):
+            last = depth == len(parts) - 1
+            where = ".".join(parts[:depth]) or "the case file"
+            if isinstance(node, list):
+                try:
+                    idx = int(key)
+                except ValueError:
+                    raise UserError(f"factor {name!r}: {where} is an array; {key!r} must be an index") from None
+                if not -len(node) <= idx < len(node):
+                    raise UserError(f"factor {name!r}: index {idx} is outside {where} (length {len(node)})")
+                if last:
+                    if not check_only:
+                        node[idx] = float(value)
+                    return
+                node = node[idx]
+            elif isinstance(node, dict):
+                if key not in node:
+                    card_field = depth == 2 and parts[0] == "materials" and last
+                    if not (card_field and isinstance(node, dict)):
+                        raise UserError(f"factor {name!r}: {where} has no field {key!r}{_closest(key, node)}")
+                if last:
+                    if key in node and isinstance(node[key], (dict, list)):
+                        raise UserError(f"factor {name!r}: {name} is a table, not a number")
+                    if not check_only:
+                        node[key] = float(value)
+                    return
+                node = node[key]
+            else:
+                raise UserError(f"factor {name!r}: {where} is a value, not a table")
+
+    def _case(self, values: dict):
+        import copy
+
+        from spgfem import case as case_mod
+
+        data = copy.deepcopy(self.data)
+        for n, v in values.items():
+            self._set(data, n, v)
+        c = case_mod.parse(data, source=self.path)
+        if c.mesh.file is not None and not c.mesh.file.is_absolute():
+            c.mesh.file = self.path.parent / c.mesh.file
+        return c
+
+    def validate(self, factors) -> None:
+        from spgfem.errors import UserError as _UE
+
+        for f in factors:
+            self._set(self.data, f.name, f.low, check_only=True)
+        k = len(factors)
+        corners = itertools.product(*[(f.low, f.high) for f in factors]) if k <= 8 else \
+            [tuple(getattr(g, side) if g is f else g.centre for g in factors) for f in factors for side in ("low", "high")]
+        for corner in corners:
+            try:
+                self._case(dict(zip([f.name for f in factors], corner)))
+            except _UE as exc:
+                raise UserError(f"case runner at factor corner {dict(zip([f.name for f in factors], corner))}: "
+                                f"{exc}") from None
+
+    def __call__(self, values: dict) -> dict:
+        import hashlib
+        import tempfile
+        from pathlib import Path
+
+        from spgfem import run_case
+
+        c = self._case(values)
+        h = hashlib.sha1(repr(sorted((k, repr(float(v))) for k, v in values.items())).encode()).hexdigest()[:16]
+        root = Path(self.out_root) if self.out_root else Path(tempfile.gettempdir()) / "spgfem-calibrate-cases"
+        summary = run_case.run(c, out_dir=root / h, progress=False)
+        if summary.get("status") != "completed":
+            raise RuntimeError(f"case run ended with status {summary.get('status')!r} ({root / h})")
+        out = {}
+        for n, q in self.quantities.items():
+            node = summary
+            for key in q.split("."):
+                if isinstance(node, list):
+                    node = node[int(key)]
+                elif isinstance(node, dict) and key in node:
+                    node = node[key]
+                else:
+                    keys = list(node) if isinstance(node, dict) else []
+                    raise KeyError(f"response {n!r}: summary has no {q!r} (at {key!r}{_closest(key, keys)})")
+            out[n] = float(node)
+        return out
+
+
+def make_runner(spec: str, responses: dict[str, dict], runner_table: dict | None = None, base_dir=None):
     """The runner named by a study's ``runner`` (module docstring)."""
     runner_table = runner_table or {}
     if not isinstance(spec, str) or not spec:
@@ -207,9 +342,7 @@ def make_runner(spec: str, responses: dict[str, dict], runner_table: dict | None
     if spec.startswith("python:"):
         return PythonRunner(spec, responses)
     if spec.startswith("case:"):
-        raise UserError(f"study.runner = {spec!r}: the 'case' runner (full simulation case files with factors "
-                        "mapped onto card fields) is not available yet — the blade shear simulation whose "
-                        "responses it would report is a later issue; use 'material_point' or 'python:module:function'")
+        return CaseRunner(spec, responses, base_dir)
     raise UserError(f"study.runner = {spec!r} is unknown{_closest(spec, ['material_point'])}; "
                     "expected 'material_point', 'python:module:function' or 'case:PATH'")
 

@@ -4,7 +4,7 @@
 
     [study]
     name = "mc_c_phi"
-    runner = "material_point"          # | "python:module:function" | "case:PATH" (not yet)
+    runner = "material_point"          # | "python:module:function" | "case:PATH" (relative to the study file)
     stages = ["screen", "ascent", "rsm", "optimise", "verify"]   # any ordered subset
     seed = 1                           # design run order, optimiser starts
     replicates = "reuse"               # identical points simulated once ("rerun": each replicate)
@@ -220,7 +220,8 @@ def parse_study(data: dict, source: Path | None = None) -> Study:
         if r.low is not None and r.high is not None and not r.low < r.high:
             raise UserError(f"{where}: low = {r.low:g} must be < high = {r.high:g}")
         responses.append(r)
-    runner = make_runner(runner_spec, {r.name: r.runner for r in responses}, data.get("runner", {}))
+    runner = make_runner(runner_spec, {r.name: r.runner for r in responses}, data.get("runner", {}),
+                         base_dir=source.parent if source is not None else None)
     runner.validate(factors)
     sub = {t: dict(data.get(t, {})) for t in ("screen", "ascent", "rsm", "optimise", "verify", "dask")}
     _check_stage_options(sub, factors, responses)
