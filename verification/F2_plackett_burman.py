@@ -22,6 +22,12 @@ Findings (measured here, stated in the report):
   only from the swapped influence-rate entries. Bonding radius (1st) and bonding stiffness (2nd)
   are confirmed. With run 14 merely dropped (run 2 as printed) the design is no longer orthogonal
   and X2 falls to 8th; radius and stiffness stay 1st and 2nd.
+* Steepest ascent (Table 6): the paper's path moves G, K, R_b by 1 MPa, 2 GN/m³, 0.05 mm a step,
+  i.e. 0.5 : 0.444 : 0.4 PB-coded units (ratio to R_b 1.25 : 1.11 : 1); the steepest-ascent direction
+  of the first-order fit of the (reconstructed) PB runs is b_X2 : b_X7 : b_X9 = 0.454 : 1.139 : 1.594
+  (0.285 : 0.714 : 1). The paper's path is an equal-step path, not the gradient direction. Its choice of
+  the BBD box from the path (the best level and its better neighbour, levels 2 and 3 → Table 7) is
+  reproduced by :func:`spgfem.calibrate.rsm.ascent_box` (row "BBD box from Table 6").
 """
 from __future__ import annotations
 
@@ -138,6 +144,14 @@ def run(ctx):
         rows.append(harness.compare(case, f"paper effect {f} (Table 5)", byr[f].effect, PAPER_EFFECT[f],
                                     _half_unit(PAPER_EFFECT[f]), relative=False, unit="N", source=SOURCE,
                                     note="tolerance: half a unit of the printed digit", plots=[str(png2)]))
+    # the BBD box (Table 7) from the steepest-ascent table (Table 6)
+    path = np.array([[6, 2, 0.25], [7, 4, 0.30], [8, 6, 0.35], [9, 8, 0.40], [10, 10, 0.45]])
+    err = np.array([49.73, 9.73, 21.08, 41.81, 96.49])
+    _, _, lo, hi = rsm.ascent_box(path, err)
+    table7 = np.array([[7, 4, 0.30], [8, 6, 0.35]])
+    rows.append(harness.compare(case, "BBD box from Table 6 (max |Δ| to Table 7 low/high levels)",
+                                float(np.max(np.abs(np.vstack([lo, hi]) - table7))), 0.0, 1e-12, relative=False,
+                                source=SOURCE, note="best path level and its better neighbour"))
     # 3. ranking (by partial SS) — the paper: bonding radius 1st, bonding stiffness 2nd
     for f, r_ref, note in (("X9", 1, "paper: 1st"), ("X7", 2, "paper: 2nd"),
                            ("X2", 4, "paper's text says 3rd; its own effect column (|-0.99| of X6 > 0.91) "

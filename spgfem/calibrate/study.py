@@ -240,7 +240,7 @@ def _check_stage_options(sub, factors, responses):
         _num(s["centre"], "screen.centre", 0, 1000, integer=True)
     if "keep" in s:
         _num(s["keep"], "screen.keep", 1, len(factors), integer=True)
-    if s.get("design", "plackett_burman") not in ("plackett_burman", "two_level", "fractional"):
+    if s.get("design", "plackett_burman") not in ("plackett_burman", "two_level"):
         raise UserError(f"screen.design = {s['design']!r}; allowed: plackett_burman, two_level")
     a = sub["ascent"]
     if "steps" in a:

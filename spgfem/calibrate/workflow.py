@@ -28,7 +28,7 @@ import numpy as np
 from spgfem.errors import UserError
 
 from . import rsm
-from .design import Factor, make_design, to_actual, to_coded
+from .design import Factor, make_design, to_actual
 from .run import LazyClient, ResultsTable, run_points
 
 
