@@ -1,0 +1,142 @@
+"""Rigid tool contact: friction kernel, penalty stiffness, reaction and moment, motion, validation,
+and the E0 verification cases (punch, friction cone)."""
+import numpy as np
+import pytest
+
+from spgfem.contact import ContactGroup, Motion, RigidTool, box_sdf, penalty_friction, rotation_matrix, sphere_sdf
+from spgfem.errors import UserError
+from spgfem.integrator import Simulation, new_state
+from spgfem.providers import ForceProvider
+from verification import harness
+
+
+class PointMasses(ForceProvider):
+    """Lumped masses without internal force (a test body)."""
+
+    energy_kind = "internal"
+
+    def __init__(self, m):
+        self.m = np.asarray(m, float)
+        self.name = "points"
+
+    def add_mass(self, mass):
+        mass += self.m
+
+
+def test_friction_kernel_stick_slide_decay_and_no_tension():
+    ft = np.zeros(3)
+    out = np.zeros(3)
+    # sticking: small tangential motion -> elastic predictor k dt v_t
+    fn, d = penalty_friction(1e-3, 0, 0, 1, 1e-3, 0, 0, 1e4, 0.0, 0.5, 0.5, 0.0, 1e-3, ft, out)
+    assert fn == pytest.approx(10.0)
+    np.testing.assert_allclose(out, [-1e4 * 1e-3 * 1e-3, 0, 10.0])
+    assert d == 0.0
+    # sliding: the force is returned to the cone mu*fn, opposite to the slip velocity
+    ft[:] = 0
+    fn, d = penalty_friction(1e-3, 0, 0, 1, 0, 2.0, 0, 1e4, 0.0, 0.5, 0.5, 0.0, 1e-3, ft, out)
+    np.testing.assert_allclose(out, [0, -5.0, 10.0])
+    assert d == pytest.approx(5.0 * 2.0 * 1e-3)
+    # exponential decay mu = FD + (FS - FD) exp(-DC v)
+    ft[:] = 0
+    penalty_friction(1e-3, 0, 0, 1, 0, 2.0, 0, 1e4, 0.0, 0.6, 0.2, 0.5, 1e-3, ft, out)
+    assert -out[1] == pytest.approx(10.0 * (0.2 + 0.4 * np.exp(-1.0)))
+    # separating fast with damping: no tensile normal force
+    ft[:] = 0
+    fn, _ = penalty_friction(1e-6, 0, 0, 1, 0, 0, 5.0, 1e4, 100.0, 0.5, 0.5, 0.0, 1e-3, ft, out)
+    assert fn == 0.0 and not out.any()
+    # damping adds -c v_n when approaching
+    ft[:] = 0
+    fn, _ = penalty_friction(1e-3, 0, 0, 1, 0, 0, -0.1, 1e4, 100.0, 0.5, 0.5, 0.0, 1e-3, ft, out)
+    assert fn == pytest.approx(10.0 + 10.0)
+
+
+def test_old_tangential_force_is_turned_into_new_tangent_plane():
+    ft = np.array([3.0, 0.0, 0.0])
+    out = np.zeros(3)
+    n = np.array([1.0, 0.0, 1.0]) / np.sqrt(2)
+    penalty_friction(1.0, *n, 0, 0, 0, 1e3, 0.0, 10.0, 10.0, 0.0, 1e-3, ft, out)
+    assert np.linalg.norm(ft) == pytest.approx(3.0)
+    assert abs(ft @ n) < 1e-12
+
+
+def _one_node_against_sphere(offset, sfs=1.0, soft=1, K=1e6, V=1e-6, m=2.0, omega=None, fs=0.0):
+    X = np.array([[0.0, 0.0, 0.5]])  # outside the tool at the start check
+    st = new_state(X)
+    sdf = sphere_sdf((0.0, 0.0, 0.0), 0.1, 0.01)
+    grp = ContactGroup("node", [0], K, V, fs=fs, sfs=sfs)
+    tool = RigidTool(sdf, [grp], velocity=(0, 0, 0), center=(0, 0, 0), soft=soft, angular_velocity=omega)
+    sim = Simulation(st, [PointMasses([m]), tool], dt=1e-3, allow_unstable_dt=True)
+    st.u[0] = np.asarray(offset) - X[0]  # moved to the test position after the start check
+    return st, sim, tool
+
+
+def test_penalty_stiffness_formula_and_force_direction():
+    K, V, m, dt = 1e6, 1e-6, 2.0, 1e-3
+    for soft, sfs in ((1, 1.0), (0, 1.0), (1, 1e3)):
+        st, sim, tool = _one_node_against_sphere(np.zeros(3) + [0.0, 0.0, 0.098], sfs=sfs, soft=soft)
+        sim.step()
+        k_bulk = 0.1 * sfs * K * V ** (1 / 3)
+        k_ref = max(k_bulk, 0.5 * 0.1 * m / dt ** 2) if soft == 1 else k_bulk
+        assert tool.k[0] == pytest.approx(k_ref)
+        f = sim.f_k[1][0]
+        np.testing.assert_allclose(f, [0, 0, k_ref * 0.002], rtol=1e-9)
+        h = tool.history()
+        assert h["force_z"] == pytest.approx(-k_ref * 0.002)
+        assert h["contact_nodes"] == 1 and h["max_penetration"] == pytest.approx(0.002, rel=1e-9)
+
+
+def test_reaction_moment_about_center():
+    st, sim, tool = _one_node_against_sphere(np.array([0.06, 0.0, 0.07]))
+    sim.step()
+    x = st.X[0] + st.u[0]
+    f_node = sim.f_k[1][0]
+    F = np.array([tool.history()[k] for k in ("force_x", "force_y", "force_z")])
+    M = np.array([tool.history()[k] for k in ("moment_x", "moment_y", "moment_z")])
+    np.testing.assert_allclose(F, -f_node, rtol=1e-12)
+    np.testing.assert_allclose(M, np.cross(x, -f_node), rtol=1e-9, atol=1e-14)
+    # the force is along the sphere's outward normal at the node
+    np.testing.assert_allclose(f_node / np.linalg.norm(f_node), x / np.linalg.norm(x), atol=1e-3)
+
+
+def test_rotating_tool_drags_node_by_friction():
+    """A node resting on a spinning sphere (ω about z) is dragged along the surface velocity ω × r."""
+    st, sim, tool = _one_node_against_sphere(np.array([0.0998, 0.0, 0.0]), fs=0.5, omega=(0, 0, 10.0))
+    sim.step()
+    f = sim.f_k[1][0]
+    assert f[1] > 0 and abs(f[2]) < 1e-12  # the surface moves in +y at (R, 0, 0)
+
+
+def test_motion_table_integrates_exactly():
+    t = np.array([0.0, 1.0, 3.0])
+    v = np.array([[0, 0, 0], [0, 0, -2.0], [0, 0, -2.0]])
+    mo = Motion((t, v))
+    assert mo.displacement(0.5)[2] == pytest.approx(-0.25)
+    assert mo.displacement(1.0)[2] == pytest.approx(-1.0)
+    assert mo.displacement(4.0)[2] == pytest.approx(-1.0 - 4.0 - 2.0)
+    assert mo.velocity(0.25)[2] == pytest.approx(-0.5)
+    assert Motion((0.1, 0.0, 0.0)).displacement(2.0)[0] == pytest.approx(0.2)
+    R = rotation_matrix((0, 0, np.pi / 2), 1.0)
+    np.testing.assert_allclose(R @ [1, 0, 0], [0, 1, 0], atol=1e-12)
+
+
+def test_tool_validation():
+    sdf = box_sdf((0, 0, 0), (1, 1, 1), 0.1)
+    with pytest.raises(UserError, match="VDC"):
+        RigidTool(sdf, [ContactGroup("g", [0], 1e6, 1e-6, vdc=150.0)])
+    with pytest.raises(UserError, match="bulk_modulus"):
+        RigidTool(sdf, [ContactGroup("g", [0], -1.0, 1e-6)])
+    with pytest.raises(UserError, match="two contact groups"):
+        RigidTool(sdf, [ContactGroup("a", [0, 1], 1e6, 1e-6), ContactGroup("b", [1], 1e6, 1e-6)])
+    with pytest.raises(UserError, match="SLSFAC"):
+        RigidTool(sdf, [ContactGroup("g", [0], 1e6, 1e-6)], slsfac=0.0)
+    st = new_state(np.array([[0.5, 0.5, 0.5]]))
+    tool = RigidTool(sdf, [ContactGroup("g", [0], 1e6, 1e-6)])
+    with pytest.raises(UserError, match="starts inside"):
+        Simulation(st, [PointMasses([1.0]), tool], dt=1e-3, allow_unstable_dt=True)
+
+
+@pytest.mark.parametrize("case", ["E0_punch", "E0_friction"])
+def test_verification_cases(case, tmp_path):
+    rows = harness.run_case(case, out_dir=tmp_path, quick=True)
+    bad = [(r.quantity, r.measured, r.reference, r.note) for r in rows if r.status != "passed"]
+    assert not bad, bad

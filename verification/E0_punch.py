@@ -1,0 +1,136 @@
+"""E0 — rigid flat punch on a laterally constrained elastic column (rigid-tool contact check).
+
+Set-up: an SPG column W × W × H (elastic, E = 1 MPa, ν = 0.3, ρ = 1000 kg/m³, VCI), bottom fixed,
+sides on rollers (SPC of the normal component), pushed by a rigid box tool (:class:`RigidTool`,
+box SDF) that covers the whole top face. The tool starts 1 mm above the column, moves down with a
+trapezoidal velocity table to a total travel of gap + δ (δ = 1 mm, ε = δ/H = 0.5 %) and holds; the
+column relaxes under mass-proportional damping α = 2ω₁ (ω₁ = πc/(2H)).
+
+Analytic reference (uniaxial strain, laterally constrained column): σ_zz = M ε_zz,
+M = K + 4G/3, so the punch force is F = M·A·u_top/H for a top displacement u_top, and for a rigid
+punch with penalty springs k_i in series, F = δ / (H/(M A) + 1/Σk_i).
+
+Rows: (1) LS-DYNA default penalty SFS = 1: F vs M·A·ū_top/H, ū_top the mean top displacement;
+(2) SFS = 100 (near-rigid punch): the same; (3) SFS = 100: F vs the series-spring formula with the
+tool travel δ; (4) global equilibrium: tool reaction = base reaction of the column; (5) energy
+balance of the integrator.
+
+Measured deviations come from the SPG discretisation, not the contact: on this coarse column the
+SPG nodal forces of a linear field are not area-proportional (top-face corner/edge/interior nodal
+forces 0.315/0.528/0.879 of M ε h² instead of 0.25/0.5/1, interior residual 3.5 %), and the SLSFAC
+penalty k ∝ V^{1/3} is not area-proportional either, so the top face is not exactly flat; both
+effects shrink as SFS grows (the punch imposes a flat top).
+
+Finding (for the SPG core): with ``integration = "vci"`` the SPG internal forces do not sum to zero
+(Σ_I f_I,z = 0.068 N = 0.34 % of the punch load on the 3×3×6 column), because the VCI test gradient
+∇̂Ψ = ∇Ψ + ξΨ gives Σ_I ∇̂Ψ_I = ξ ≠ 0: VCI does not conserve linear momentum. DNI does (1e-15), so
+the equilibrium row (tool reaction = base reaction) uses DNI.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from verification import harness
+
+TITLE = "Rigid flat punch on a laterally constrained SPG column: force vs M·A·u/H (contact + penalty)"
+QUICK = True
+SOURCE = "analytic: uniaxial strain σ = (K + 4G/3) ε of a laterally constrained column"
+
+E, NU, RHO = 1.0e6, 0.3, 1000.0
+W, H = 0.1, 0.2
+GAP0, DELTA = 1.0e-3, 1.0e-3
+
+
+def punch_column(divisions=(3, 3, 6), sfs=1.0, slsfac=0.1, travel_time=0.1, end_time=0.4, integration="vci"):
+    """Run the punch; returns a dict with the force, displacements, reference values and the run."""
+    from spgfem.contact import RigidTool, box_sdf, group_from_spg
+    from spgfem.integrator import Simulation, new_state
+    from spgfem.model import Model, box_mesh
+    from spgfem.providers import FixedComponents
+    from spgfem.spg import SPGOptions, SPGPart
+
+    X, cells, faces = box_mesh((W, W, H), divisions)
+    card = {"model": "elastic", "RO": RHO, "E": E, "PR": NU}
+    m = Model.from_arrays(X, {"col": dict(kind="spg", cell_type="hexahedron", cells=cells, material=card)},
+                          face_sets=faces)
+    part = m.parts["col"]
+    spg = SPGPart(m.X, part.node_ids, part.cells, "hexahedron", part.material,
+                  options=SPGOptions(integration=integration), name="col")
+    M = spg.K_bulk + 4.0 * spg.G_shear / 3.0
+    c = np.sqrt(M / RHO)
+    h = W / divisions[0]
+    sdf = box_sdf((-0.5 * W, -0.5 * W, H + GAP0), (1.5 * W, 1.5 * W, H + GAP0 + 0.5 * W), h / 3)
+    ramp = 0.1 * travel_time
+    vmax = (GAP0 + DELTA) / (travel_time - ramp)
+    tt = np.array([0.0, ramp, travel_time - ramp, travel_time, travel_time + 1.0])
+    vv = np.zeros((5, 3))
+    vv[1:3, 2] = -vmax
+    tool = RigidTool(sdf, [group_from_spg(spg, sfs=sfs)], velocity=(tt, vv), slsfac=slsfac, name="punch")
+    ns = m.node_sets
+    cons = [FixedComponents(ns["zmin"], (0, 1, 2), name="base"),
+            FixedComponents(np.union1d(ns["xmin"], ns["xmax"]), (0,), name="x_rollers"),
+            FixedComponents(np.union1d(ns["ymin"], ns["ymax"]), (1,), name="y_rollers")]
+    st = new_state(m.X)
+    sim = Simulation(st, [spg, tool], cons, damping=2.0 * np.pi * c / (2.0 * H))
+    curve = []
+    sim.run(end_time=end_time, callback=lambda s: curve.append((-tool.history()["disp_z"],
+                                                                tool.history()["force_z"])),
+            callback_every=5)
+    hist = tool.history()
+    top = ns["zmax"]
+    u_top = -st.u[top, 2]
+    F = hist["force_z"]
+    base = ns["zmin"]
+    f_spg = sim.f_k[0]
+    R_base = -float(f_spg[base, 2].sum())
+    ksum = float(tool.k[np.isin(tool.ids, top)].sum())
+    A = W * W
+    return {"F": F, "u_top_mean": float(u_top.mean()), "u_top_spread": float(np.ptp(u_top) / u_top.mean()),
+            "F_ref_mean": M * A * float(u_top.mean()) / H,
+            "F_ref_series": DELTA / (H / (M * A) + 1.0 / ksum),
+            "F_rigid": M * A * DELTA / H, "R_base": R_base, "balance": sim.energies.balance_error(),
+            "kinetic": sim.energies.kinetic, "internal": sim.energies.internal, "steps": st.step,
+            "curve": np.array(curve), "M": M, "tool": tool, "sim": sim}
+
+
+def run(ctx):
+    div = (3, 3, 6) if ctx.quick else (6, 6, 12)
+    case = "E0_punch"
+    a = punch_column(div, sfs=1.0)
+    b = punch_column(div, sfs=100.0)
+    d = punch_column(div, sfs=1.0, integration="dni")
+    plot = ctx.plot_path("E0_punch_force.png")
+    try:
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(figsize=(5, 3.5))
+        for r, lab in ((a, "SFS = 1"), (b, "SFS = 100")):
+            cv = r["curve"]
+            ax.plot(cv[:, 0] * 1e3, cv[:, 1], label=f"spgfem, {lab}")
+        dd = np.linspace(GAP0, GAP0 + DELTA, 2)
+        ax.plot(dd * 1e3, a["M"] * W * W * (dd - GAP0) / H, "k--", label="rigid punch M·A·δ/H")
+        ax.set_xlabel("tool travel (mm)")
+        ax.set_ylabel("punch force (N)")
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        fig.savefig(plot, dpi=110)
+        plt.close(fig)
+        plots = [plot.name]
+    except Exception:  # plotting is not the check
+        plots = []
+    note = f"{div[0]}x{div[1]}x{div[2]} cells, steps {a['steps']}/{b['steps']}"
+    return [
+        harness.compare(case, "F / (M·A·ū_top/H), SFS = 1", a["F"], a["F_ref_mean"], 0.02, unit="N",
+                        source=SOURCE, plots=plots, note=note + f"; top spread {a['u_top_spread']:.2%}"),
+        harness.compare(case, "F / (M·A·ū_top/H), SFS = 100", b["F"], b["F_ref_mean"], 0.005, unit="N",
+                        source=SOURCE, plots=plots, note=f"top spread {b['u_top_spread']:.2%}"),
+        harness.compare(case, "F vs series springs δ/(H/(MA) + 1/Σk), SFS = 100", b["F"], b["F_ref_series"],
+                        0.005, unit="N", source=SOURCE,
+                        note=f"rigid-punch limit M·A·δ/H = {b['F_rigid']:.4g} N"),
+        harness.compare(case, "tool reaction = base reaction (SFS = 1, DNI)", d["F"], d["R_base"], 1e-6,
+                        unit="N", source="static equilibrium",
+                        note=f"with VCI the SPG forces do not sum to zero: base reaction {a['R_base']:.5g} N "
+                             f"vs tool {a['F']:.5g} N"),
+        harness.compare(case, "energy balance error (SFS = 100)", b["balance"], 0.0, 1e-9, relative=False,
+                        source="exact discrete balance of the integrator"),
+    ]
