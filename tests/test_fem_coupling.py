@@ -1,0 +1,122 @@
+"""Shared-node coupling of FEM and SPG parts: interface detection, refusal of non-conforming overlap,
+both masses and both forces on shared nodes; the fast C verification cases."""
+from __future__ import annotations
+
+import numba
+import numpy as np
+import pytest
+
+from spgfem.errors import ModelError
+from spgfem.fem.coupling import check_interfaces
+from spgfem.model import Model, box_mesh
+
+ELASTIC = {"model": "elastic", "RO": 1000.0, "E": 1e6, "PR": 0.3}
+SOIL = {"model": "elastic", "RO": 2000.0, "E": 5e6, "PR": 0.3}
+
+
+@pytest.fixture(autouse=True)
+def one_thread():
+    n = numba.get_num_threads()
+    numba.set_num_threads(1)
+    yield
+    numba.set_num_threads(n)
+
+
+def split_block(div=(6, 3, 3)):
+    X, cells, _ = box_mesh((1.0, 0.5, 0.5), div, cell_type="tetra")
+    xc = X[cells].mean(axis=1)[:, 0]
+    return X, cells[xc < 0.5], cells[xc >= 0.5]
+
+
+def test_conforming_interface_returns_shared_nodes():
+    X, cl, cr = split_block()
+    model = Model.from_arrays(X, {"soil": dict(kind="spg", cell_type="tetra", cells=cl, material=SOIL),
+                                  "root": dict(kind="fem", cell_type="tetra", cells=cr, material=ELASTIC)})
+    out = check_interfaces(model)
+    shared = out[("soil", "root")]
+    assert np.array_equal(shared, np.flatnonzero(np.isclose(X[:, 0], 0.5)))
+    assert shared.size == 16
+
+
+def test_duplicated_interface_nodes_are_refused():
+    """Two meshes that touch at x = 0.5 with their own (coincident) nodes: not fragmented."""
+    X, cl, cr = split_block()
+    n = X.shape[0]
+    X2 = np.vstack([X, X])
+    cr2 = cr + n  # the FEM part on a copy of the nodes
+    model = Model.from_arrays(X2, {"soil": dict(kind="spg", cell_type="tetra", cells=cl, material=SOIL),
+                                   "root": dict(kind="fem", cell_type="tetra", cells=cr2, material=ELASTIC)},
+                              allow_free_nodes=True)
+    with pytest.raises(ModelError, match=r"'soil' and 'root': 16 node\(s\) coincide within tol = .* m but are "
+                                         r"different nodes"):
+        check_interfaces(model)
+
+
+def test_overlap_without_shared_nodes_is_refused():
+    """A root mesh placed inside the soil block without sharing nodes (non-conforming)."""
+    X, cells, _ = box_mesh((1.0, 0.5, 0.5), (6, 3, 3), cell_type="tetra")
+    Xr, cr, _ = box_mesh((0.2, 0.1, 0.1), (2, 1, 1), origin=(0.41, 0.21, 0.22), cell_type="tetra")
+    n = X.shape[0]
+    model = Model.from_arrays(np.vstack([X, Xr]),
+                              {"soil": dict(kind="spg", cell_type="tetra", cells=cells, material=SOIL),
+                               "root": dict(kind="fem", cell_type="tetra", cells=cr + n, material=ELASTIC)})
+    with pytest.raises(ModelError, match=r"'root' and 'soil' overlap without sharing nodes: 12 node\(s\) of 'root'"):
+        check_interfaces(model)
+    # the same root moved clear of the block is accepted, with no shared nodes
+    model = Model.from_arrays(np.vstack([X, Xr + [2.0, 0, 0]]),
+                              {"soil": dict(kind="spg", cell_type="tetra", cells=cells, material=SOIL),
+                               "root": dict(kind="fem", cell_type="tetra", cells=cr + n, material=ELASTIC)})
+    assert check_interfaces(model)[("soil", "root")].size == 0
+    with pytest.raises(ModelError, match="tol"):
+        check_interfaces(model, tol=-1.0)
+
+
+def test_shared_nodes_get_both_masses_and_both_forces():
+    from spgfem.fem import FEMPart
+    from spgfem.integrator import new_state
+    from spgfem.spg import SPGOptions, SPGPart
+
+    X, cl, cr = split_block()
+    spg = SPGPart(X, np.unique(cl), cl, "tetra", SOIL, SPGOptions(), name="soil")
+    fem = FEMPart(X, cr, "tetra", ELASTIC, name="root")
+    shared = np.intersect1d(spg.node_ids, fem.node_ids)
+    m_s = np.zeros(X.shape[0])
+    m_f = np.zeros(X.shape[0])
+    m = np.zeros(X.shape[0])
+    spg.add_mass(m_s)
+    fem.add_mass(m_f)
+    spg.add_mass(m)
+    fem.add_mass(m)
+    assert np.all(m_s[shared] > 0) and np.all(m_f[shared] > 0)
+    assert np.allclose(m, m_s + m_f)
+    st = new_state(X)
+    spg.initialize(st)
+    fem.initialize(st)
+    st.u[:] = 1e-4 * np.sin(4 * X)
+    st.dt = 1e-5
+    f_s = np.zeros_like(X)
+    f_f = np.zeros_like(X)
+    f = np.zeros_like(X)
+    spg.add_forces(st, f_s)
+    fem.add_forces(st, f_f)
+    spg2 = SPGPart(X, np.unique(cl), cl, "tetra", SOIL, SPGOptions(), name="soil")
+    fem2 = FEMPart(X, cr, "tetra", ELASTIC, name="root")
+    st2 = new_state(X)
+    spg2.initialize(st2)
+    fem2.initialize(st2)
+    st2.u[:] = st.u
+    st2.dt = st.dt
+    spg2.add_forces(st2, f)
+    fem2.add_forces(st2, f)
+    assert np.abs(f_s[shared]).min() > 0 and np.abs(f_f[shared]).min() > 0
+    assert np.allclose(f, f_s + f_f, rtol=1e-14, atol=0)
+
+
+@pytest.mark.parametrize("case", ["C1_rigid_rotation", "C2_root_tension", "C4_coupled_consistency",
+                                  "C5_interface_wave"])
+def test_verification_case(case, tmp_path):
+    from verification.harness import run_case
+
+    rows = run_case(case, out_dir=tmp_path, quick=True)
+    assert rows and all(r.status == "passed" for r in rows), [(r.quantity, r.measured, r.reference, r.note)
+                                                              for r in rows]
