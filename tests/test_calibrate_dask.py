@@ -137,3 +137,12 @@ def test_killed_study_resumes_without_rerunning_finished_points(client, tmp_path
         c, phi = p["card.CVAL"], p["card.PHI"]
         assert r["responses"]["ucs"] == pytest.approx(2 * c * math.cos(phi) / (1 - math.sin(phi)), rel=1e-14)
     assert len(ResultsTable(table).load()) == 12
+
+
+def test_existing_scheduler_by_address(client, tmp_path):
+    """``--scheduler ADDRESS``: connect to a running scheduler instead of starting a cluster."""
+    pts = [{"card.CVAL": 1e4, "card.PHI": p} for p in (0.4, 0.5)]
+    r = PythonRunner("python:spgfem.calibrate.analytic:mohr_coulomb_strength", {"ucs": {}})
+    recs = run_points(pts, r, ["ucs"], tmp_path / "t.jsonl", scheduler=client.scheduler.address, progress=False)
+    assert [x["status"] for x in recs] == ["ok", "ok"]
+    assert recs[1]["responses"]["ucs"] == pytest.approx(2e4 * math.cos(0.5) / (1 - math.sin(0.5)), rel=1e-14)
