@@ -41,8 +41,11 @@ W, H = 0.1, 0.2
 GAP0, DELTA = 1.0e-3, 1.0e-3
 
 
-def punch_column(divisions=(3, 3, 6), sfs=1.0, slsfac=0.1, travel_time=0.1, end_time=0.4, integration="vci"):
-    """Run the punch; returns a dict with the force, displacements, reference values and the run."""
+def punch_column(divisions=(3, 3, 6), sfs=1.0, slsfac=0.1, travel_time=0.1, end_time=0.4, integration="vci",
+                 damping=None):
+    """Run the punch; returns a dict with the force, displacements, reference values, the sampled
+    ``curve`` (tool travel, force, kinetic energy, internal energy) and the run. ``damping`` α (1/s)
+    defaults to 2ω₁."""
     from spgfem.contact import RigidTool, box_sdf, group_from_spg
     from spgfem.integrator import Simulation, new_state
     from spgfem.model import Model, box_mesh
@@ -71,10 +74,12 @@ def punch_column(divisions=(3, 3, 6), sfs=1.0, slsfac=0.1, travel_time=0.1, end_
             FixedComponents(np.union1d(ns["xmin"], ns["xmax"]), (0,), name="x_rollers"),
             FixedComponents(np.union1d(ns["ymin"], ns["ymax"]), (1,), name="y_rollers")]
     st = new_state(m.X)
-    sim = Simulation(st, [spg, tool], cons, damping=2.0 * np.pi * c / (2.0 * H))
+    alpha = 2.0 * np.pi * c / (2.0 * H) if damping is None else damping
+    sim = Simulation(st, [spg, tool], cons, damping=alpha)
     curve = []
     sim.run(end_time=end_time, callback=lambda s: curve.append((-tool.history()["disp_z"],
-                                                                tool.history()["force_z"])),
+                                                                tool.history()["force_z"],
+                                                                s.energies.kinetic, s.energies.internal)),
             callback_every=5)
     hist = tool.history()
     top = ns["zmax"]
