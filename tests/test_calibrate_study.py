@@ -146,7 +146,7 @@ def test_serial_study_recovers_c_phi_and_report(tmp_path):
              '[factors."card.PHI"]', 'low = 0.35', 'high = 0.7', 'limits = [0.0, 1.5]',
              '[responses.ucs]', 'target = 34641.016151377546', 'tolerance = 0.002',
              '[responses.q_100kPa]', 'target = 234641.01615137754', 'tolerance = 0.002',
-             '[verify]', 'rounds = 5', 'shrink = 0.4']
+             '[optimise]', 'restarts = 8', '[verify]', 'rounds = 5', 'shrink = 0.4']
     p.write_text("\n".join(lines) + "\n")
     from spgfem.calibrate.workflow import run_study
 
@@ -196,3 +196,20 @@ def four_factor_model(values):
 
 
 four_factor_model.parameters = ("card.CVAL", "card.PHI", "x.inert1", "x.inert2")
+
+
+def test_cli_calibrate_runs_and_resumes(tmp_path):
+    p = tmp_path / "s.toml"
+    p.write_text("\n".join([
+        '[study]', 'name = "cli"', f'runner = "{ANALYTIC}"', 'stages = ["rsm", "optimise"]',
+        '[factors."card.CVAL"]', 'low = 5.0e3', 'high = 2.0e4', '[factors."card.PHI"]', 'low = 0.35', 'high = 0.7',
+        '[responses.ucs]', 'target = 34641.016151377546', '[responses.q_100kPa]', 'target = 234641.01615137754',
+        '[optimise]', 'restarts = 4']) + "\n")
+    cmd = [sys.executable, "-m", "spgfem.cli", "calibrate", str(p), "--scheduler", "serial", "--no-progress",
+           "--out", str(tmp_path / "out")]
+    r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "9 new points" in r.stdout and "report" in r.stdout  # face CCD (4 + 4) + centre (reused)
+    assert (tmp_path / "out" / "report.md").is_file()
+    r2 = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+    assert r2.returncode == 0 and "0 new points" in r2.stdout
