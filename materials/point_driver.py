@@ -28,6 +28,7 @@ counted in :attr:`PointResult.driver_unconverged` (never hidden).
 """
 from __future__ import annotations
 
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -83,6 +84,20 @@ class PointResult:
         return self.hist[:, self.history_names.index(name)]
 
 
+@contextmanager
+def _one_thread():
+    """Run the (parallel) kernels on one thread: a driver batch has ≤ 7 points, and waking the
+    other workers per call costs far more than the update (20× slower on a loaded machine)."""
+    import numba
+
+    n = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        yield
+    finally:
+        numba.set_num_threads(n)
+
+
 def resolve(card) -> tuple[MaterialModel, dict, np.ndarray]:
     """(model, validated card, params) from a card dict with a ``model`` key or a library name."""
     if isinstance(card, str):
@@ -110,6 +125,13 @@ def _elastic_matrix(K: float, G: float) -> np.ndarray:
 
 def mixed_path(card, deps_ctrl, stress_target=None, stress_mask=None, *, stress0=None, strain0=None,
                hist0=None, dt: float = 1.0, max_newton: int = 25, max_fixed: int = 400) -> PointResult:
+    with _one_thread():
+        return _mixed_path(card, deps_ctrl, stress_target, stress_mask, stress0=stress0, strain0=strain0,
+                           hist0=hist0, dt=dt, max_newton=max_newton, max_fixed=max_fixed)
+
+
+def _mixed_path(card, deps_ctrl, stress_target=None, stress_mask=None, *, stress0=None, strain0=None,
+                hist0=None, dt: float = 1.0, max_newton: int = 25, max_fixed: int = 400) -> PointResult:
     """General mixed stress/strain-controlled path (module docstring).
 
     deps_ctrl : (n, 6) strain increments of the strain-controlled components (others ignored).
@@ -281,9 +303,10 @@ def strain_path(card, deps_history, *, dt: float = 1.0, dspin=None) -> PointResu
     s = np.zeros((1, 6))
     h = np.zeros((1, model.n_hist))
     dg = np.zeros((1, N_DIAG))
-    for k in range(n):
-        model.kernel(s, h, deps[k:k + 1], spin[k:k + 1], dt, params, dg)
-        stress[k + 1], hist[k + 1], diag[k + 1] = s[0], h[0], dg[0]
-        strain[k + 1] = strain[k] + deps[k]
+    with _one_thread():
+        for k in range(n):
+            model.kernel(s, h, deps[k:k + 1], spin[k:k + 1], dt, params, dg)
+            stress[k + 1], hist[k + 1], diag[k + 1] = s[0], h[0], dg[0]
+            strain[k + 1] = strain[k] + deps[k]
     return PointResult(model=model.name, stress=stress, strain=strain, hist=hist, diag=diag,
                        history_names=model.history, card=valid)

@@ -17,14 +17,10 @@ def test_verification_case_quick(case, tmp_path):
     rows = run_case(case, out_dir=tmp_path, quick=True)
     bad = [(r.quantity, r.measured, r.reference, r.status, r.note) for r in rows if r.status != "passed"]
     assert rows and not bad, bad
-
-
-def test_b2_plots_written(tmp_path):
-    from verification.harness import run_case
-
-    rows = run_case("B2_triaxial", out_dir=tmp_path, quick=True)
     plots = {p for r in rows for p in r.plots}
-    assert len(plots) == 2 and all((tmp_path / p.split("/")[-1]).stat().st_size > 10_000 for p in plots)
+    assert all((tmp_path / p.split("/")[-1]).stat().st_size > 10_000 for p in plots)
+    if case == "B2_triaxial":  # triaxial plots at 0, 25, 50, 100 kPa for AHYP = 0 and 0.1·c·cotφ
+        assert len(plots) == 2
 
 
 def test_intrmx_one_is_reported():
