@@ -82,6 +82,32 @@ def test_explicit_operator_equals_skfem_stiffness(cell_type):
     assert np.linalg.norm(linear_operator(p, v) - ref) <= 1e-12 * np.linalg.norm(ref)
 
 
+def test_tet_kernels_equal_generic_kernels():
+    """The specialised P1-tet kernels reproduce the generic (reference-gradient) kernels."""
+    from spgfem.fem import kernels as K
+
+    X, cells, _ = jittered_box("tetra", div=(4, 3, 3), jitter=0.05)
+    p = FEMPart(X, cells, "tetra", ROOT)
+    rng = np.random.default_rng(5)
+    u = 0.01 * rng.standard_normal(X.shape)
+    up = 0.01 * rng.standard_normal((p.node_ids.size, 3))
+    out = []
+    for tet in (True, False):
+        deps, dspin, strain = np.zeros((p.n_el, 6)), np.zeros((p.n_el, 3)), np.full((p.n_el, 6), 1e-3)
+        fe, dt_el, vol, dmin = np.zeros_like(p.fe), np.zeros(p.n_el), np.zeros(p.n_el), np.zeros(p.n_el)
+        stress = rng.standard_normal((p.n_el, 6)) if tet else out[0][-1]
+        if tet:
+            K.strain_increments_tet(X, u, up, p.cells, p.cells_loc, p.active, deps, dspin, strain, True, np.zeros(p.n_el))
+            K.internal_forces_tet(X, u, p.cells, stress, p.active, p.c_wave, p.dt_scale, fe, dt_el, vol, dmin)
+        else:
+            K.strain_increments(X, u, up, p.cells, p.cells_loc, p.dN, p.active, deps, dspin, strain, p._xe, p._du)
+            K.internal_forces(X, u, p.cells, p.dN, p.wq, stress, p.active, p.c_wave, p.dt_scale, fe, dt_el, vol,
+                              dmin, p._xe)
+        out.append((deps, dspin, strain, fe, dt_el, vol, dmin, stress))
+    for a, b in zip(out[0][:-1], out[1][:-1]):
+        assert np.allclose(a, b, rtol=1e-12, atol=1e-14 * np.abs(b).max())
+
+
 @pytest.mark.parametrize("cell_type", ["tetra", "hexahedron"])
 def test_constant_strain_patch(cell_type):
     """A linear displacement gives the same stress at every point and no force on interior nodes."""

@@ -377,3 +377,189 @@ def nodal_average(values, vol, active, ptr, ent, nn):
             for c in range(k):
                 out[i, c] /= w
     return out
+
+
+# ---------------------------------------------------------------------------------------------
+# Linear tetrahedra, specialised (the stem and roots): with the edges a = x1 − x0, b = x2 − x0,
+# c = x3 − x0 (columns of J for scikit-fem's reference tet), det J = a·(b×c) = 6V and
+#   ∇N_1 = (b×c)/det, ∇N_2 = (c×a)/det, ∇N_3 = (a×b)/det, ∇N_0 = −(∇N_1 + ∇N_2 + ∇N_3),
+# so ΔL = Σ_a Δu_a ⊗ ∇N_a and f_a = −V σ ∇N_a = −σ (cofactor_a)/6. Same equations as the generic
+# kernels above (checked against them and against scikit-fem's stiffness in the tests), fewer
+# operations and no gather buffers.
+
+
+@njit(cache=True, inline="always")
+def _cross(ax, ay, az, bx, by, bz):
+    return ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
+
+
+@njit(parallel=True, cache=True)
+def strain_increments_tet(X, u, u_prev, cells, cells_loc, active, deps, dspin, strain, need_strain, detmid):
+    """P1-tet version of :func:`strain_increments` (one point per element). ``detmid`` (n_el,) gets
+    det J at the midpoint configuration; elements with det ≤ 0 get zero increments."""
+    ne = cells.shape[0]
+    for e in prange(ne):
+        if not active[e]:
+            for k in range(6):
+                deps[e, k] = 0.0
+            for k in range(3):
+                dspin[e, k] = 0.0
+            continue
+        g0 = cells[e, 0]
+        g1 = cells[e, 1]
+        g2 = cells[e, 2]
+        g3 = cells[e, 3]
+        l0 = cells_loc[e, 0]
+        l1 = cells_loc[e, 1]
+        l2 = cells_loc[e, 2]
+        l3 = cells_loc[e, 3]
+        # midpoint positions relative to node 0, and relative displacement increments
+        m0x = X[g0, 0] + 0.5 * (u[g0, 0] + u_prev[l0, 0])
+        m0y = X[g0, 1] + 0.5 * (u[g0, 1] + u_prev[l0, 1])
+        m0z = X[g0, 2] + 0.5 * (u[g0, 2] + u_prev[l0, 2])
+        ax = X[g1, 0] + 0.5 * (u[g1, 0] + u_prev[l1, 0]) - m0x
+        ay = X[g1, 1] + 0.5 * (u[g1, 1] + u_prev[l1, 1]) - m0y
+        az = X[g1, 2] + 0.5 * (u[g1, 2] + u_prev[l1, 2]) - m0z
+        bx = X[g2, 0] + 0.5 * (u[g2, 0] + u_prev[l2, 0]) - m0x
+        by = X[g2, 1] + 0.5 * (u[g2, 1] + u_prev[l2, 1]) - m0y
+        bz = X[g2, 2] + 0.5 * (u[g2, 2] + u_prev[l2, 2]) - m0z
+        cx = X[g3, 0] + 0.5 * (u[g3, 0] + u_prev[l3, 0]) - m0x
+        cy = X[g3, 1] + 0.5 * (u[g3, 1] + u_prev[l3, 1]) - m0y
+        cz = X[g3, 2] + 0.5 * (u[g3, 2] + u_prev[l3, 2]) - m0z
+        n1x, n1y, n1z = _cross(bx, by, bz, cx, cy, cz)
+        n2x, n2y, n2z = _cross(cx, cy, cz, ax, ay, az)
+        n3x, n3y, n3z = _cross(ax, ay, az, bx, by, bz)
+        det = ax * n1x + ay * n1y + az * n1z
+        detmid[e] = det
+        if det <= 0.0:
+            for k in range(6):
+                deps[e, k] = 0.0
+            for k in range(3):
+                dspin[e, k] = 0.0
+            continue
+        inv = 1.0 / det
+        d0x = u[g0, 0] - u_prev[l0, 0]
+        d0y = u[g0, 1] - u_prev[l0, 1]
+        d0z = u[g0, 2] - u_prev[l0, 2]
+        d1x = u[g1, 0] - u_prev[l1, 0] - d0x
+        d1y = u[g1, 1] - u_prev[l1, 1] - d0y
+        d1z = u[g1, 2] - u_prev[l1, 2] - d0z
+        d2x = u[g2, 0] - u_prev[l2, 0] - d0x
+        d2y = u[g2, 1] - u_prev[l2, 1] - d0y
+        d2z = u[g2, 2] - u_prev[l2, 2] - d0z
+        d3x = u[g3, 0] - u_prev[l3, 0] - d0x
+        d3y = u[g3, 1] - u_prev[l3, 1] - d0y
+        d3z = u[g3, 2] - u_prev[l3, 2] - d0z
+        # ΔL_ij = Σ_{a=1..3} d_a,i ∇N_a,j
+        L00 = (d1x * n1x + d2x * n2x + d3x * n3x) * inv
+        L01 = (d1x * n1y + d2x * n2y + d3x * n3y) * inv
+        L02 = (d1x * n1z + d2x * n2z + d3x * n3z) * inv
+        L10 = (d1y * n1x + d2y * n2x + d3y * n3x) * inv
+        L11 = (d1y * n1y + d2y * n2y + d3y * n3y) * inv
+        L12 = (d1y * n1z + d2y * n2z + d3y * n3z) * inv
+        L20 = (d1z * n1x + d2z * n2x + d3z * n3x) * inv
+        L21 = (d1z * n1y + d2z * n2y + d3z * n3y) * inv
+        L22 = (d1z * n1z + d2z * n2z + d3z * n3z) * inv
+        e3 = 0.5 * (L01 + L10)
+        e4 = 0.5 * (L12 + L21)
+        e5 = 0.5 * (L20 + L02)
+        deps[e, 0] = L00
+        deps[e, 1] = L11
+        deps[e, 2] = L22
+        deps[e, 3] = e3
+        deps[e, 4] = e4
+        deps[e, 5] = e5
+        a_ = 0.5 * (L01 - L10)
+        b_ = 0.5 * (L12 - L21)
+        c_ = 0.5 * (L20 - L02)
+        dspin[e, 0] = a_
+        dspin[e, 1] = b_
+        dspin[e, 2] = c_
+        if need_strain:
+            sxx = strain[e, 0]
+            syy = strain[e, 1]
+            szz = strain[e, 2]
+            sxy = strain[e, 3]
+            syz = strain[e, 4]
+            szx = strain[e, 5]
+            strain[e, 0] = sxx + 2.0 * (a_ * sxy - c_ * szx) + L00
+            strain[e, 1] = syy + 2.0 * (-a_ * sxy + b_ * syz) + L11
+            strain[e, 2] = szz + 2.0 * (c_ * szx - b_ * syz) + L22
+            strain[e, 3] = sxy + (a_ * syy - c_ * syz) + (-a_ * sxx + b_ * szx) + e3
+            strain[e, 4] = syz + (-a_ * szx + b_ * szz) + (c_ * sxy - b_ * syy) + e4
+            strain[e, 5] = szx + (c_ * sxx - b_ * sxy) + (a_ * syz - c_ * szz) + e5
+
+
+@njit(parallel=True, cache=True)
+def internal_forces_tet(X, u, cells, stress, active, c_wave, dt_scale, fe, dt_el, vol, detmin):
+    """P1-tet version of :func:`internal_forces`: f_a = −σ n_a / 6 (n_a the cofactor vectors),
+    Δt_e = κ_tet (3V/A_max)/c · dt_scale, with the face areas from the same cross products."""
+    ne = cells.shape[0]
+    for e in prange(ne):
+        g0 = cells[e, 0]
+        g1 = cells[e, 1]
+        g2 = cells[e, 2]
+        g3 = cells[e, 3]
+        x0 = X[g0, 0] + u[g0, 0]
+        y0 = X[g0, 1] + u[g0, 1]
+        z0 = X[g0, 2] + u[g0, 2]
+        ax = X[g1, 0] + u[g1, 0] - x0
+        ay = X[g1, 1] + u[g1, 1] - y0
+        az = X[g1, 2] + u[g1, 2] - z0
+        bx = X[g2, 0] + u[g2, 0] - x0
+        by = X[g2, 1] + u[g2, 1] - y0
+        bz = X[g2, 2] + u[g2, 2] - z0
+        cx = X[g3, 0] + u[g3, 0] - x0
+        cy = X[g3, 1] + u[g3, 1] - y0
+        cz = X[g3, 2] + u[g3, 2] - z0
+        n1x, n1y, n1z = _cross(bx, by, bz, cx, cy, cz)
+        n2x, n2y, n2z = _cross(cx, cy, cz, ax, ay, az)
+        n3x, n3y, n3z = _cross(ax, ay, az, bx, by, bz)
+        det = ax * n1x + ay * n1y + az * n1z
+        vol[e] = det / 6.0
+        detmin[e] = det
+        if not active[e] or det <= 0.0:
+            for a in range(4):
+                for k in range(3):
+                    fe[e, a, k] = 0.0
+            dt_el[e] = np.inf
+            continue
+        sxx = stress[e, 0]
+        syy = stress[e, 1]
+        szz = stress[e, 2]
+        sxy = stress[e, 3]
+        syz = stress[e, 4]
+        szx = stress[e, 5]
+        s6 = 1.0 / 6.0
+        f1x = -(sxx * n1x + sxy * n1y + szx * n1z) * s6
+        f1y = -(sxy * n1x + syy * n1y + syz * n1z) * s6
+        f1z = -(szx * n1x + syz * n1y + szz * n1z) * s6
+        f2x = -(sxx * n2x + sxy * n2y + szx * n2z) * s6
+        f2y = -(sxy * n2x + syy * n2y + syz * n2z) * s6
+        f2z = -(szx * n2x + syz * n2y + szz * n2z) * s6
+        f3x = -(sxx * n3x + sxy * n3y + szx * n3z) * s6
+        f3y = -(sxy * n3x + syy * n3y + syz * n3z) * s6
+        f3z = -(szx * n3x + syz * n3y + szz * n3z) * s6
+        fe[e, 1, 0] = f1x
+        fe[e, 1, 1] = f1y
+        fe[e, 1, 2] = f1z
+        fe[e, 2, 0] = f2x
+        fe[e, 2, 1] = f2y
+        fe[e, 2, 2] = f2z
+        fe[e, 3, 0] = f3x
+        fe[e, 3, 1] = f3y
+        fe[e, 3, 2] = f3z
+        fe[e, 0, 0] = -(f1x + f2x + f3x)
+        fe[e, 0, 1] = -(f1y + f2y + f3y)
+        fe[e, 0, 2] = -(f1z + f2z + f3z)
+        # face areas: ½|n_a| for the three faces through node 0, ½|n1 + n2 + n3| for the opposite one
+        a1 = n1x * n1x + n1y * n1y + n1z * n1z
+        a2 = n2x * n2x + n2y * n2y + n2z * n2z
+        a3 = n3x * n3x + n3y * n3y + n3z * n3z
+        sx = n1x + n2x + n3x
+        sy = n1y + n2y + n3y
+        sz = n1z + n2z + n3z
+        a0 = sx * sx + sy * sy + sz * sz
+        amax2 = max(max(a0, a1), max(a2, a3))
+        # ℓ = 3V / A_max = (det/2) / (½ √amax2) = det / √amax2
+        dt_el[e] = KAPPA_TET * det / math.sqrt(amax2) / c_wave * dt_scale[e]

@@ -166,9 +166,13 @@ class FEMPart(ForceProvider):
         except materials.MaterialCardError as exc:
             raise ModelError(f"fem part {name!r}: {exc}") from None
         self.erosion_on = erosion.erosion_active(self.erosion_params)
+        ep = self.erosion_params
+        self.need_strain = bool(self.erosion_on and (np.isfinite(ep[erosion.P_MXEPS]) or np.isfinite(ep[erosion.P_MNEPS])
+                                                     or np.isfinite(ep[erosion.P_EFFEPS])))
 
         # --- reference element (scikit-fem), buffers
         self.ref = reference_element(cell_type)
+        self.is_tet = cell_type == "tetra"
         self.dN = self.ref.dNdxi
         self.wq = self.ref.weights
         ne = cells.shape[0]
@@ -235,13 +239,24 @@ class FEMPart(ForceProvider):
     def add_forces(self, state: State, f: np.ndarray) -> None:
         if not self._initialized:
             self.initialize(state)
-        kernels.strain_increments(self.X, state.u, self.u_prev, self.cells, self.cells_loc, self.dN,
-                                  self.active, self.deps, self.dspin, self.strain, self._xe, self._du)
+        tet = self.is_tet
+        if tet:
+            kernels.strain_increments_tet(self.X, state.u, self.u_prev, self.cells, self.cells_loc, self.active,
+                                          self.deps, self.dspin, self.strain, self.need_strain, self.detmid)
+        else:
+            kernels.strain_increments(self.X, state.u, self.u_prev, self.cells, self.cells_loc, self.dN,
+                                      self.active, self.deps, self.dspin, self.strain, self._xe, self._du)
         dt = self._dt_last if self._dt_last > 0.0 else (state.dt if state.dt > 0.0 else self._dt_crit)
         self.kernel(self.stress, self.hist, self.deps, self.dspin, dt, self.params, self.diag)
-        kernels.internal_forces(self.X, state.u, self.cells, self.dN, self.wq, self.stress, self.active,
-                                self.c_wave, self.dt_scale, self.fe, self.dt_el, self.vol, self.detmin, self._xe)
-        if kernels.min_active(self.detmin, self.active) <= 0.0:
+        if tet:
+            kernels.internal_forces_tet(self.X, state.u, self.cells, self.stress, self.active, self.c_wave,
+                                        self.dt_scale, self.fe, self.dt_el, self.vol, self.detmin)
+        else:
+            kernels.internal_forces(self.X, state.u, self.cells, self.dN, self.wq, self.stress, self.active,
+                                    self.c_wave, self.dt_scale, self.fe, self.dt_el, self.vol, self.detmin,
+                                    self._xe)
+        if kernels.min_active(self.detmin, self.active) <= 0.0 or (
+                tet and kernels.min_active(self.detmid, self.active) <= 0.0):
             self._inverted(state)
         kernels.gather_nodal(self.fe, self.csr_ptr, self.csr_ent, self.node_ids, f)
         kernels.copy_local(state.u, self.node_ids, self.u_prev)
@@ -249,7 +264,7 @@ class FEMPart(ForceProvider):
         self.steps += 1
 
     def _inverted(self, state: State) -> None:
-        bad = np.flatnonzero(self.active & ~(self.detmin > 0.0))
+        bad = np.flatnonzero(self.active & ~((self.detmin > 0.0) & (self.detmid > 0.0)))
         if self.options.on_inversion == "error":
             raise SimulationError(f"fem part {self.name!r}: {bad.size} element(s) inverted (det J ≤ 0), "
                                   f"cell ids {_ids(bad)}", step=state.step, entity=f"{self.name} element",

@@ -74,13 +74,22 @@ def linear_operator(part, v: np.ndarray) -> np.ndarray:
     xe = np.zeros_like(part._xe)
     du = np.zeros_like(part._du)
     active = np.ones(part.n_el, dtype=np.bool_)
-    kernels.strain_increments(part.X, np.ascontiguousarray(v, dtype=np.float64), u_prev, part.cells,
-                              part.cells_loc, part.dN, active, deps, dspin, strain, xe, du)
-    part.kernel(stress, hist, deps, dspin, 1.0, part.params, diag)
+    vv = np.ascontiguousarray(v, dtype=np.float64)
+    zero = np.zeros_like(part.X)
+    ne = part.n_el
     fe = np.zeros_like(part.fe)
-    kernels.internal_forces(part.X, np.zeros_like(part.X), part.cells, part.dN, part.wq, stress, active,
-                            part.c_wave, np.ones(part.n_el), fe, np.zeros(part.n_el), np.zeros(part.n_el),
-                            np.zeros(part.n_el), xe)
+    if part.is_tet:  # the same specialised kernels the part uses in its time loop
+        kernels.strain_increments_tet(part.X, vv, u_prev, part.cells, part.cells_loc, active, deps, dspin,
+                                      strain, False, np.zeros(ne))
+        part.kernel(stress, hist, deps, dspin, 1.0, part.params, diag)
+        kernels.internal_forces_tet(part.X, zero, part.cells, stress, active, part.c_wave, np.ones(ne), fe,
+                                    np.zeros(ne), np.zeros(ne), np.zeros(ne))
+    else:
+        kernels.strain_increments(part.X, vv, u_prev, part.cells, part.cells_loc, part.dN, active, deps, dspin,
+                                  strain, xe, du)
+        part.kernel(stress, hist, deps, dspin, 1.0, part.params, diag)
+        kernels.internal_forces(part.X, zero, part.cells, part.dN, part.wq, stress, active, part.c_wave,
+                                np.ones(ne), fe, np.zeros(ne), np.zeros(ne), np.zeros(ne), xe)
     f = np.zeros_like(part.X)
     kernels.gather_nodal(fe, part.csr_ptr, part.csr_ent, part.node_ids, f)
     return -0.5 * f
