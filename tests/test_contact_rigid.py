@@ -140,3 +140,41 @@ def test_verification_cases(case, tmp_path):
     rows = harness.run_case(case, out_dir=tmp_path, quick=True)
     bad = [(r.quantity, r.measured, r.reference, r.note) for r in rows if r.status != "passed"]
     assert not bad, bad
+
+
+def test_surface_nodes_and_group_from_model():
+    from spgfem.contact import group_from_model, surface_nodes
+    from spgfem.model import Model, box_mesh
+
+    X, cells, faces = box_mesh((1, 1, 1), (3, 3, 3), cell_type="tetra")
+    s = surface_nodes(cells, "tetra")
+    assert s.size == 4 ** 3 - 2 ** 3
+    Xh, ch, _ = box_mesh((1, 1, 1), (3, 3, 3))
+    assert surface_nodes(ch, "hexahedron").size == 56
+    m = Model.from_arrays(Xh, {"s": dict(kind="spg", cell_type="hexahedron", cells=ch,
+                                         material={"model": "elastic", "RO": 1000.0, "K": 2e6, "G": 1e6})})
+    g = group_from_model(m, "s", fs=0.3)
+    assert g.node_ids.size == 64 and g.bulk_modulus == 2e6
+    assert np.sum(g.volume) == pytest.approx(1.0)
+    with pytest.raises(UserError, match="not in the model"):
+        group_from_model(m, "nope")
+
+
+def test_tool_checkpoint_roundtrip():
+    """Restoring the tool's state dict (tangential springs, stiffness) reproduces the next force."""
+    def make():
+        st, sim, tool = _one_node_against_sphere(np.array([0.0998, 0.0, 0.0]), fs=0.5, omega=(0, 0, 10.0))
+        return st, sim, tool
+
+    st, sim, tool = make()
+    sim.run(n_steps=3)
+    saved = tool.state_dict()
+    u, v, t, step = st.u.copy(), st.v.copy(), st.t, st.step
+    sim.step()
+    f_ref = sim.f_k[1].copy()
+    st2, sim2, tool2 = make()
+    st2.u[:], st2.v[:], st2.t, st2.step = u, v, t, step
+    tool2.load_state_dict(saved)
+    sim2.dt_prev = sim.dt
+    sim2.step()
+    np.testing.assert_allclose(sim2.f_k[1], f_ref, rtol=1e-12)

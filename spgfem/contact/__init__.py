@@ -9,13 +9,14 @@
 * :mod:`spgfem.contact.sdf` — SDF grids: box, sphere, cylinder, plane, any closed triangle surface.
 """
 from .friction import friction_coefficient, penalty_friction
-from .rigid import ContactGroup, Motion, RigidTool, group_from_spg, rotation_matrix
+from .rigid import (ContactGroup, Motion, RigidTool, group_from_model, group_from_spg, rotation_matrix,
+                    surface_nodes)
 from .sdf import (SDFGrid, box_sdf, cylinder_sdf, plane_sdf, sdf_from_mesh_file, sdf_from_triangles,
                   sphere_sdf)
 
 __all__ = ["ContactGroup", "Motion", "RigidTool", "SDFGrid", "box_sdf", "cylinder_sdf",
-           "friction_coefficient", "group_from_spg", "penalty_friction", "plane_sdf", "rotation_matrix",
-           "sdf_from_mesh_file", "sdf_from_triangles", "sphere_sdf"]
+           "friction_coefficient", "group_from_model", "group_from_spg", "penalty_friction", "plane_sdf", "rotation_matrix",
+           "sdf_from_mesh_file", "sdf_from_triangles", "sphere_sdf", "surface_nodes"]
 from .particle import ParticleContact, ParticleGroup, spg_bonded_keys
 from .particle import group_from_spg as particle_group_from_spg
 

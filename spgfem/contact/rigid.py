@@ -92,6 +92,39 @@ def group_from_spg(part, name: str | None = None, **coefficients) -> ContactGrou
     return ContactGroup(name or part.name, part.node_ids, part.K_bulk, part.V_init, **coefficients)
 
 
+_FACES = {
+    "tetra": ((0, 1, 2), (0, 1, 3), (0, 2, 3), (1, 2, 3)),
+    "hexahedron": ((0, 1, 2, 3), (4, 5, 6, 7), (0, 1, 5, 4), (1, 2, 6, 5), (2, 3, 7, 6), (3, 0, 4, 7)),
+}
+
+
+def surface_nodes(cells: np.ndarray, cell_type: str) -> np.ndarray:
+    """Global ids of the nodes on the boundary of a solid mesh (faces used by one cell only)."""
+    if cell_type not in _FACES:
+        raise UserError(f"surface_nodes: cell type {cell_type!r} not one of {', '.join(_FACES)}")
+    cells = np.asarray(cells, np.int64)
+    faces = np.vstack([np.sort(cells[:, list(f)], axis=1) for f in _FACES[cell_type]])
+    uniq, counts = np.unique(faces, axis=0, return_counts=True)
+    return np.unique(uniq[counts == 1])
+
+
+def group_from_model(model, part: str, surface_only: bool | None = None, name: str | None = None,
+                     **coefficients) -> ContactGroup:
+    """Contact group of a part of a :class:`spgfem.model.Model`: K from the part's material card,
+    V_i = the nodal volume of the part (Σ V_e / n_e); all nodes of an SPG part, the surface nodes of
+    an FEM part (``surface_only`` overrides)."""
+    import materials
+
+    if part not in model.parts:
+        raise UserError(f"contact group: part {part!r} not in the model (parts: {sorted(model.parts)})")
+    p = model.parts[part]
+    surface = (p.kind == "fem") if surface_only is None else bool(surface_only)
+    ids = surface_nodes(p.cells, p.cell_type) if surface else p.node_ids
+    K = float(materials.get(p.material["model"]).bulk_modulus(p.material))
+    V = model.nodal_volume(part)[ids]
+    return ContactGroup(name or part, ids, K, V, **coefficients)
+
+
 def rotation_matrix(omega, t: float) -> np.ndarray:
     """R = exp(t [ω]×) by Rodrigues' formula (ω rad/s, t s)."""
     w = np.asarray(omega, float) * t
