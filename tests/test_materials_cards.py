@@ -124,3 +124,13 @@ def test_elastic_alias_moduli():
     assert m.bulk_modulus(c) == pytest.approx(2.0e6)
     assert m.shear_modulus(c) == pytest.approx(1.2e6)
     assert np.allclose(m.pack(c), [1000.0, 2.0e6, 1.2e6])
+
+
+def test_materials_imports_neither_spgfem_nor_geometry():
+    import subprocess
+    import sys
+
+    code = ("import sys, materials, materials.library, materials.point_driver, materials.erosion; "
+            "bad = [m for m in sys.modules if m.split('.')[0] in ('spgfem', 'geometry')]; "
+            "sys.exit(1 if bad else 0)")
+    assert subprocess.run([sys.executable, "-c", code]).returncode == 0
