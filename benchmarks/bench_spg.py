@@ -24,14 +24,14 @@ import numpy as np
 CARD = {"model": "elastic", "RO": 1800.0, "E": 1.0e7, "PR": 0.3}
 
 
-def make_part(n_target: int, seed: int = 7):
+def make_part(n_target: int, seed: int = 7, card: dict | None = None):
     from spgfem.spg import SPGOptions, SPGPart
     from spgfem.spg.particles import lattice_hex_mesh
 
     m = max(3, int(round(n_target ** (1.0 / 3.0))))
     X, cells = lattice_hex_mesh(m, m, m, 1.0, 1.0, 1.0, jitter=0.1, seed=seed)
     t0 = time.perf_counter()
-    part = SPGPart(X, np.arange(X.shape[0]), cells, "hexahedron", CARD,
+    part = SPGPart(X, np.arange(X.shape[0]), cells, "hexahedron", card or CARD,
                    SPGOptions(dilation=1.5, kernel_shape="cubic_box"), name="bench")
     return X, part, time.perf_counter() - t0
 
@@ -79,6 +79,11 @@ class ScipyStep:
         self.K, self.Gm = part.K_bulk, part.G_shear
         self.V0, self.W, self.ids = part.V0, part.W, part.node_ids
         self._sp = sp
+        self.elastic = part.model.name == "elastic"
+        if not self.elastic:  # other materials: the same numba kernel on Voigt arrays
+            self.sv = np.zeros((n, 6))
+            self.hist = np.zeros_like(part.hist)
+            self.diag = np.zeros_like(part.diag)
 
     def step(self, u_glob, f):
         u = u_glob[self.ids]
@@ -92,9 +97,17 @@ class ScipyStep:
         deps = 0.5 * (Ldt + Ldt.transpose(0, 2, 1))
         Om = 0.5 * (Ldt - Ldt.transpose(0, 2, 1))
         s = self.stress
-        s += np.einsum("nij,njk->nik", Om, s) - np.einsum("nij,njk->nik", s, Om)
-        tr = np.trace(deps, axis1=1, axis2=2)
-        s += (self.K - 2.0 * self.Gm / 3.0) * tr[:, None, None] * np.eye(3) + 2.0 * self.Gm * deps
+        if self.elastic:
+            s += np.einsum("nij,njk->nik", Om, s) - np.einsum("nij,njk->nik", s, Om)
+            tr = np.trace(deps, axis1=1, axis2=2)
+            s += (self.K - 2.0 * self.Gm / 3.0) * tr[:, None, None] * np.eye(3) + 2.0 * self.Gm * deps
+        else:
+            iv = ([0, 1, 2, 0, 1, 2], [0, 1, 2, 1, 2, 0])
+            dv = np.ascontiguousarray(deps[:, iv[0], iv[1]])
+            wv = np.ascontiguousarray(Om[:, [0, 1, 2], [1, 2, 0]])
+            self.part.kernel(self.sv, self.hist, dv, wv, 1.0, self.part.params, self.diag)
+            s[:, iv[0], iv[1]] = self.sv
+            s[:, iv[1], iv[0]] = self.sv
         J = np.linalg.det(F)
         P = (self.V0 * J)[:, None, None] * np.einsum("nij,nkj->nik", s, np.linalg.inv(F))
         g = sum(self.GT[k] @ P[:, :, k] for k in range(3))
@@ -128,10 +141,17 @@ def main(argv: list[str]) -> list[dict]:
     ap.add_argument("--scaling", default="25000,100000,400000", help="comma list of particle counts")
     ap.add_argument("--scaling-steps", type=int, default=50)
     ap.add_argument("--quick", action="store_true", help="20k particles, 20 steps, scaling 5k,10k,20k")
+    ap.add_argument("--material", default="elastic",
+                    help="'elastic' (default) or a card of materials.library, e.g. maize_inner_soil (fhwa_soil)")
     a = ap.parse_args(argv)
+    card = CARD
+    if a.material != "elastic":
+        from materials import library
+
+        card = library.load(a.material)
     if a.quick:
         a.particles, a.steps, a.scaling, a.scaling_steps = 20_000, 20, "5000,10000,20000", 10
-    X, part, t_build = make_part(a.particles)
+    X, part, t_build = make_part(a.particles, card=card)
     n = part.n
     t_nb, f_nb = time_numba(X, part, a.steps)
     t_sp, f_sp = time_scipy(X, part, a.steps)
@@ -141,7 +161,7 @@ def main(argv: list[str]) -> list[dict]:
         if ns == a.particles:
             scaling.append({"particles": n, "seconds_per_particle_step": t_nb / n})
             continue
-        Xs, ps, _ = make_part(ns)
+        Xs, ps, _ = make_part(ns, card=card)
         ts, _ = time_numba(Xs, ps, a.scaling_steps)
         scaling.append({"particles": ps.n, "seconds_per_particle_step": ts / ps.n})
         del Xs, ps
@@ -149,7 +169,7 @@ def main(argv: list[str]) -> list[dict]:
     mean_spps = float(np.mean(spps)) if spps else float("nan")
     return [{
         "benchmark": "spg_step",
-        "material": CARD["model"],
+        "material": card["model"] if a.material == "elastic" else f"{card['model']} ({a.material})",
         "particles": int(n),
         "neighbors_mean": float(part.ops.nnz / n),
         "steps": int(a.steps),

@@ -303,3 +303,33 @@ def test_updated_reference_matches_lagrangian_in_small_elastic_motion():
     # measured 3.4e-6 (η default, stabilisation force carried over resets) and 4.9e-6 (η = 0)
     for a, b in ((0, 1), (0, 2), (3, 4)):
         assert np.abs(out[a] - out[b]).max() < 1e-4 * np.abs(out[a]).max()
+
+
+def test_tet_mesh_part_reproduces_and_passes_linear_patch():
+    X, cells = block(6, 0.15, seed=12)
+    tets = hex_to_tets(cells)
+    part = SPGPart(X, np.arange(X.shape[0]), tets, "tetra", CARD, SPGOptions(integration="vci"))
+    S, Gx, Gy, Gz = part.matrices()
+    assert np.abs(S @ X - X).max() < 1e-12
+    for k, G in enumerate((Gx, Gy, Gz)):
+        assert np.abs(G @ X - np.eye(3)[k]).max() < 1e-10
+    # VCI: Σ_N V_N ∇̂Ψ_J(X_N) equals the boundary term Σ_b Ψ_J(X_b) A_b for every J
+    A = particles.boundary_area_vectors(X, tets, "tetra")
+    colA = S.T @ A
+    lhs = np.stack([G.T @ part.V0 for G in (Gx, Gy, Gz)], axis=1) + part.xi * (S.T @ part.V0)[:, None]
+    assert np.abs(lhs - colA).max() < 1e-12 * np.abs(colA).max()
+
+
+def test_locality_order_is_a_permutation_that_restores_bandwidth():
+    X, cells = block(8)
+    rnd = np.random.default_rng(1).permutation(X.shape[0])
+    inv = np.empty_like(rnd)
+    inv[rnd] = np.arange(X.shape[0])
+    cr = inv[cells]
+    perm = particles.locality_order(X.shape[0], cr)
+    assert np.array_equal(np.sort(perm), np.arange(X.shape[0]))
+    inv2 = np.empty_like(perm)
+    inv2[perm] = np.arange(X.shape[0])
+    co = inv2[cr]
+    bw = lambda c: int(np.max(c.max(axis=1) - c.min(axis=1)))  # noqa: E731
+    assert bw(co) < 0.4 * bw(cr)   # measured 169 vs 508 (lattice order: 73)

@@ -132,7 +132,6 @@ class SPGPart(ForceProvider):
         self._xcur = np.empty((n, 3))
         self._newly = np.zeros(self.ops.nnz, dtype=np.uint8)
         self.step = 0
-        self.return_tol = 1e-6 * self.C
 
     # ------------------------------------------------------------------------------ operators
     def _build_operators(self, check: bool) -> None:
@@ -339,7 +338,7 @@ class SPGPart(ForceProvider):
         return {
             f"{self.name}_broken_bond_fraction": float(1.0 - cnt.sum() / max(int(tot.sum()), 1)),
             f"{self.name}_free_particles": float(np.count_nonzero(self.free)),
-            f"{self.name}_plastic_return_failures": float(np.count_nonzero(~(self.diag[:, 2] <= self.return_tol))),
+            f"{self.name}_plastic_return_failures": float(materials.registry.count_unconverged(self.diag)),
         }
 
     def check_finite(self):

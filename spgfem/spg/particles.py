@@ -184,3 +184,24 @@ def lattice_hex_mesh(nx: int, ny: int, nz: int, lx: float, ly: float, lz: float,
                       nid(i, j, k + 1), nid(i + 1, j, k + 1), nid(i + 1, j + 1, k + 1), nid(i, j + 1, k + 1)],
                      axis=1).astype(np.int64)
     return X, cells
+
+
+def locality_order(n_nodes: int, cells: np.ndarray) -> np.ndarray:
+    """Node permutation (new → old) that makes the SPG gathers cache-friendly: reverse
+    Cuthill–McKee on the node graph of the cells (scipy.sparse.csgraph).
+
+    The step's cost depends strongly on the node order (measured, 1 thread, 10 % jittered block):
+    lattice order 0.70 / 0.82 µs per particle-step at 24k / 405k particles, Morton order 1.1 / 1.6,
+    random order 2.2 / 6.7; at 97k: lattice 0.38, random 1.35, random + this RCM 0.40 (RCM itself
+    0.9 s). Apply it to the GLOBAL node numbering before building the parts
+    (``X_new = X[perm]``, ``cells_new = inv[cells]`` with ``inv[perm] = arange``).
+    """
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import reverse_cuthill_mckee
+
+    cells = np.asarray(cells, dtype=np.int64)
+    k = cells.shape[1]
+    r = np.repeat(cells, k, axis=1).ravel()
+    c = np.tile(cells, (1, k)).ravel()
+    A = sp.csr_matrix((np.ones(r.size, dtype=np.int8), (r, c)), shape=(n_nodes, n_nodes))
+    return np.asarray(reverse_cuthill_mckee(A, symmetric_mode=True), dtype=np.int64)
