@@ -142,3 +142,44 @@ def test_validation():
         ParticleContact([ParticleGroup("a", [0], 1e-6, 1e6)], pair_coefficients={("a", "z"): {"fs": 0.3}})
     with pytest.raises(UserError, match="youngs_modulus"):
         ParticleContact([ParticleGroup("a", [0], 1e-6, -1.0)])
+
+
+def test_spg_block_resting_on_spg_block_carries_its_weight():
+    """An SPG block resting on another (fixed base) through particle contact, under gravity, after
+    dynamic relaxation (to E_kin/E_int ≤ 1e-14): the contact forces on the upper block balance its
+    weight, the lateral
+    contact force vanishes by symmetry, and the energy balance holds."""
+    from spgfem.boundaries import Gravity, column_damping, dynamic_relaxation
+    from spgfem.model import Model, box_mesh
+    from spgfem.providers import FixedComponents
+    from spgfem.spg import SPGPart
+
+    W, Hb, n = 0.06, 0.06, 3
+    h = W / n
+    Xa, ca, _ = box_mesh((W, W, Hb), (n, n, n))
+    r_face = 0.5 * (h ** 3 / 2) ** (1 / 3)  # particles inside a face carry half a cell volume
+    gap = 2 * r_face * (1 - 1e-4)
+    Xb, cb, _ = box_mesh((W, W, Hb), (n, n, n), origin=(0.0, 0.0, Hb + gap))
+    X = np.vstack([Xa, Xb])
+    nb = Xa.shape[0]
+    card = {"model": "elastic", "RO": 2000.0, "E": 1e6, "PR": 0.3}
+    m = Model.from_arrays(X, {"lower": dict(kind="spg", cell_type="hexahedron", cells=ca, material=card),
+                              "upper": dict(kind="spg", cell_type="hexahedron", cells=cb + nb, material=card)})
+    parts = [SPGPart(m.X, m.parts[k].node_ids, m.parts[k].cells, "hexahedron", m.parts[k].material, name=k)
+             for k in ("lower", "upper")]
+    pc = ParticleContact([particle_group_from_spg(p, m.n_nodes) for p in parts], stiffness_factor=0.1)
+    st = new_state(m.X)
+    base = np.flatnonzero(np.isclose(m.X[:, 2], 0.0))
+    sim = Simulation(st, parts + [pc, Gravity()], [FixedComponents(base)])
+    c = np.sqrt((parts[0].K_bulk + 4 * parts[0].G_shear / 3) / 2000.0)
+    rep = dynamic_relaxation(sim, column_damping(2 * Hb, c), ratio=1e-14, max_steps=20000)
+    assert rep.converged
+    sim.step()  # one undamped step from rest: the contact force of the settled state
+    up = parts[1].node_ids
+    fc = sim.f_k[2][up].sum(axis=0)
+    weight = st.mass[up].sum() * 9.80665
+    # the residual imbalance scales with √(E_kin/E_int) of the relaxation: 3.2e-4 at a ratio of 1e-8
+    assert fc[2] == pytest.approx(weight, rel=1e-5)
+    assert abs(fc[0]) < 1e-9 * weight and abs(fc[1]) < 1e-9 * weight
+    assert pc.history()["contact_pairs"] == (n - 1) ** 2
+    assert sim.energies.balance_error() < 1e-9
