@@ -120,3 +120,38 @@ def test_verification_case(case, tmp_path):
     rows = run_case(case, out_dir=tmp_path, quick=True)
     assert rows and all(r.status == "passed" for r in rows), [(r.quantity, r.measured, r.reference, r.note)
                                                               for r in rows]
+
+
+def test_fem_and_spg_parts_write_vtu_and_history(tmp_path):
+    """End to end through the lead's outputs: eroded flag in the VTU cells, eroded count in the CSV."""
+    import meshio
+
+    from spgfem.fem import FEMPart
+    from spgfem.integrator import Simulation, new_state
+    from spgfem.output import RunOutput, read_history
+    from spgfem.providers import FixedComponents, PrescribedVelocity
+    from spgfem.spg import SPGOptions, SPGPart
+
+    X, cl, cr = split_block((4, 2, 2))
+    root = dict(model="isotropic_plastic", RO=264.98, G=223.85e6, SIGY=14.3e6, ETAN=0.65e6, BULK=485e6,
+                erosion={"MXEPS": 2e-4})
+    model = Model.from_arrays(X, {"soil": dict(kind="spg", cell_type="tetra", cells=cl, material=SOIL),
+                                  "root": dict(kind="fem", cell_type="tetra", cells=cr, material=root)})
+    check_interfaces(model)
+    spg = SPGPart(model.X, model.parts["soil"].node_ids, cl, "tetra", model.parts["soil"].material, SPGOptions(),
+                  name="soil")
+    fem = FEMPart(model.X, model.parts["root"], name="root")
+    st = new_state(model.X)
+    left = np.flatnonzero(np.isclose(X[:, 0], 0.0))
+    right = np.flatnonzero(np.isclose(X[:, 0], 1.0))
+    sim = Simulation(st, [spg, fem], [FixedComponents(left), PrescribedVelocity(right, (10.0, None, None))])
+    out = RunOutput(tmp_path, model, [spg, fem])
+    sim.run(n_steps=60, callback=out.write_step, callback_every=20)
+    out.finish(sim)
+    assert fem.n_eroded > 0
+    h = read_history(tmp_path / "history.csv")
+    assert h["root.eroded_elements"][-1] == fem.n_eroded
+    last = sorted(tmp_path.glob("*.vtu"))[-1]
+    mesh = meshio.read(last)
+    eroded = np.concatenate([np.asarray(a).ravel() for a in mesh.cell_data["eroded"]])
+    assert eroded.sum() == fem.n_eroded
