@@ -120,22 +120,42 @@ def yield_function(sig, sphi, cphi, c, A, e):
 
 
 @njit(cache=True, inline="always")
-def gradient(xx, yy, zz, xy, yz, zx, sphi, A, e, j2tiny):
-    """∂F/∂σ (tensor components, Voigt order) at σ; returns 6 components and R."""
-    i1, j2, j3, sx, sy, sz = invariants(xx, yy, zz, xy, yz, zx)
+def surface(i1, j2, j3, sphi, cphi, c, A, e):
+    """F of eq. (4) with the Lode quantities the gradient reuses: (F, R, K, K′, θ, cos3θ)."""
+    if j2 > 0.0:
+        c3 = 1.5 * SQ3 * j3 / (j2 * math.sqrt(j2))
+        if c3 > 1.0:
+            c3 = 1.0
+        elif c3 < -1.0:
+            c3 = -1.0
+        th = math.acos(c3) / 3.0
+        K, dK = k_theta(th, e)
+    else:
+        c3 = 0.0
+        th = PI3 / 2.0
+        K = 1.0
+        dK = 0.0
+    R = math.sqrt(j2 * K * K + A * A * sphi * sphi)
+    return i1 / 3.0 * sphi + R - c * cphi, R, K, dK, th, c3
+
+
+@njit(cache=True, inline="always")
+def gradient_inv(sx, sy, sz, xy, yz, zx, j2, j3, th, c3, K, dK, R, sphi, A, e, j2tiny):
+    """∂F/∂σ (tensor components, Voigt order) from the deviator s and the Lode quantities of
+    :func:`surface` — the gradient formula of the module docstring, θ clamped to [δ, π/3 − δ],
+    θ terms dropped when J₂ ≈ 0."""
     a3 = sphi / 3.0
     if j2 <= j2tiny:
-        R = math.sqrt(j2 + A * A * sphi * sphi)
-        cs = 0.5 / R if R > 0.0 else 0.0
-        return a3 + cs * sx, a3 + cs * sy, a3 + cs * sz, cs * xy, cs * yz, cs * zx, R
-    th = lode_theta(j2, j3)
-    if th < THETA_DELTA:
-        th = THETA_DELTA
-    elif th > PI3 - THETA_DELTA:
-        th = PI3 - THETA_DELTA
-    K, dK = k_theta(th, e)
-    R = math.sqrt(j2 * K * K + A * A * sphi * sphi)
-    s3 = math.sin(3.0 * th)
+        R0 = math.sqrt(j2 + A * A * sphi * sphi)
+        cs = 0.5 / R0 if R0 > 0.0 else 0.0
+        return a3 + cs * sx, a3 + cs * sy, a3 + cs * sz, cs * xy, cs * yz, cs * zx
+    if th < THETA_DELTA or th > PI3 - THETA_DELTA:
+        th = THETA_DELTA if th < THETA_DELTA else PI3 - THETA_DELTA
+        K, dK = k_theta(th, e)
+        R = math.sqrt(j2 * K * K + A * A * sphi * sphi)
+        s3 = math.sin(3.0 * th)
+    else:
+        s3 = math.sqrt(1.0 - c3 * c3)  # sin 3θ ≥ 0 for 3θ ∈ [0, π]
     sj2 = math.sqrt(j2)
     cs = K * K / (2.0 * R) + 0.75 * SQ3 * K * dK * j3 / (R * s3 * j2 * sj2)
     ct = -0.5 * SQ3 * K * dK / (R * s3 * sj2)
@@ -147,7 +167,7 @@ def gradient(xx, yy, zz, xy, yz, zx, sphi, A, e, j2tiny):
     tyz = xy * zx + sy * yz + yz * sz
     tzx = sx * zx + xy * yz + zx * sz
     return (a3 + cs * sx + ct * txx, a3 + cs * sy + ct * tyy, a3 + cs * sz + ct * tzz,
-            cs * xy + ct * txy, cs * yz + ct * tyz, cs * zx + ct * tzx, R)
+            cs * xy + ct * txy, cs * yz + ct * tyz, cs * zx + ct * tzx)
 
 
 @njit(cache=True, inline="always")
@@ -217,7 +237,7 @@ def fhwa_kernel(stress, hist, deps, dspin, dt, params, diag):
         sphi = math.sin(phi)
         cphi = math.cos(phi)
         i1, j2, j3, sx, sy, sz = invariants(txx, tyy, tzz, txy, tyz, tzx)
-        F, R = yield_value(i1, j2, j3, sphi, cphi, c, A, e)
+        F, R, Kt, dKt, th, c3 = surface(i1, j2, j3, sphi, cphi, c, A, e)
         scale = c + abs(i1 / 3.0) * sphi + 1e-30
         if F <= RETURN_TOL * scale:
             stress[i, 0] = txx
@@ -236,7 +256,8 @@ def fhwa_kernel(stress, hist, deps, dspin, dt, params, diag):
         converged = False
         apex = j2 <= j2tiny
         while not apex and it < intrmx:
-            nxx, nyy, nzz, nxy, nyz, nzx, R = gradient(xx, yy, zz, xy, yz, zx, sphi, A, e, j2tiny)
+            nxx, nyy, nzz, nxy, nyz, nzx = gradient_inv(sx, sy, sz, xy, yz, zx, j2, j3, th, c3, Kt, dKt, R,
+                                                         sphi, A, e, j2tiny)
             trn = nxx + nyy + nzz
             m = trn / 3.0
             dxx = nxx - m
@@ -271,7 +292,7 @@ def fhwa_kernel(stress, hist, deps, dspin, dt, params, diag):
             dl = F / (nCn + H)
             ltr = lam * trn * dl
             g2 = 2.0 * G * dl
-            _i1o, _j2o, _j3o, ox, oy, oz = invariants(xx, yy, zz, xy, yz, zx)
+            ox, oy, oz = sx, sy, sz
             xx -= ltr + g2 * nxx
             yy -= ltr + g2 * nyy
             zz -= ltr + g2 * nzz
@@ -292,7 +313,7 @@ def fhwa_kernel(stress, hist, deps, dspin, dt, params, diag):
             if j2 <= j2tiny or sdot <= 0.0:
                 apex = True
                 break
-            F, R = yield_value(i1, j2, j3, sphi, cphi, c, A, e)
+            F, R, Kt, dKt, th, c3 = surface(i1, j2, j3, sphi, cphi, c, A, e)
             scale = c + abs(i1 / 3.0) * sphi + 1e-30
             if F <= RETURN_TOL * scale:
                 converged = True
@@ -461,10 +482,13 @@ FHWA_SOIL = register(
 
 @njit(cache=True)
 def yield_gradient(sig, sphi, A, e):
-    """∂F/∂σ at a Voigt stress ``sig`` as a (6,) array (tensor components; B1, tests)."""
-    i1, j2, j3, _a, _b, _c = invariants(sig[0], sig[1], sig[2], sig[3], sig[4], sig[5])
+    """∂F/∂σ at a Voigt stress ``sig`` as a (6,) array (tensor components; B1, tests), computed by
+    the kernel's own path (:func:`surface` + :func:`gradient_inv`)."""
+    i1, j2, j3, sx, sy, sz = invariants(sig[0], sig[1], sig[2], sig[3], sig[4], sig[5])
     scale = abs(i1) + math.sqrt(max(j2, 0.0)) + 1e-30
-    g = gradient(sig[0], sig[1], sig[2], sig[3], sig[4], sig[5], sphi, A, e, 1e-24 * scale * scale)
+    _F, R, K, dK, th, c3 = surface(i1, j2, j3, sphi, math.sqrt(1.0 - sphi * sphi), 0.0, A, e)
+    g = gradient_inv(sx, sy, sz, sig[3], sig[4], sig[5], j2, j3, th, c3, K, dK, R, sphi, A, e,
+                     1e-24 * scale * scale)
     out = np.empty(6)
     for k in range(6):
         out[k] = g[k]
