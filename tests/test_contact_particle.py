@@ -183,3 +183,26 @@ def test_spg_block_resting_on_spg_block_carries_its_weight():
     assert abs(fc[0]) < 1e-9 * weight and abs(fc[1]) < 1e-9 * weight
     assert pc.history()["contact_pairs"] == (n - 1) ** 2
     assert sim.energies.balance_error() < 1e-9
+
+
+def test_pair_friction_coefficients_and_sliding_force():
+    """Overlapping pair with a fast tangential relative velocity: the tangential force is on the cone,
+    μ f_n, opposite to the slip, with the coefficients of that pair of groups; equal and opposite."""
+    r = 0.005
+    V = (2 * r) ** 3
+    X = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0095], [0.1, 0.0, 0.0], [0.1, 0.0, 0.0095]])
+    groups = [ParticleGroup("a", [0], V, 1e6), ParticleGroup("b", [1], V, 1e6),
+              ParticleGroup("c", [2], V, 1e6), ParticleGroup("d", [3], V, 1e6)]
+    pc = ParticleContact(groups, fs=0.1, pair_coefficients={("b", "a"): {"fs": 0.4}})
+    st = _state(X, 0.01)
+    st.dt = 1e-4
+    st.v[1, 0] = 20.0  # b slides over a in +x (k Δt v_t > μ f_n: beyond the elastic predictor)
+    st.v[3, 0] = 20.0  # d slides over c in +x
+    pc.initialize(st)
+    f = np.zeros((4, 3))
+    pc.add_forces(st, f)
+    k = 0.05 * 1e6 * 2 * r
+    fn = k * (2 * r - 0.0095)
+    np.testing.assert_allclose(f[1], [-0.4 * fn, 0, fn], rtol=1e-12)
+    np.testing.assert_allclose(f[0], -f[1], rtol=1e-12)
+    np.testing.assert_allclose(f[3], [-0.1 * fn, 0, fn], rtol=1e-12)  # the default coefficient
