@@ -8,7 +8,7 @@ from verification import harness
 
 @pytest.mark.slow
 @pytest.mark.parametrize("case", ["A1_reproducing", "A2_patch", "A3_spurious_modes", "A4_pwave",
-                                  "A5_cantilever", "A6_stable_dt"])
+                                  "A5_cantilever", "A5_cantilever_update_interval", "A6_stable_dt"])
 def test_spg_case_passes(case, tmp_path):
     rows = harness.run_case(case, out_dir=tmp_path, quick=True)
     assert rows
