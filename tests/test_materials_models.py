@@ -213,3 +213,24 @@ def test_erosion_model_limits_folded_in():
     assert list(flags) == [10, 2, 0]
     with pytest.raises(materials.MaterialCardError, match="FAIL needs an effective plastic strain"):
         erosion_params(dict(model="elastic", RO=1.0, K=1.0, G=1.0, erosion={"FAIL": 0.1}))
+
+
+def test_mc_tension_cutoff_corners_and_tresca():
+    base = dict(model="mohr_coulomb", RO=1.0, GMOD=1e6, RNU=0.3, PHI=math.radians(30), CVAL=1e4)
+    deps = np.zeros((10, 6))
+    deps[:, :3] = 1e-3
+    r = pd.strain_path(dict(base, TCUT=2e3), deps)  # hydrostatic tension: cut-off apex σ = TCUT·1
+    assert np.allclose(r.stress[-1, :3], 2e3, rtol=1e-12) and np.allclose(r.stress[-1, 3:], 0)
+    r = pd.uniaxial(dict(base, TCUT=0.0), np.linspace(0, 0.01, 11)[1:])
+    assert abs(r.stress[-1, 2]) < 1e-6
+    deps = np.zeros((10, 6))
+    deps[:, 0] = deps[:, 1] = 2e-3  # biaxial tension with axial compression: cut-off edge + MC plane
+    deps[:, 2] = -4e-3
+    r = pd.strain_path(dict(base, TCUT=2e3), deps)
+    s = np.sort(r.stress[-1, :3])[::-1]
+    sp = math.sin(math.radians(30))
+    assert s[0] == pytest.approx(2e3) and s[1] == pytest.approx(2e3)
+    assert (s[0] - s[2]) + (s[0] + s[2]) * sp - 2e4 * math.cos(math.radians(30)) == pytest.approx(0, abs=1e-6)
+    tresca = dict(base, PHI=0.0)
+    assert pd.unconfined(tresca, 0.05, 50).peak_q == pytest.approx(2e4, rel=1e-10)
+    assert math.isinf(materials.get("mohr_coulomb").validate(tresca)["TCUT"])
