@@ -111,7 +111,9 @@ def run(ctx):
         fig, ax = plt.subplots(figsize=(5, 3.5))
         for r, lab in ((a, "SFS = 1"), (b, "SFS = 100")):
             cv = r["curve"]
-            ax.plot(cv[:, 0] * 1e3, cv[:, 1], label=f"spgfem, {lab}")
+            line, = ax.plot(cv[:, 0] * 1e3, cv[:, 1], lw=1, label=f"spgfem, {lab} (loading: damped, dynamic)")
+            ax.plot([(GAP0 + DELTA) * 1e3], [r["F"]], "o", color=line.get_color(),
+                    label=f"static, {lab}: {r['F']:.3g} N (ref. {r['F_ref_series'] if lab.endswith('100') else r['F_ref_mean']:.3g} N)")
         dd = np.linspace(GAP0, GAP0 + DELTA, 2)
         ax.plot(dd * 1e3, a["M"] * W * W * (dd - GAP0) / H, "k--", label="rigid punch M·A·δ/H")
         ax.set_xlabel("tool travel (mm)")
