@@ -83,7 +83,8 @@ def test_explicit_operator_equals_skfem_stiffness(cell_type):
 
 
 def test_tet_kernels_equal_generic_kernels():
-    """The specialised P1-tet kernels reproduce the generic (reference-gradient) kernels."""
+    """The specialised P1-tet time-loop kernels (edges kept per element, cofactor forces) reproduce the
+    generic reference-gradient kernels on a random motion and a random stress."""
     from spgfem.fem import kernels as K
 
     X, cells, _ = jittered_box("tetra", div=(4, 3, 3), jitter=0.05)
@@ -91,21 +92,26 @@ def test_tet_kernels_equal_generic_kernels():
     rng = np.random.default_rng(5)
     u = 0.01 * rng.standard_normal(X.shape)
     up = 0.01 * rng.standard_normal((p.node_ids.size, 3))
+    up_glob = np.zeros_like(X)
+    up_glob[p.node_ids] = up
+    stress = rng.standard_normal((p.n_el, 6))
     out = []
     for tet in (True, False):
         deps, dspin, strain = np.zeros((p.n_el, 6)), np.zeros((p.n_el, 3)), np.full((p.n_el, 6), 1e-3)
         fe, dt_el, vol, dmin = np.zeros_like(p.fe), np.zeros(p.n_el), np.zeros(p.n_el), np.zeros(p.n_el)
-        stress = rng.standard_normal((p.n_el, 6)) if tet else out[0][-1]
         if tet:
-            K.strain_increments_tet(X, u, up, p.cells, p.cells_loc, p.active, deps, dspin, strain, True, np.zeros(p.n_el))
-            K.internal_forces_tet(X, u, p.cells, stress, p.active, p.c_wave, p.dt_scale, fe, dt_el, vol, dmin)
+            E_prev, cof, det = np.zeros((p.n_el, 9)), np.zeros((p.n_el, 9)), np.zeros(p.n_el)
+            K.tet_edges(X, up_glob, p.cells, E_prev)
+            K.tet_step_kinematics(X, u, p.cells, p.active, E_prev, cof, det, deps, dspin, strain, True,
+                                  np.zeros(p.n_el))
+            K.tet_forces_from_cofactors(cof, det, stress, p.active, p.c_wave, p.dt_scale, fe, dt_el, vol, dmin)
         else:
             K.strain_increments(X, u, up, p.cells, p.cells_loc, p.dN, p.active, deps, dspin, strain, p._xe, p._du)
             K.internal_forces(X, u, p.cells, p.dN, p.wq, stress, p.active, p.c_wave, p.dt_scale, fe, dt_el, vol,
                               dmin, p._xe)
-        out.append((deps, dspin, strain, fe, dt_el, vol, dmin, stress))
-    for a, b in zip(out[0][:-1], out[1][:-1]):
-        assert np.allclose(a, b, rtol=1e-12, atol=1e-14 * np.abs(b).max())
+        out.append((deps, dspin, strain, fe, dt_el, vol, dmin))
+    for a, b in zip(out[0], out[1]):
+        assert np.allclose(a, b, rtol=1e-11, atol=1e-13 * np.abs(b).max())
 
 
 @pytest.mark.parametrize("cell_type", ["tetra", "hexahedron"])

@@ -393,43 +393,88 @@ def _cross(ax, ay, az, bx, by, bz):
     return ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
 
 
+# ---------------------------------------------------------------------------------------------
+# P1 tets, time-loop form: ONE gather of the element's nodes per step. The part keeps the element
+# edges at the previous configuration, E_prev = (a, b, c)_{n−1}; with the current edges E_n:
+#   midpoint edges  E_mid = ½(E_{n−1} + E_n)           (x_{n−½} relative to node 0)
+#   relative increments d_a = Δu_a − Δu_0 = E_n,a − E_{n−1},a
+# so ΔL = Σ_{a=1..3} d_a ⊗ ∇N_a(E_mid) exactly as in strain_increments_tet, and the cofactors of
+# E_n (needed for the force after the material update) are stored instead of re-gathered.
+
+
 @njit(parallel=True, cache=True)
-def strain_increments_tet(X, u, u_prev, cells, cells_loc, active, deps, dspin, strain, need_strain, detmid):
-    """P1-tet version of :func:`strain_increments` (one point per element). ``detmid`` (n_el,) gets
-    det J at the midpoint configuration; elements with det ≤ 0 get zero increments."""
+def tet_step_kinematics(X, u, cells, active, E_prev, cof, det_cur, deps, dspin, strain, need_strain, detmid):
+    """Strain/spin increments from E_prev → E_n; stores cofactors and det J at x_n; E_prev ← E_n."""
     ne = cells.shape[0]
     for e in prange(ne):
+        g0 = cells[e, 0]
+        g1 = cells[e, 1]
+        g2 = cells[e, 2]
+        g3 = cells[e, 3]
+        x0 = X[g0, 0] + u[g0, 0]
+        y0 = X[g0, 1] + u[g0, 1]
+        z0 = X[g0, 2] + u[g0, 2]
+        ax = X[g1, 0] + u[g1, 0] - x0
+        ay = X[g1, 1] + u[g1, 1] - y0
+        az = X[g1, 2] + u[g1, 2] - z0
+        bx = X[g2, 0] + u[g2, 0] - x0
+        by = X[g2, 1] + u[g2, 1] - y0
+        bz = X[g2, 2] + u[g2, 2] - z0
+        cx = X[g3, 0] + u[g3, 0] - x0
+        cy = X[g3, 1] + u[g3, 1] - y0
+        cz = X[g3, 2] + u[g3, 2] - z0
+        # current cofactors and det (for the force after the material update)
+        n1x, n1y, n1z = _cross(bx, by, bz, cx, cy, cz)
+        n2x, n2y, n2z = _cross(cx, cy, cz, ax, ay, az)
+        n3x, n3y, n3z = _cross(ax, ay, az, bx, by, bz)
+        cof[e, 0] = n1x
+        cof[e, 1] = n1y
+        cof[e, 2] = n1z
+        cof[e, 3] = n2x
+        cof[e, 4] = n2y
+        cof[e, 5] = n2z
+        cof[e, 6] = n3x
+        cof[e, 7] = n3y
+        cof[e, 8] = n3z
+        det_cur[e] = ax * n1x + ay * n1y + az * n1z
+        # increments and midpoint edges
+        d1x = ax - E_prev[e, 0]
+        d1y = ay - E_prev[e, 1]
+        d1z = az - E_prev[e, 2]
+        d2x = bx - E_prev[e, 3]
+        d2y = by - E_prev[e, 4]
+        d2z = bz - E_prev[e, 5]
+        d3x = cx - E_prev[e, 6]
+        d3y = cy - E_prev[e, 7]
+        d3z = cz - E_prev[e, 8]
+        max_ = ax - 0.5 * d1x
+        may = ay - 0.5 * d1y
+        maz = az - 0.5 * d1z
+        mbx = bx - 0.5 * d2x
+        mby = by - 0.5 * d2y
+        mbz = bz - 0.5 * d2z
+        mcx = cx - 0.5 * d3x
+        mcy = cy - 0.5 * d3y
+        mcz = cz - 0.5 * d3z
+        E_prev[e, 0] = ax
+        E_prev[e, 1] = ay
+        E_prev[e, 2] = az
+        E_prev[e, 3] = bx
+        E_prev[e, 4] = by
+        E_prev[e, 5] = bz
+        E_prev[e, 6] = cx
+        E_prev[e, 7] = cy
+        E_prev[e, 8] = cz
         if not active[e]:
             for k in range(6):
                 deps[e, k] = 0.0
             for k in range(3):
                 dspin[e, k] = 0.0
             continue
-        g0 = cells[e, 0]
-        g1 = cells[e, 1]
-        g2 = cells[e, 2]
-        g3 = cells[e, 3]
-        l0 = cells_loc[e, 0]
-        l1 = cells_loc[e, 1]
-        l2 = cells_loc[e, 2]
-        l3 = cells_loc[e, 3]
-        # midpoint positions relative to node 0, and relative displacement increments
-        m0x = X[g0, 0] + 0.5 * (u[g0, 0] + u_prev[l0, 0])
-        m0y = X[g0, 1] + 0.5 * (u[g0, 1] + u_prev[l0, 1])
-        m0z = X[g0, 2] + 0.5 * (u[g0, 2] + u_prev[l0, 2])
-        ax = X[g1, 0] + 0.5 * (u[g1, 0] + u_prev[l1, 0]) - m0x
-        ay = X[g1, 1] + 0.5 * (u[g1, 1] + u_prev[l1, 1]) - m0y
-        az = X[g1, 2] + 0.5 * (u[g1, 2] + u_prev[l1, 2]) - m0z
-        bx = X[g2, 0] + 0.5 * (u[g2, 0] + u_prev[l2, 0]) - m0x
-        by = X[g2, 1] + 0.5 * (u[g2, 1] + u_prev[l2, 1]) - m0y
-        bz = X[g2, 2] + 0.5 * (u[g2, 2] + u_prev[l2, 2]) - m0z
-        cx = X[g3, 0] + 0.5 * (u[g3, 0] + u_prev[l3, 0]) - m0x
-        cy = X[g3, 1] + 0.5 * (u[g3, 1] + u_prev[l3, 1]) - m0y
-        cz = X[g3, 2] + 0.5 * (u[g3, 2] + u_prev[l3, 2]) - m0z
-        n1x, n1y, n1z = _cross(bx, by, bz, cx, cy, cz)
-        n2x, n2y, n2z = _cross(cx, cy, cz, ax, ay, az)
-        n3x, n3y, n3z = _cross(ax, ay, az, bx, by, bz)
-        det = ax * n1x + ay * n1y + az * n1z
+        m1x, m1y, m1z = _cross(mbx, mby, mbz, mcx, mcy, mcz)
+        m2x, m2y, m2z = _cross(mcx, mcy, mcz, max_, may, maz)
+        m3x, m3y, m3z = _cross(max_, may, maz, mbx, mby, mbz)
+        det = max_ * m1x + may * m1y + maz * m1z
         detmid[e] = det
         if det <= 0.0:
             for k in range(6):
@@ -438,28 +483,15 @@ def strain_increments_tet(X, u, u_prev, cells, cells_loc, active, deps, dspin, s
                 dspin[e, k] = 0.0
             continue
         inv = 1.0 / det
-        d0x = u[g0, 0] - u_prev[l0, 0]
-        d0y = u[g0, 1] - u_prev[l0, 1]
-        d0z = u[g0, 2] - u_prev[l0, 2]
-        d1x = u[g1, 0] - u_prev[l1, 0] - d0x
-        d1y = u[g1, 1] - u_prev[l1, 1] - d0y
-        d1z = u[g1, 2] - u_prev[l1, 2] - d0z
-        d2x = u[g2, 0] - u_prev[l2, 0] - d0x
-        d2y = u[g2, 1] - u_prev[l2, 1] - d0y
-        d2z = u[g2, 2] - u_prev[l2, 2] - d0z
-        d3x = u[g3, 0] - u_prev[l3, 0] - d0x
-        d3y = u[g3, 1] - u_prev[l3, 1] - d0y
-        d3z = u[g3, 2] - u_prev[l3, 2] - d0z
-        # ΔL_ij = Σ_{a=1..3} d_a,i ∇N_a,j
-        L00 = (d1x * n1x + d2x * n2x + d3x * n3x) * inv
-        L01 = (d1x * n1y + d2x * n2y + d3x * n3y) * inv
-        L02 = (d1x * n1z + d2x * n2z + d3x * n3z) * inv
-        L10 = (d1y * n1x + d2y * n2x + d3y * n3x) * inv
-        L11 = (d1y * n1y + d2y * n2y + d3y * n3y) * inv
-        L12 = (d1y * n1z + d2y * n2z + d3y * n3z) * inv
-        L20 = (d1z * n1x + d2z * n2x + d3z * n3x) * inv
-        L21 = (d1z * n1y + d2z * n2y + d3z * n3y) * inv
-        L22 = (d1z * n1z + d2z * n2z + d3z * n3z) * inv
+        L00 = (d1x * m1x + d2x * m2x + d3x * m3x) * inv
+        L01 = (d1x * m1y + d2x * m2y + d3x * m3y) * inv
+        L02 = (d1x * m1z + d2x * m2z + d3x * m3z) * inv
+        L10 = (d1y * m1x + d2y * m2x + d3y * m3x) * inv
+        L11 = (d1y * m1y + d2y * m2y + d3y * m3y) * inv
+        L12 = (d1y * m1z + d2y * m2z + d3y * m3z) * inv
+        L20 = (d1z * m1x + d2z * m2x + d3z * m3x) * inv
+        L21 = (d1z * m1y + d2z * m2y + d3z * m3y) * inv
+        L22 = (d1z * m1z + d2z * m2z + d3z * m3z) * inv
         e3 = 0.5 * (L01 + L10)
         e4 = 0.5 * (L12 + L21)
         e5 = 0.5 * (L20 + L02)
@@ -491,32 +523,24 @@ def strain_increments_tet(X, u, u_prev, cells, cells_loc, active, deps, dspin, s
 
 
 @njit(parallel=True, cache=True)
-def internal_forces_tet(X, u, cells, stress, active, c_wave, dt_scale, fe, dt_el, vol, detmin):
-    """P1-tet version of :func:`internal_forces`: f_a = −σ n_a / 6 (n_a the cofactor vectors),
-    Δt_e = κ_tet (3V/A_max)/c · dt_scale, with the face areas from the same cross products."""
-    ne = cells.shape[0]
-    for e in prange(ne):
+def tet_edges(X, u, cells, E):
+    """E[e] = (x1 − x0, x2 − x0, x3 − x0) at x = X + u (initialisation of E_prev)."""
+    for e in prange(cells.shape[0]):
         g0 = cells[e, 0]
-        g1 = cells[e, 1]
-        g2 = cells[e, 2]
-        g3 = cells[e, 3]
-        x0 = X[g0, 0] + u[g0, 0]
-        y0 = X[g0, 1] + u[g0, 1]
-        z0 = X[g0, 2] + u[g0, 2]
-        ax = X[g1, 0] + u[g1, 0] - x0
-        ay = X[g1, 1] + u[g1, 1] - y0
-        az = X[g1, 2] + u[g1, 2] - z0
-        bx = X[g2, 0] + u[g2, 0] - x0
-        by = X[g2, 1] + u[g2, 1] - y0
-        bz = X[g2, 2] + u[g2, 2] - z0
-        cx = X[g3, 0] + u[g3, 0] - x0
-        cy = X[g3, 1] + u[g3, 1] - y0
-        cz = X[g3, 2] + u[g3, 2] - z0
-        n1x, n1y, n1z = _cross(bx, by, bz, cx, cy, cz)
-        n2x, n2y, n2z = _cross(cx, cy, cz, ax, ay, az)
-        n3x, n3y, n3z = _cross(ax, ay, az, bx, by, bz)
-        det = ax * n1x + ay * n1y + az * n1z
-        vol[e] = det / 6.0
+        for a in range(3):
+            g = cells[e, a + 1]
+            for k in range(3):
+                E[e, 3 * a + k] = X[g, k] + u[g, k] - X[g0, k] - u[g0, k]
+
+
+@njit(parallel=True, cache=True)
+def tet_forces_from_cofactors(cof, det_cur, stress, active, c_wave, dt_scale, fe, dt_el, vol, detmin):
+    """f_a = −σ n_a/6 (a = 1..3), f_0 = −Σ; Δt_e = κ_tet det/|n|_max / c · dt_scale (no gather)."""
+    ne = cof.shape[0]
+    s6 = 1.0 / 6.0
+    for e in prange(ne):
+        det = det_cur[e]
+        vol[e] = det * s6
         detmin[e] = det
         if not active[e] or det <= 0.0:
             for a in range(4):
@@ -530,36 +554,55 @@ def internal_forces_tet(X, u, cells, stress, active, c_wave, dt_scale, fe, dt_el
         sxy = stress[e, 3]
         syz = stress[e, 4]
         szx = stress[e, 5]
-        s6 = 1.0 / 6.0
-        f1x = -(sxx * n1x + sxy * n1y + szx * n1z) * s6
-        f1y = -(sxy * n1x + syy * n1y + syz * n1z) * s6
-        f1z = -(szx * n1x + syz * n1y + szz * n1z) * s6
-        f2x = -(sxx * n2x + sxy * n2y + szx * n2z) * s6
-        f2y = -(sxy * n2x + syy * n2y + syz * n2z) * s6
-        f2z = -(szx * n2x + syz * n2y + szz * n2z) * s6
-        f3x = -(sxx * n3x + sxy * n3y + szx * n3z) * s6
-        f3y = -(sxy * n3x + syy * n3y + syz * n3z) * s6
-        f3z = -(szx * n3x + syz * n3y + szz * n3z) * s6
-        fe[e, 1, 0] = f1x
-        fe[e, 1, 1] = f1y
-        fe[e, 1, 2] = f1z
-        fe[e, 2, 0] = f2x
-        fe[e, 2, 1] = f2y
-        fe[e, 2, 2] = f2z
-        fe[e, 3, 0] = f3x
-        fe[e, 3, 1] = f3y
-        fe[e, 3, 2] = f3z
-        fe[e, 0, 0] = -(f1x + f2x + f3x)
-        fe[e, 0, 1] = -(f1y + f2y + f3y)
-        fe[e, 0, 2] = -(f1z + f2z + f3z)
-        # face areas: ½|n_a| for the three faces through node 0, ½|n1 + n2 + n3| for the opposite one
-        a1 = n1x * n1x + n1y * n1y + n1z * n1z
-        a2 = n2x * n2x + n2y * n2y + n2z * n2z
-        a3 = n3x * n3x + n3y * n3y + n3z * n3z
-        sx = n1x + n2x + n3x
-        sy = n1y + n2y + n3y
-        sz = n1z + n2z + n3z
+        f0x = 0.0
+        f0y = 0.0
+        f0z = 0.0
+        amax2 = 0.0
+        sx = 0.0
+        sy = 0.0
+        sz = 0.0
+        for a in range(3):
+            nx = cof[e, 3 * a]
+            ny = cof[e, 3 * a + 1]
+            nz = cof[e, 3 * a + 2]
+            fx = -(sxx * nx + sxy * ny + szx * nz) * s6
+            fy = -(sxy * nx + syy * ny + syz * nz) * s6
+            fz = -(szx * nx + syz * ny + szz * nz) * s6
+            fe[e, a + 1, 0] = fx
+            fe[e, a + 1, 1] = fy
+            fe[e, a + 1, 2] = fz
+            f0x -= fx
+            f0y -= fy
+            f0z -= fz
+            sx += nx
+            sy += ny
+            sz += nz
+            a2 = nx * nx + ny * ny + nz * nz
+            if a2 > amax2:
+                amax2 = a2
+        fe[e, 0, 0] = f0x
+        fe[e, 0, 1] = f0y
+        fe[e, 0, 2] = f0z
         a0 = sx * sx + sy * sy + sz * sz
-        amax2 = max(max(a0, a1), max(a2, a3))
-        # ℓ = 3V / A_max = (det/2) / (½ √amax2) = det / √amax2
+        if a0 > amax2:
+            amax2 = a0
         dt_el[e] = KAPPA_TET * det / math.sqrt(amax2) / c_wave * dt_scale[e]
+
+
+@njit(parallel=True, cache=True)
+def gather_nodal_flat(fe_flat, ptr, ent, node_ids, f):
+    """As :func:`gather_nodal` with fe viewed as (n_el·n_nodes, 3): no index arithmetic per entry."""
+    n = node_ids.shape[0]
+    for i in prange(n):
+        s0 = 0.0
+        s1 = 0.0
+        s2 = 0.0
+        for k in range(ptr[i], ptr[i + 1]):
+            j = ent[k]
+            s0 += fe_flat[j, 0]
+            s1 += fe_flat[j, 1]
+            s2 += fe_flat[j, 2]
+        g = node_ids[i]
+        f[g, 0] += s0
+        f[g, 1] += s1
+        f[g, 2] += s2

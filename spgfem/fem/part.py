@@ -190,13 +190,17 @@ class FEMPart(ForceProvider):
         self.active = np.ones(ne, dtype=np.bool_)
         self.eroded_reason = np.zeros(ne, dtype=np.int64)
         self.fe = np.zeros((ne, nn, 3))
+        self._fe_flat = self.fe.reshape(ne * nn, 3)
         self.dt_el = np.zeros(ne)
         self.dt_scale = np.ones(ne)
         self.dt_pt = np.zeros(npt)
         self.vol = np.zeros(ne)
         self.detmin = np.zeros(ne)
         self.detmid = np.ones(ne)
-        self.u_prev = np.zeros((nloc, 3))
+        self.u_prev = np.zeros((nloc, 3))          # generic path (hexahedra): u_{n−1} per local node
+        self.E_prev = np.zeros((ne if cell_type == "tetra" else 0, 9))  # tets: edges at x_{n−1}
+        self.cof = np.zeros_like(self.E_prev)
+        self.det_cur = np.zeros(self.E_prev.shape[0])
         self._xe = np.zeros((ne, nn, 3))
         self._du = np.zeros((ne, nn, 3))
         self._initialized = False
@@ -230,7 +234,11 @@ class FEMPart(ForceProvider):
         mass[self.node_ids] += self.mass_loc
 
     def initialize(self, state: State) -> None:
-        kernels.copy_local(state.u, self.node_ids, self.u_prev)
+        """The state's current displacement is the stress-free start of this part's kinematics."""
+        if self.is_tet:
+            kernels.tet_edges(self.X, state.u, self.cells, self.E_prev)
+        else:
+            kernels.copy_local(state.u, self.node_ids, self.u_prev)
         self._initialized = True
 
     def stable_dt(self, state: State | None = None) -> float:
@@ -240,26 +248,27 @@ class FEMPart(ForceProvider):
         if not self._initialized:
             self.initialize(state)
         tet = self.is_tet
-        if tet:
-            kernels.strain_increments_tet(self.X, state.u, self.u_prev, self.cells, self.cells_loc, self.active,
-                                          self.deps, self.dspin, self.strain, self.need_strain, self.detmid)
+        dt = self._dt_last if self._dt_last > 0.0 else (state.dt if state.dt > 0.0 else self._dt_crit)
+        if tet:  # one gather per step: edges at x_{n-1} kept per element (kernels.tet_step_kinematics)
+            kernels.tet_step_kinematics(self.X, state.u, self.cells, self.active, self.E_prev, self.cof,
+                                        self.det_cur, self.deps, self.dspin, self.strain, self.need_strain,
+                                        self.detmid)
+            self.kernel(self.stress, self.hist, self.deps, self.dspin, dt, self.params, self.diag)
+            kernels.tet_forces_from_cofactors(self.cof, self.det_cur, self.stress, self.active, self.c_wave,
+                                              self.dt_scale, self.fe, self.dt_el, self.vol, self.detmin)
         else:
             kernels.strain_increments(self.X, state.u, self.u_prev, self.cells, self.cells_loc, self.dN,
                                       self.active, self.deps, self.dspin, self.strain, self._xe, self._du)
-        dt = self._dt_last if self._dt_last > 0.0 else (state.dt if state.dt > 0.0 else self._dt_crit)
-        self.kernel(self.stress, self.hist, self.deps, self.dspin, dt, self.params, self.diag)
-        if tet:
-            kernels.internal_forces_tet(self.X, state.u, self.cells, self.stress, self.active, self.c_wave,
-                                        self.dt_scale, self.fe, self.dt_el, self.vol, self.detmin)
-        else:
+            self.kernel(self.stress, self.hist, self.deps, self.dspin, dt, self.params, self.diag)
             kernels.internal_forces(self.X, state.u, self.cells, self.dN, self.wq, self.stress, self.active,
                                     self.c_wave, self.dt_scale, self.fe, self.dt_el, self.vol, self.detmin,
                                     self._xe)
         if kernels.min_active(self.detmin, self.active) <= 0.0 or (
                 tet and kernels.min_active(self.detmid, self.active) <= 0.0):
             self._inverted(state)
-        kernels.gather_nodal(self.fe, self.csr_ptr, self.csr_ent, self.node_ids, f)
-        kernels.copy_local(state.u, self.node_ids, self.u_prev)
+        kernels.gather_nodal_flat(self._fe_flat, self.csr_ptr, self.csr_ent, self.node_ids, f)
+        if not tet:
+            kernels.copy_local(state.u, self.node_ids, self.u_prev)
         self._dt_crit = float(kernels.min_value(self.dt_el))
         self.steps += 1
 
@@ -356,11 +365,11 @@ class FEMPart(ForceProvider):
     def state_dict(self):
         return {"stress": self.stress.copy(), "hist": self.hist.copy(), "strain": self.strain.copy(),
                 "active": self.active.copy(), "eroded_reason": self.eroded_reason.copy(),
-                "pt_flags": self.pt_flags.copy(), "u_prev": self.u_prev.copy(),
+                "pt_flags": self.pt_flags.copy(), "u_prev": self.u_prev.copy(), "E_prev": self.E_prev.copy(),
                 "scalars": np.array([float(self._initialized), self._dt_last, self._dt_crit, float(self.steps)])}
 
     def load_state_dict(self, data):
-        for key in ("stress", "hist", "strain", "u_prev"):
+        for key in ("stress", "hist", "strain", "u_prev", "E_prev"):
             arr = np.asarray(data[key], dtype=np.float64)
             if arr.shape != getattr(self, key).shape:
                 raise UserError(f"fem part {self.name!r}: checkpoint {key} has shape {arr.shape}, "

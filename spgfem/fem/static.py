@@ -79,11 +79,17 @@ def linear_operator(part, v: np.ndarray) -> np.ndarray:
     ne = part.n_el
     fe = np.zeros_like(part.fe)
     if part.is_tet:  # the same specialised kernels the part uses in its time loop
-        kernels.strain_increments_tet(part.X, vv, u_prev, part.cells, part.cells_loc, active, deps, dspin,
-                                      strain, False, np.zeros(ne))
+        E_prev = np.zeros((ne, 9))
+        kernels.tet_edges(part.X, -vv, part.cells, E_prev)
+        cof, det = np.zeros((ne, 9)), np.zeros(ne)
+        kernels.tet_step_kinematics(part.X, vv, part.cells, active, E_prev, cof, det, deps, dspin, strain, False,
+                                    np.zeros(ne))
         part.kernel(stress, hist, deps, dspin, 1.0, part.params, diag)
-        kernels.internal_forces_tet(part.X, zero, part.cells, stress, active, part.c_wave, np.ones(ne), fe,
-                                    np.zeros(ne), np.zeros(ne), np.zeros(ne))
+        kernels.tet_edges(part.X, zero, part.cells, E_prev)   # cofactors at x = X
+        kernels.tet_step_kinematics(part.X, zero, part.cells, np.zeros(ne, dtype=np.bool_), E_prev, cof, det,
+                                    np.zeros((ne, 6)), np.zeros((ne, 3)), strain, False, np.zeros(ne))
+        kernels.tet_forces_from_cofactors(cof, det, stress, active, part.c_wave, np.ones(ne), fe, np.zeros(ne),
+                                          np.zeros(ne), np.zeros(ne))
     else:
         kernels.strain_increments(part.X, vv, u_prev, part.cells, part.cells_loc, part.dN, active, deps, dspin,
                                   strain, xe, du)
