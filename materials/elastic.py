@@ -48,6 +48,27 @@ def jaumann_rotate(s, i, w):
     s[i, 5] = szx + os_zx + os_xz
 
 
+@njit(cache=True, inline="always")
+def jaumann_rotate_cols(s, i, j0, w):
+    """As :func:`jaumann_rotate` for the symmetric tensor stored in columns j0 … j0+5 of row i
+    (e.g. a back stress kept in the history array)."""
+    a = w[i, 0]
+    b = w[i, 1]
+    c = w[i, 2]
+    sxx = s[i, j0]
+    syy = s[i, j0 + 1]
+    szz = s[i, j0 + 2]
+    sxy = s[i, j0 + 3]
+    syz = s[i, j0 + 4]
+    szx = s[i, j0 + 5]
+    s[i, j0] = sxx + 2.0 * (a * sxy - c * szx)
+    s[i, j0 + 1] = syy + 2.0 * (-a * sxy + b * syz)
+    s[i, j0 + 2] = szz + 2.0 * (c * szx - b * syz)
+    s[i, j0 + 3] = sxy + (a * syy - c * syz) + (-a * sxx + b * szx)
+    s[i, j0 + 4] = syz + (-a * szx + b * szz) + (c * sxy - b * syy)
+    s[i, j0 + 5] = szx + (c * sxx - b * sxy) + (a * syz - c * szz)
+
+
 @njit(parallel=True, cache=True)
 def elastic_kernel(stress, hist, deps, dspin, dt, params, diag):
     """params = [RO, K, G]."""

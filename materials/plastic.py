@@ -9,6 +9,7 @@ plastic_kinematic — stem (MATERIALS.md §3)
         σ_y = β_r (SIGY + BETA·E_p·ε̄p),  β_r = 1 + (ε̇/SRC)^{1/SRP}  (rate factor, ε̇ = √(2/3 ė:ė),
                                                                     ė = dev(Δε)/dt)
         α̇ = (1 − BETA)(2/3) E_p ε̇p                                 (back stress, deviatoric)
+    Stress and back stress are both rotated with the Jaumann rate before the update.
     Radial return on ξ* = s* − α (ξ̄* = √(3/2 ξ*:ξ*)), exact for linear mixed hardening at the
     step's rate factor:
         Δε̄p = (ξ̄* − β_r(SIGY + BETA E_p ε̄p_n)) / (3G + (1 − BETA)E_p + β_r BETA E_p)
@@ -33,7 +34,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .elastic import jaumann_rotate
+from .elastic import jaumann_rotate, jaumann_rotate_cols
 from .registry import MaterialCardError, MaterialModel, check_fields, register
 
 INF = float("inf")
@@ -93,6 +94,7 @@ def plastic_kinematic_kernel(stress, hist, deps, dspin, dt, params, diag):
     rate_on = src > 0.0 and srp > 0.0 and dt > 0.0
     for i in prange(stress.shape[0]):
         jaumann_rotate(stress, i, dspin)
+        jaumann_rotate_cols(hist, i, 1, dspin)  # the back stress is objective too
         tr = deps[i, 0] + deps[i, 1] + deps[i, 2]
         e3 = tr / 3.0
         ex = deps[i, 0] - e3

@@ -234,3 +234,28 @@ def test_mc_tension_cutoff_corners_and_tresca():
     tresca = dict(base, PHI=0.0)
     assert pd.unconfined(tresca, 0.05, 50).peak_q == pytest.approx(2e4, rel=1e-10)
     assert math.isinf(materials.get("mohr_coulomb").validate(tresca)["TCUT"])
+
+
+def test_back_stress_rotates_with_spin():
+    """Kinematic hardening: after a 90° spin about z the back stress α_xx has moved to α_yy."""
+    from materials.elastic import jaumann_rotate, jaumann_rotate_cols
+
+    card = dict(library.load("maize_stem"), ETAN=28e6, BETA=0.0)
+    n = 8000  # explicit Jaumann steps: the amplitude error is O(n·Δθ²) = 3e-4 here
+    deps = np.zeros((n + 10, 6))
+    spin = np.zeros((n + 10, 3))
+    deps[:10, 0] = 1e-2  # plastic stretch along x (uniaxial strain, enough to yield)
+    deps[:10, 1] = deps[:10, 2] = -5e-3
+    spin[10:, 0] = 0.5 * math.pi / n
+    r = pd.strain_path(card, deps, dspin=spin)
+    a0 = r.hist[10, 1:7]
+    a1 = r.hist[-1, 1:7]
+    assert abs(a0[0]) > 1e5
+    assert a1[1] == pytest.approx(a0[0], rel=2e-3) and a1[0] == pytest.approx(a0[1], rel=2e-3)
+    # the column variant equals the stress rotation
+    x = np.random.default_rng(1).normal(size=(1, 7))
+    w = np.array([[0.01, -0.02, 0.03]])
+    y = x[:, 1:].copy()
+    jaumann_rotate(y, 0, w)
+    jaumann_rotate_cols(x, 0, 1, w)
+    assert np.allclose(x[:, 1:], y, rtol=0, atol=1e-15)
