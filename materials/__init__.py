@@ -17,6 +17,8 @@ from . import plastic  # noqa: F401
 from . import rigid  # noqa: F401
 from . import fhwa  # noqa: F401
 from . import erosion  # noqa: F401
+from . import library  # noqa: F401  (published cards)
+from . import point_driver  # noqa: F401  (material-point driver)
 
 __all__ = ["MaterialCardError", "MaterialModel", "N_DIAG", "count_unconverged", "get", "load_card", "names",
            "plastic_fraction", "register"]
