@@ -178,3 +178,22 @@ def test_tool_checkpoint_roundtrip():
     sim2.dt_prev = sim.dt
     sim2.step()
     np.testing.assert_allclose(sim2.f_k[1], f_ref, rtol=1e-12)
+
+
+def test_pass_through_guard():
+    """A node driven deeper than 90 % of a thin slab's half thickness stops the run."""
+    from spgfem.errors import SimulationError
+
+    sdf = box_sdf((-0.1, -0.1, -0.0025), (0.1, 0.1, 0.0025), 0.0005)  # 5 mm thick plate
+    X = np.array([[0.0, 0.0, 0.01]])
+    st = new_state(X)
+    tool = RigidTool(sdf, [ContactGroup("n", [0], 1e6, 1e-9)], center=(0, 0, 0))
+    assert tool.depth == pytest.approx(0.0025)
+    sim = Simulation(st, [PointMasses([1.0]), tool], dt=1e-3, allow_unstable_dt=True)
+    st.u[0] = [0.0, 0.0, -0.0096]  # 2.1 mm below the top face: allowed
+    sim.step()
+    st.u[0] = [0.0, 0.0, -0.0099]  # 2.4 mm deep > 0.9 * 2.5 mm (still above the mid-plane)
+    with pytest.raises(SimulationError, match="pass through"):
+        sim.step()
+    with pytest.raises(UserError, match="max_depth_fraction"):
+        RigidTool(sdf, [ContactGroup("n", [0], 1e6, 1e-9)], max_depth_fraction=2.0)

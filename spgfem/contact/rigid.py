@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, prange
 
-from spgfem.errors import UserError
+from spgfem.errors import SimulationError, UserError
 from spgfem.providers import ForceProvider, State
 
 from .friction import penalty_friction
@@ -261,12 +261,18 @@ class RigidTool(ForceProvider):
     center : reference point p₀ (m) of the moment and of the rotation; default the grid centre.
     slsfac, sofscl, soft : LS-DYNA SLSFAC (0.1), SOFSCL (0.1), SOFT (1 = max of both terms, 0 = bulk
     modulus term only).
+    max_depth_fraction : pass-through guard — the run stops with :class:`SimulationError` when a node
+    penetrates deeper than this fraction of the tool's inner depth D = −min φ (half the thickness of a
+    thin blade): beyond D the nearest surface is the far face and the penalty would push the node
+    THROUGH the tool. Checked every step, so it catches a node that moves less than
+    (1 − max_depth_fraction)·D per step; None disables the guard.
     """
 
     energy_kind = "contact"
 
     def __init__(self, sdf: SDFGrid, groups, velocity=(0.0, 0.0, 0.0), angular_velocity=None,
-                 center=None, slsfac: float = 0.1, sofscl: float = 0.1, soft: int = 1, name: str = "tool"):
+                 center=None, slsfac: float = 0.1, sofscl: float = 0.1, soft: int = 1, name: str = "tool",
+                 max_depth_fraction: float | None = 0.9):
         if not isinstance(sdf, SDFGrid):
             raise UserError(f"tool {name!r}: sdf must be an SDFGrid, got {type(sdf).__name__}")
         if isinstance(groups, ContactGroup):
@@ -288,6 +294,11 @@ class RigidTool(ForceProvider):
         self.p0 = (0.5 * (sdf.origin + sdf.upper) if center is None
                    else np.asarray(center, float).reshape(3)).copy()
         self.slsfac, self.sofscl, self.soft = float(slsfac), float(sofscl), int(soft)
+        if max_depth_fraction is not None and not (0.0 < max_depth_fraction <= 1.0):
+            raise UserError(f"tool {name!r}: max_depth_fraction = {max_depth_fraction!r} is outside the allowed "
+                            "range (0, 1] (or None)")
+        self.depth = float(-sdf.values.min())
+        self.depth_limit = np.inf if max_depth_fraction is None else max_depth_fraction * self.depth
         parts = [g.validated() for g in groups]
         self.group_names = [g.name for g in groups]
         self.ids = np.ascontiguousarray(np.concatenate([p[0] for p in parts]))
@@ -373,6 +384,14 @@ class RigidTool(ForceProvider):
                             self.dc, dt, self.ft, self.fc, self.gap, self.diss, self._nb)
         scatter_reaction(self.ids, state.X, state.u, c, self.fc, f, self.reaction)
         self.friction_work += float(self.diss.sum())
+        gmin = float(self.gap.min())
+        if -gmin > self.depth_limit:
+            j = int(np.argmin(self.gap))
+            raise SimulationError(f"tool {self.name!r}: a node penetrated {-gmin:.4g} m, beyond "
+                                  f"{self.depth_limit / self.depth:.0%} of the tool's inner depth {self.depth:.4g} m "
+                                  "(it would pass through the tool); raise SFS/SOFSCL, refine the time step "
+                                  "or lower the tool speed", step=state.step, entity="node",
+                                  index=int(self.ids[j]), quantity="penetration")
 
     # -------------------------------------------------------------- outputs
     def contact_mask(self) -> np.ndarray:
