@@ -11,10 +11,12 @@ by the initial kinetic energy is the reflected energy fraction.
 Reference: the brief's acceptance bound, reflected energy < 10 % (an exact LK boundary absorbs a
 normally incident plane wave completely in the continuum). Control row: the same bar with free
 ends keeps its energy (the row checks that the measurement can fail: retained ≥ 0.9).
-Measured: 5.4 % left at 40 cells (quick), 2.0 % at 80 cells, 0.38 % at 40 cells with w = 0.4 m —
+Measured (P): 5.4 % left at 40 cells (quick), 2.0 % at 80 cells, 0.38 % at 40 cells with w = 0.4 m —
 what stays is the dispersed high-frequency tail of the discrete pulse, still in transit at 0.9 L/c
-(at 1.5 L/c: 2.9 % and 0.54 %), so the LK boundary itself reflects less.
-Energy accounting: the absorbed energy booked as "boundary" must match the lost bar energy
+(at 1.5 L/c: 2.9 % and 0.54 %), so the LK boundary itself reflects less. S wave: 3.4 % (40 cells),
+0.19 % (80 cells).
+The same with a shear pulse (v_x bump, y and z fixed everywhere: a 1-D S wave at c_s) checks the
+tangential ρc_s dashpots. Energy accounting: the absorbed energy booked as "boundary" must match the lost bar energy
 (integrator balance error).
 """
 from __future__ import annotations
@@ -31,7 +33,9 @@ E, NU, RHO = 1.0e6, 0.3, 1000.0
 A_SIDE, L = 0.05, 1.0
 
 
-def bar_run(absorbing=True, n_cells=40, width=0.2, v0=1e-3, t_factor=0.9):
+def bar_run(absorbing=True, n_cells=40, width=0.2, v0=1e-3, t_factor=0.9, wave="P"):
+    """P wave: axial velocity bump, lateral faces on rollers. S wave: velocity bump in x, y and z of
+    every node fixed (a 1-D shear wave u_x(z, t), speed c_s), absorbed by the tangential dashpots."""
     from spgfem.boundaries import NonReflecting
     from spgfem.integrator import Simulation, new_state
     from spgfem.model import Model, box_mesh
@@ -51,13 +55,19 @@ def bar_run(absorbing=True, n_cells=40, width=0.2, v0=1e-3, t_factor=0.9):
             ct, conn = m.face_sets[f]
             provs.append(NonReflecting.from_card(m.X, ct, conn, p.material, inside_point=centre, name=f"nrb_{f}"))
     ns = m.node_sets
-    cons = [FixedComponents(np.union1d(ns["xmin"], ns["xmax"]), (0,)),
-            FixedComponents(np.union1d(ns["ymin"], ns["ymax"]), (1,))]
+    if wave == "P":
+        cons = [FixedComponents(np.union1d(ns["xmin"], ns["xmax"]), (0,)),
+                FixedComponents(np.union1d(ns["ymin"], ns["ymax"]), (1,))]
+        comp = 2
+        cp = np.sqrt((spg.K_bulk + 4 * spg.G_shear / 3) / RHO)
+    else:
+        cons = [FixedComponents(np.arange(m.n_nodes), (1, 2))]
+        comp = 0
+        cp = np.sqrt(spg.G_shear / RHO)
     st = new_state(m.X)
     xi = (m.X[:, 2] - 0.5 * L) / width
-    st.v[:, 2] = np.where(np.abs(xi) < 0.5, v0 * np.cos(np.pi * xi) ** 2, 0.0)
+    st.v[:, comp] = np.where(np.abs(xi) < 0.5, v0 * np.cos(np.pi * xi) ** 2, 0.0)
     sim = Simulation(st, provs, cons)
-    cp = np.sqrt((spg.K_bulk + 4 * spg.G_shear / 3) / RHO)
     e0 = sim.energies.kinetic
     sim.run(end_time=t_factor * L / cp)
     E_ = sim.energies
@@ -71,9 +81,12 @@ def run(ctx):
     n = 40 if ctx.quick else 80
     a = bar_run(True, n_cells=n)
     b = bar_run(False, n_cells=n)
+    c = bar_run(True, n_cells=n, wave="S")
     return [
         harness.compare(case, "reflected energy fraction, LK ends", a["fraction"], 0.10, 0.0, mode="le",
                         source=SOURCE, note=f"absorbed {a['absorbed']:.4f} of E0, {a['steps']} steps"),
+        harness.compare(case, "reflected energy fraction, S wave, LK ends", c["fraction"], 0.10, 0.0, mode="le",
+                        source=SOURCE, note=f"absorbed {c['absorbed']:.4f} of E0 by the ρc_s dashpots"),
         harness.compare(case, "retained energy fraction, free ends (control)", b["fraction"], 0.9, 0.0,
                         mode="ge", source="energy conservation"),
         harness.compare(case, "energy balance error with LK ends", a["balance"], 0.0, 1e-9, relative=False,
