@@ -99,11 +99,16 @@ def test_reaction_moment_about_center():
 
 
 def test_rotating_tool_drags_node_by_friction():
-    """A node resting on a spinning sphere (ω about z) is dragged along the surface velocity ω × r."""
-    st, sim, tool = _one_node_against_sphere(np.array([0.0998, 0.0, 0.0]), fs=0.5, omega=(0, 0, 10.0))
+    """A node on a sphere spinning about z (ω × r along +y at (R, 0, 0)) slides on the cone: the
+    friction force is μ f_n along the surface velocity, and the tool's reaction moment about its
+    centre is −R μ f_n about z."""
+    st, sim, tool = _one_node_against_sphere(np.array([0.0998, 0.0, 0.0]), fs=0.5, omega=(0, 0, 1000.0))
     sim.step()
     f = sim.f_k[1][0]
-    assert f[1] > 0 and abs(f[2]) < 1e-12  # the surface moves in +y at (R, 0, 0)
+    fn = tool.k[0] * 2e-4
+    np.testing.assert_allclose(f, [fn, 0.5 * fn, 0.0], rtol=1e-6, atol=1e-12)
+    assert tool.history()["moment_z"] == pytest.approx(-0.0998 * 0.5 * fn, rel=1e-6)
+    assert tool.energies()["friction_dissipation"] > 0
 
 
 def test_motion_table_integrates_exactly():
