@@ -1,6 +1,30 @@
 """Smoothed Particle Galerkin soil core (SPG.md): particles from a mesh, linked-cell neighbour
 search, RK shape functions (S, G as CSR), direct nodal integration with the displacement-smoothing
-stabilisation, VCI, Lagrangian/updated reference, bond failure, and the SPG force provider."""
+stabilisation, VCI, Lagrangian/updated reference, bond failure, and the SPG force provider.
+
+Where each equation of SPG.md lives
+-----------------------------------
+=====================================================  =============================================
+SPG.md                                                 code
+=====================================================  =============================================
+§1 V_I = Σ V_e/n_e, m_I = ρV_I, h_{I,k}, a = DX·h       :func:`particles.nodal_volumes_and_spacing`,
+                                                       :func:`operators.support_sizes`
+§2 cubic B-spline φ(z), box / sphere supports           :func:`rk.cubic`, :func:`rk._weight`
+§2 M, Ψ_J = Hᵀ(0) M⁻¹ H φ, ∂Ψ (exact), κ₁(M) bound       :func:`rk._build_row`, :data:`rk.COND_MAX`
+§2 S_NJ, G^k_NJ as CSR (+ tpos transpose positions)     :func:`rk.neighbour_search`, :class:`SPGOperators`
+§3 ∇u = G d, g = Gᵀ(σV), f_s = (I−S)ᵀW(I−S)d, W        :mod:`kernels` (strain/pk1/force kernels),
+                                                       :meth:`SPGOperators.stiffness` (assembled K)
+§3 VCI ξ_J, boundary area vectors n_b A_b              :meth:`SPGOperators.vci_xi`,
+                                                       :func:`particles.boundary_area_vectors`
+§4 F = I + G d, L = ΔH F_mid⁻¹ (Jaumann), P = JσF⁻ᵀ     :func:`kernels.strain_kernel`, :func:`kernels.pk1_kernel`
+§4 updated reference every ``update_interval`` steps   :meth:`SPGPart.update_reference`
+§5 IDAM 1 (mean ε̄p ≥ FS), STRETCH, free particles      :mod:`bonds`, :meth:`SPGPart.break_entries`
+§6 Δt = β ℓ/(c√(1+η)) (measured factor, see A6)         :meth:`SPGPart.stable_dt`
+§7 option names                                         :class:`SPGOptions`
+=====================================================  =============================================
+Node order matters for speed (3.5× between random and lattice order): see
+:func:`particles.locality_order`.
+"""
 import os as _os
 
 # The SPG kernels are short parallel regions called every step. With numba's OpenMP layer the
