@@ -10,7 +10,7 @@ call excluded: compilation / warm-up) and the best rate is reported. Threads: ``
 machine may be shared.
 
 Output: one dict per model ``{model, points, plastic_fraction, updates_per_second, threads,
-repeats, load_1min}``. Quick check: ``spgfem bench materials -- --points 20000 --repeats 2``.
+repeats, chunksize, load_1min}``. Quick check: ``spgfem bench materials -- --points 20000 --repeats 2``.
 """
 from __future__ import annotations
 
@@ -58,12 +58,16 @@ def main(argv: list[str]) -> list[dict]:
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--plastic", type=float, default=0.30, help="target plastic fraction (default 0.30)")
     ap.add_argument("--model", action="append", help="only this model (repeatable)")
+    ap.add_argument("--chunksize", type=int, default=0,
+                    help="numba.set_parallel_chunksize for the prange loops (0 = numba's static split); "
+                         "chunks balance the two threads when the machine is oversubscribed")
     a = ap.parse_args([x for x in argv if x != "--"])
     import numba
 
     import materials
 
     numba.set_num_threads(min(a.threads, numba.config.NUMBA_NUM_THREADS))
+    numba.set_parallel_chunksize(a.chunksize)
     rng = np.random.default_rng(0)
     out = []
     for name, card in _cards().items():
@@ -111,7 +115,7 @@ def main(argv: list[str]) -> list[dict]:
                 best = max(best, n / dt)
             frac = float(np.mean(diag[:, 0] > 0))
         out.append(dict(model=name, points=n, plastic_fraction=round(frac, 4), updates_per_second=round(best, 1),
-                        threads=numba.get_num_threads(), repeats=a.repeats,
+                        threads=numba.get_num_threads(), repeats=a.repeats, chunksize=a.chunksize,
                         load_1min=round(os.getloadavg()[0], 2)))
     return out
 
