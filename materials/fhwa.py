@@ -19,6 +19,9 @@ Gradient (associated flow), R = √(J₂K² + A²sin²φ), t = s·s − (2/3)J�
     ∂F/∂σ = (sinφ/3) 1 + [K²/(2R) + (3√3/4) K K′ J₃/(R sin3θ J₂^{3/2})] s − [(√3/2) K K′/(R sin3θ √J₂)] t
 
 evaluated with θ clamped to [δ, π/3 − δ], δ = 1e-6, and without the θ terms when J₂ ≈ 0.
+Note: the paper's eq. (4) as printed puts "− c cosφ" inside the square root; that is a typesetting
+slip (it would make F non-zero at zero stress for c = 0 and change units inside the root). We use
+the form above (MATERIALS.md §1, the MAT_147 surface), which also reproduces the B2 peaks.
 
 Return: cutting-plane iterations (Ortiz–Simo), Δλ = F/(n:C:n + H), σ ← σ − Δλ C:n, at most INTRMX.
 Converged when F ≤ RETURN_TOL·(c + |P| sinφ); otherwise the point is flagged diag[:, 0] = 2 (count
