@@ -20,7 +20,7 @@ Gradient (associated flow), R = √(J₂K² + A²sin²φ), t = s·s − (2/3)J�
 
 evaluated with θ clamped to [δ, π/3 − δ], δ = 1e-6, and without the θ terms when J₂ ≈ 0.
 Note: the paper's eq. (4) as printed puts "− c cosφ" inside the square root; that is a typesetting
-slip (it would make F non-zero at zero stress for c = 0 and change units inside the root). We use
+slip (J₂K² and A²sin²φ are Pa², c cosφ is Pa: the printed form is dimensionally wrong). We use
 the form above (MATERIALS.md §1, the MAT_147 surface), which also reproduces the B2 peaks.
 
 Return: cutting-plane iterations (Ortiz–Simo), Δλ = F/(n:C:n + H), σ ← σ − Δλ C:n, at most INTRMX.
