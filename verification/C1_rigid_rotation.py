@@ -75,6 +75,13 @@ def _mat_to_voigt(S):
 
 
 def run(ctx):
+    from spgfem.fem.threads import limited_threads
+
+    with limited_threads(1):  # small models: one thread (see spgfem.fem.threads)
+        return _run(ctx)
+
+
+def _run(ctx):
     import materials.library as lib
 
     rows = []

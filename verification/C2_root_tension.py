@@ -79,6 +79,13 @@ def pull_root(h: float, d: float = 4e-3, L: float = 16e-3, strain_end_factor: fl
 
 
 def run(ctx):
+    from spgfem.fem.threads import limited_threads
+
+    with limited_threads(1):  # small models: one thread (see spgfem.fem.threads)
+        return _run(ctx)
+
+
+def _run(ctx):
     h = 1.0e-3 if ctx.quick else 0.6e-3
     res = pull_root(h)
     part, L, card = res["part"], res["L"], res["card"]

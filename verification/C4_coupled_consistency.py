@@ -126,6 +126,13 @@ def static_solutions(X, cells, faces, spg_full, spg, fem, Fg):
 
 
 def run(ctx):
+    from spgfem.fem.threads import limited_threads
+
+    with limited_threads(1):  # small models: one thread (see spgfem.fem.threads)
+        return _run(ctx)
+
+
+def _run(ctx):
     import scipy.sparse as sp
     import scipy.sparse.linalg as spla
 

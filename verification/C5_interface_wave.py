@@ -81,6 +81,13 @@ def simulate(m: int, coupled: bool = True):
 
 
 def run(ctx):
+    from spgfem.fem.threads import limited_threads
+
+    with limited_threads(1):  # small models: one thread (see spgfem.fem.threads)
+        return _run(ctx)
+
+
+def _run(ctx):
     m = 160 if ctx.quick else 240
     r_cpl, sim, X, st = simulate(m, coupled=True)
     r_spg, _, _, _ = simulate(m, coupled=False)
