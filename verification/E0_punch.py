@@ -7,13 +7,24 @@ trapezoidal velocity table to a total travel of gap + δ (δ = 1 mm, ε = δ/H =
 column relaxes under mass-proportional damping α = 2ω₁ (ω₁ = πc/(2H)).
 
 Analytic reference (uniaxial strain, laterally constrained column): σ_zz = M ε_zz,
-M = K + 4G/3, so the punch force is F = M·A·u_top/H for a top displacement u_top, and for a rigid
-punch with penalty springs k_i in series, F = δ / (H/(M A) + 1/Σk_i).
+M = K + 4G/3. The elastic models are hypoelastic with the Jaumann rate, which under uniaxial strain
+(no spin) integrates to the logarithmic strain: σ_zz = M ln λ, λ = 1 − u_top/H, so the punch force is
+F = M·A·|ln(1 − u_top/H)| (the linear M·A·u_top/H differs by u_top/(2H) ≈ 0.05–0.25 % here, shown
+in the notes); for a rigid punch behind penalty springs k_i in series, F = M·A·|ln(1 − (δ − F/Σk)/H)|.
 
 Rows: (1) LS-DYNA default penalty SFS = 1: F vs M·A·ū_top/H, ū_top the mean top displacement;
 (2) SFS = 100 (near-rigid punch): the same; (3) SFS = 100: F vs the series-spring formula with the
 tool travel δ; (4) global equilibrium: tool reaction = base reaction of the column; (5) energy
-balance of the integrator.
+balance of the integrator; (6, 7) the same column as trilinear FEM hexahedra (:class:`FEMPart`, exact
+for uniaxial strain) with the mass-proportional penalty only (SLSFAC → 1e-6): k_i = 0.05 m_i/Δt² is
+proportional to each top node's tributary area, so the traction is uniform, the top stays flat and
+F must equal M·A·|ln(1 − u_top/H)| to the relaxation error (measured 1.9e-11).
+
+Finding (penalty): LS-DYNA's SLSFAC term k ∝ K V^{1/3} is NOT proportional to a node's tributary
+area (face corner/edge/interior nodes of a hex face get k ratios 0.5 : 0.63 : 0.79 of an interior
+node's where the area ratios are 0.25 : 0.5 : 1), so on coarse meshes a flat punch presses
+corners and edges harder: on the 3×3×6 FEM column the default SFS = 1 gives a top spread of 23 %
+and F 3.7 % below the uniaxial value (6×6×12: 17.6 % and 1.7 %).
 
 Measured deviations come from the SPG discretisation, not the contact: on this coarse column the
 SPG nodal forces of a linear field are not area-proportional (top-face corner/edge/interior nodal
@@ -42,7 +53,7 @@ GAP0, DELTA = 1.0e-3, 1.0e-3
 
 
 def punch_column(divisions=(3, 3, 6), sfs=1.0, slsfac=0.1, travel_time=0.1, end_time=0.4, integration="vci",
-                 damping=None):
+                 damping=None, body="spg"):
     """Run the punch; returns a dict with the force, displacements, reference values, the sampled
     ``curve`` (tool travel, force, kinetic energy, internal energy) and the run. ``damping`` α (1/s)
     defaults to 2ω₁."""
@@ -54,12 +65,21 @@ def punch_column(divisions=(3, 3, 6), sfs=1.0, slsfac=0.1, travel_time=0.1, end_
 
     X, cells, faces = box_mesh((W, W, H), divisions)
     card = {"model": "elastic", "RO": RHO, "E": E, "PR": NU}
-    m = Model.from_arrays(X, {"col": dict(kind="spg", cell_type="hexahedron", cells=cells, material=card)},
+    m = Model.from_arrays(X, {"col": dict(kind=body, cell_type="hexahedron", cells=cells, material=card)},
                           face_sets=faces)
     part = m.parts["col"]
-    spg = SPGPart(m.X, part.node_ids, part.cells, "hexahedron", part.material,
-                  options=SPGOptions(integration=integration), name="col")
-    M = spg.K_bulk + 4.0 * spg.G_shear / 3.0
+    if body == "spg":
+        spg = SPGPart(m.X, part.node_ids, part.cells, "hexahedron", part.material,
+                      options=SPGOptions(integration=integration), name="col")
+        group = group_from_spg(spg, sfs=sfs)
+    else:
+        from spgfem.contact import group_from_model
+        from spgfem.fem import FEMPart
+
+        spg = FEMPart(m.X, part, name="col")
+        group = group_from_model(m, "col", sfs=sfs)
+    K = E / (3 * (1 - 2 * NU))
+    M = K + 4.0 * E / (2 * (1 + NU)) / 3.0
     c = np.sqrt(M / RHO)
     h = W / divisions[0]
     sdf = box_sdf((-0.5 * W, -0.5 * W, H + GAP0), (1.5 * W, 1.5 * W, H + GAP0 + 0.5 * W), h / 3)
@@ -68,7 +88,7 @@ def punch_column(divisions=(3, 3, 6), sfs=1.0, slsfac=0.1, travel_time=0.1, end_
     tt = np.array([0.0, ramp, travel_time - ramp, travel_time, travel_time + 1.0])
     vv = np.zeros((5, 3))
     vv[1:3, 2] = -vmax
-    tool = RigidTool(sdf, [group_from_spg(spg, sfs=sfs)], velocity=(tt, vv), slsfac=slsfac, name="punch")
+    tool = RigidTool(sdf, [group], velocity=(tt, vv), slsfac=slsfac, name="punch")
     ns = m.node_sets
     cons = [FixedComponents(ns["zmin"], (0, 1, 2), name="base"),
             FixedComponents(np.union1d(ns["xmin"], ns["xmax"]), (0,), name="x_rollers"),
@@ -90,10 +110,15 @@ def punch_column(divisions=(3, 3, 6), sfs=1.0, slsfac=0.1, travel_time=0.1, end_
     R_base = -float(f_spg[base, 2].sum())
     ksum = float(tool.k[np.isin(tool.ids, top)].sum())
     A = W * W
+    F_log = M * A * float(-np.log(1.0 - u_top.mean() / H))
+    # rigid punch behind penalty springs: F = M A |ln(1 − (δ − F/Σk)/H)| (fixed point)
+    Fs = DELTA / (H / (M * A) + 1.0 / ksum)
+    for _ in range(50):
+        Fs = M * A * float(-np.log(1.0 - (DELTA - Fs / ksum) / H))
     return {"F": F, "u_top_mean": float(u_top.mean()), "u_top_spread": float(np.ptp(u_top) / u_top.mean()),
-            "F_ref_mean": M * A * float(u_top.mean()) / H,
-            "F_ref_series": DELTA / (H / (M * A) + 1.0 / ksum),
-            "F_rigid": M * A * DELTA / H, "R_base": R_base, "balance": sim.energies.balance_error(),
+            "F_ref_mean": F_log, "F_ref_linear": M * A * float(u_top.mean()) / H,
+            "F_ref_series": Fs, "F_rigid": M * A * float(-np.log(1.0 - DELTA / H)), "R_base": R_base,
+            "balance": sim.energies.balance_error(),
             "kinetic": sim.energies.kinetic, "internal": sim.energies.internal, "steps": st.step,
             "curve": np.array(curve), "M": M, "tool": tool, "sim": sim}
 
@@ -114,8 +139,8 @@ def run(ctx):
             line, = ax.plot(cv[:, 0] * 1e3, cv[:, 1], lw=1, label=f"spgfem, {lab} (loading: damped, dynamic)")
             ax.plot([(GAP0 + DELTA) * 1e3], [r["F"]], "o", color=line.get_color(),
                     label=f"static, {lab}: {r['F']:.3g} N (ref. {r['F_ref_series'] if lab.endswith('100') else r['F_ref_mean']:.3g} N)")
-        dd = np.linspace(GAP0, GAP0 + DELTA, 2)
-        ax.plot(dd * 1e3, a["M"] * W * W * (dd - GAP0) / H, "k--", label="rigid punch M·A·δ/H")
+        dd = np.linspace(GAP0, GAP0 + DELTA, 20)
+        ax.plot(dd * 1e3, a["M"] * W * W * -np.log(1 - (dd - GAP0) / H), "k--", label="rigid punch M·A·|ln(1 − δ/H)|")
         ax.set_xlabel("tool travel (mm)")
         ax.set_ylabel("punch force (N)")
         ax.legend(fontsize=8)
@@ -125,19 +150,31 @@ def run(ctx):
         plots = [plot.name]
     except Exception:  # plotting is not the check
         plots = []
+    fm = punch_column(div, slsfac=1e-6, body="fem")
+    fd = punch_column(div, sfs=1.0, body="fem")
     note = f"{div[0]}x{div[1]}x{div[2]} cells, steps {a['steps']}/{b['steps']}"
+    lin = "linear-strain reference M·A·ū/H would give"
     return [
-        harness.compare(case, "F / (M·A·ū_top/H), SFS = 1", a["F"], a["F_ref_mean"], 0.02, unit="N",
-                        source=SOURCE, plots=plots, note=note + f"; top spread {a['u_top_spread']:.2%}"),
-        harness.compare(case, "F / (M·A·ū_top/H), SFS = 100", b["F"], b["F_ref_mean"], 0.005, unit="N",
-                        source=SOURCE, plots=plots, note=f"top spread {b['u_top_spread']:.2%}"),
-        harness.compare(case, "F vs series springs δ/(H/(MA) + 1/Σk), SFS = 100", b["F"], b["F_ref_series"],
+        harness.compare(case, "SPG: F vs M·A·|ln(1 − ū_top/H)|, SFS = 1", a["F"], a["F_ref_mean"], 0.02, unit="N",
+                        source=SOURCE, plots=plots,
+                        note=note + f"; top spread {a['u_top_spread']:.2%}; {lin} {a['F'] / a['F_ref_linear'] - 1:+.3%}"),
+        harness.compare(case, "SPG: F vs M·A·|ln(1 − ū_top/H)|, SFS = 100", b["F"], b["F_ref_mean"], 0.005, unit="N",
+                        source=SOURCE, plots=plots,
+                        note=f"top spread {b['u_top_spread']:.2%}; {lin} {b['F'] / b['F_ref_linear'] - 1:+.3%}"),
+        harness.compare(case, "SPG: F vs rigid punch behind penalty springs, SFS = 100", b["F"], b["F_ref_series"],
                         0.005, unit="N", source=SOURCE,
-                        note=f"rigid-punch limit M·A·δ/H = {b['F_rigid']:.4g} N"),
-        harness.compare(case, "tool reaction = base reaction (SFS = 1, DNI)", d["F"], d["R_base"], 1e-6,
+                        note=f"F = M·A·|ln(1 − (δ − F/Σk)/H)|; rigid-punch limit {b['F_rigid']:.4g} N"),
+        harness.compare(case, "tool reaction = base reaction (SPG, SFS = 1, DNI)", d["F"], d["R_base"], 1e-6,
                         unit="N", source="static equilibrium",
                         note=f"with VCI the SPG forces do not sum to zero: base reaction {a['R_base']:.5g} N "
                              f"vs tool {a['F']:.5g} N"),
-        harness.compare(case, "energy balance error (SFS = 100)", b["balance"], 0.0, 1e-9, relative=False,
+        harness.compare(case, "energy balance error (SPG, SFS = 100)", b["balance"], 0.0, 1e-9, relative=False,
                         source="exact discrete balance of the integrator"),
+        harness.compare(case, "FEM hex: F vs M·A·|ln(1 − ū_top/H)|, mass-proportional penalty", fm["F"],
+                        fm["F_ref_mean"], 1e-8, unit="N", source=SOURCE,
+                        note=f"SLSFAC = 1e-6: k = 0.05 m/Δt², ∝ tributary area on a hex face, so the traction "
+                             f"is uniform; default SFS = 1 (k ∝ V^(1/3)) gives {fd['F'] / fd['F_ref_mean'] - 1:+.2%} "
+                             f"with top spread {fd['u_top_spread']:.1%}"),
+        harness.compare(case, "FEM hex: top-face displacement spread, mass-proportional penalty",
+                        fm["u_top_spread"], 1e-12, 0.0, mode="le", source="uniform traction on a uniaxial column"),
     ]
