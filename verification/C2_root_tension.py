@@ -101,13 +101,12 @@ def _run(ctx):
         import matplotlib.pyplot as plt
 
         fig, ax = plt.subplots(figsize=(5, 3.5))
-        disp = np.minimum(res["t"], res["T_run"]) * 0
         # end displacement history from the prescribed motion
         t = res["t"]
         ramp = 0.1 * res["T_run"]
         disp = np.where(t < ramp, 0.5 * res["v"] * t ** 2 / ramp, res["v"] * (t - 0.5 * ramp))
         ax.plot(disp / L * 100, res["F"], label="spgfem FEM root (level 4)")
-        ax.axhline(ref_knee, color="k", ls="--", label="SIGY × A (meshed)")
+        ax.axhline(card["SIGY"] * A0, color="k", ls="--", label="SIGY × A0 (meshed section)")
         ax.set_xlabel("nominal strain (%)")
         ax.set_ylabel("pull force (N)")
         ax.legend()
