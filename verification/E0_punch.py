@@ -111,10 +111,10 @@ def punch_column(divisions=(3, 3, 6), sfs=1.0, slsfac=0.1, travel_time=0.1, end_
     ksum = float(tool.k[np.isin(tool.ids, top)].sum())
     A = W * W
     F_log = M * A * float(-np.log(1.0 - u_top.mean() / H))
-    # rigid punch behind penalty springs: F = M A |ln(1 − (δ − F/Σk)/H)| (fixed point)
-    Fs = DELTA / (H / (M * A) + 1.0 / ksum)
-    for _ in range(50):
-        Fs = M * A * float(-np.log(1.0 - (DELTA - Fs / ksum) / H))
+    # rigid punch behind penalty springs: F = M A |ln(1 − (δ − F/Σk)/H)|, root in (0, δ Σk)
+    from scipy.optimize import brentq
+
+    Fs = brentq(lambda F: F + M * A * np.log(1.0 - (DELTA - F / ksum) / H), 0.0, DELTA * ksum, xtol=1e-14)
     return {"F": F, "u_top_mean": float(u_top.mean()), "u_top_spread": float(np.ptp(u_top) / u_top.mean()),
             "F_ref_mean": F_log, "F_ref_linear": M * A * float(u_top.mean()) / H,
             "F_ref_series": Fs, "F_rigid": M * A * float(-np.log(1.0 - DELTA / H)), "R_base": R_base,
