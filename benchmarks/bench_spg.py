@@ -155,6 +155,12 @@ def main(argv: list[str]) -> list[dict]:
     n = part.n
     t_nb, f_nb = time_numba(X, part, a.steps)
     t_sp, f_sp = time_scipy(X, part, a.steps)
+    nthreads = numba.get_num_threads()
+    t_1 = float("nan")
+    if nthreads > 1:  # the same step on one thread (a loaded, shared machine can favour it)
+        numba.set_num_threads(1)
+        t_1, _ = time_numba(X, part, max(a.steps // 4, 5))
+        numba.set_num_threads(nthreads)
     diff = float(np.abs(f_nb - f_sp).max() / max(np.abs(f_sp).max(), 1e-300))
     scaling = []
     for ns in [int(s) for s in a.scaling.split(",") if s.strip()]:
@@ -179,6 +185,7 @@ def main(argv: list[str]) -> list[dict]:
         "speedup_vs_scipy": float(t_sp / t_nb),
         "particle_steps_per_second": float(n / t_nb),
         "scipy_particle_steps_per_second": float(n / t_sp),
+        "step_seconds_1thread": float(t_1),
         "operator_bytes_per_particle": float(part.operator_bytes_per_particle()),
         "max_force_rel_diff": diff,
         "peak_rss_bytes": int(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024),
