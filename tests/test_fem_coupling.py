@@ -8,7 +8,7 @@ import pytest
 
 from spgfem.errors import ModelError
 from spgfem.fem.coupling import check_interfaces
-from spgfem.model import Model, box_mesh
+from spgfem.model import Model, box_mesh, tet_volumes
 
 ELASTIC = {"model": "elastic", "RO": 1000.0, "E": 1e6, "PR": 0.3}
 SOIL = {"model": "elastic", "RO": 2000.0, "E": 5e6, "PR": 0.3}
@@ -155,3 +155,81 @@ def test_fem_and_spg_parts_write_vtu_and_history(tmp_path):
     mesh = meshio.read(last)
     eroded = np.concatenate([np.asarray(a).ravel() for a in mesh.cell_data["eroded"]])
     assert eroded.sum() == fem.n_eroded
+
+
+def _gmsh_soil_root(fragment: bool):
+    """Soil box 40 mm with a root cylinder (r = 3 mm) through it, meshed by gmsh (size 5 mm):
+    fragmented (conformal, shared interface nodes) or meshed as two independent models."""
+    import gmsh
+
+    def mesh_volumes():
+        tags, coords, _ = gmsh.model.mesh.getNodes()
+        X = coords.reshape(-1, 3)
+        order = np.argsort(tags)
+        out = {}
+        for dim, tag in gmsh.model.getEntities(3):
+            et, _, en = gmsh.model.mesh.getElements(3, tag)
+            conn = en[list(et).index(4)].reshape(-1, 4)
+            out[tag] = order[np.searchsorted(tags[order], conn)]
+        return X, out
+
+    gmsh.initialize(interruptible=False)
+    gmsh.option.setNumber("General.Terminal", 0)
+    gmsh.option.setNumber("Mesh.MeshSizeMax", 5e-3)
+    try:
+        occ = gmsh.model.occ
+        if fragment:
+            box = occ.addBox(0, 0, 0, 0.04, 0.04, 0.04)
+            cyl = occ.addCylinder(0.02, 0.02, -0.01, 0, 0, 0.06, 0.003)
+            out, _ = occ.fragment([(3, box)], [(3, cyl)])
+            occ.synchronize()
+            gmsh.model.mesh.generate(3)
+            X, vols = mesh_volumes()
+            # the root volumes are the pieces whose centre of mass lies on the cylinder axis
+            soil, root = [], []
+            for tag, conn in vols.items():
+                c = np.asarray(occ.getCenterOfMass(3, tag))
+                (root if np.hypot(c[0] - 0.02, c[1] - 0.02) < 1e-6 and occ.getMass(3, tag) < 2e-6 else soil).append(conn)
+            return X, np.vstack(soil), np.vstack(root)
+        occ.addBox(0, 0, 0, 0.04, 0.04, 0.04)
+        occ.synchronize()
+        gmsh.model.mesh.generate(3)
+        Xs, vs = mesh_volumes()
+        gmsh.model.remove()
+        gmsh.model.add("root")
+        occ.addCylinder(0.02, 0.02, -0.01, 0, 0, 0.06, 0.003)
+        occ.synchronize()
+        gmsh.model.mesh.generate(3)
+        Xr, vr = mesh_volumes()
+        n = Xs.shape[0]
+        return np.vstack([Xs, Xr]), np.vstack(list(vs.values())), np.vstack(list(vr.values())) + n
+    finally:
+        gmsh.finalize()
+
+
+def _orient(X, T):
+    T = T.copy()
+    flip = tet_volumes(X, T) < 0
+    T[flip] = T[flip][:, [0, 2, 1, 3]]
+    return T
+
+
+def test_gmsh_fragment_interface_is_accepted_and_unfragmented_overlap_refused():
+    for fragment in (True, False):
+        X, soil, root = _gmsh_soil_root(fragment)
+        used = np.unique(np.concatenate([soil.ravel(), root.ravel()]))
+        remap = np.full(X.shape[0], -1)
+        remap[used] = np.arange(used.size)
+        X = X[used]
+        soil, root = _orient(X, remap[soil]), _orient(X, remap[root])
+        model = Model.from_arrays(X, {"soil": dict(kind="spg", cell_type="tetra", cells=soil, material=SOIL),
+                                      "root": dict(kind="fem", cell_type="tetra", cells=root, material=ELASTIC)})
+        if fragment:
+            shared = check_interfaces(model)[("soil", "root")]
+            # the shared nodes are exactly the soil nodes on the cylinder surface r = 3 mm
+            r = np.hypot(X[:, 0] - 0.02, X[:, 1] - 0.02)
+            on_surface = np.intersect1d(model.parts["soil"].node_ids, np.flatnonzero(np.abs(r - 0.003) < 1e-7))
+            assert shared.size > 20 and np.array_equal(shared, on_surface)
+        else:
+            with pytest.raises(ModelError, match="overlap without sharing nodes|coincide within tol"):
+                check_interfaces(model)
