@@ -44,7 +44,7 @@ def test_stretch_frees_a_pulled_particle_permanently():
     assert part.free[0] == 1 and part.damage()[0] == 1.0
     assert np.all(ops.alive == ops.alive[ops.tpos])               # symmetric
     hist = part.history()
-    assert hist["soil_free_particles"] == 1.0 and hist["soil_broken_bond_fraction"] > 0.0
+    assert hist["free_particles"] == 1.0 and hist["broken_bond_fraction"] > 0.0
     others = np.arange(1, part.n)
     assert_rows_reproduce(part, others, X)
     S = part.matrices()[0]

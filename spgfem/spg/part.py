@@ -254,6 +254,7 @@ class SPGPart(ForceProvider):
         """Reset the reference to the configuration of the last force evaluation (SPG.md §4):
         X_ref ← X_ref + d, u_ref ← u_ref + d, V⁰ ← det F · V⁰, rebuild neighbours and operators
         (broken bonds stay broken, free particles stay free), F ← I; the accumulated stress is kept.
+        A particle whose new moment matrix is ill-conditioned (κ₁ > COND_MAX) becomes free.
 
         The stabilisation force at the reset, (I − S)ᵀ W (I − S) d, is carried over in ``fs_acc``
         (SPG.md says only that the stabilisation acts on the displacement since the last reset).
@@ -334,11 +335,14 @@ class SPGPart(ForceProvider):
         }
 
     def history(self):
+        """Scalars for the CSV history (the integrator prefixes them with the part name):
+        broken-bond fraction of the current pattern, number of free particles, number of particles
+        whose plastic return did not converge in the last step."""
         cnt, tot = self._alive_counts()
         return {
-            f"{self.name}_broken_bond_fraction": float(1.0 - cnt.sum() / max(int(tot.sum()), 1)),
-            f"{self.name}_free_particles": float(np.count_nonzero(self.free)),
-            f"{self.name}_plastic_return_failures": float(materials.registry.count_unconverged(self.diag)),
+            "broken_bond_fraction": float(1.0 - cnt.sum() / max(int(tot.sum()), 1)),
+            "free_particles": float(np.count_nonzero(self.free)),
+            "plastic_return_failures": float(materials.registry.count_unconverged(self.diag)),
         }
 
     def check_finite(self):
