@@ -365,3 +365,23 @@ def test_mass_scaling_reaches_target_dt():
     assert np.allclose(added2, [3.0, 0.0, 0.0, 3.0, 0.0]) and rep2["elements_affected"] == 2
     with pytest.raises(UserError, match="target_dt"):
         added_mass_for_dt(-1.0, 5)
+
+
+def test_hexahedral_part_erodes_by_element():
+    """Hexahedra (8 points per element): an element erodes when any of its points meets the criterion."""
+    X, cells, _ = box_mesh((0.04, 0.01, 0.01), (4, 1, 1), cell_type="hexahedron")
+    p = FEMPart(X, cells, "hexahedron", dict(ROOT, erosion={"FAIL": 0.02}), name="bar")
+    assert p.nq == 8 and p.stress.shape == (32, 6)
+    st = new_state(X)
+    p.initialize(st)
+    f = np.zeros_like(X)
+    for n in range(1, 101):
+        st.u[:, 0] = 0.05 * n / 100 * X[:, 0] ** 2 / 0.04   # strain grows along x: 0 … 5 %
+        st.dt = 1e-7
+        f.fill(0.0)
+        p.add_forces(st, f)
+        p.post_step(st)
+    epp = p.hist[:, 0].reshape(4, 8)
+    assert 0 < p.n_eroded < p.n_el
+    assert np.all(p.active == (p.pt_flags.reshape(4, 8) == 0).all(axis=1))
+    assert epp[p.active].max() < 0.02 and np.all(epp[~p.active].max(axis=1) >= 0.02)
