@@ -333,3 +333,39 @@ def test_locality_order_is_a_permutation_that_restores_bandwidth():
     co = inv2[cr]
     bw = lambda c: int(np.max(c.max(axis=1) - c.min(axis=1)))  # noqa: E731
     assert bw(co) < 0.4 * bw(cr)   # measured 169 vs 508 (lattice order: 73)
+
+
+def test_time_step_above_the_spg_bound_is_refused_unless_overridden():
+    from spgfem.integrator import Simulation, new_state
+
+    X, cells = block(4)
+    part = SPGPart(X, np.arange(X.shape[0]), cells, "hexahedron", CARD)
+    crit = part.stable_dt(new_state(X))
+    with pytest.raises(UserError, match="stable bound"):
+        Simulation(new_state(X), [part], [], tssfac=0.9, dt=crit)
+    sim = Simulation(new_state(X), [part], [], tssfac=0.9, dt=crit, allow_unstable_dt=True)
+    assert sim.dt == crit
+
+
+def test_forces_do_not_depend_on_thread_count():
+    import numba
+
+    X, cells = block(7, 0.1, seed=13)
+    rng = np.random.default_rng(5)
+    u = 1e-4 * rng.standard_normal(X.shape)
+    out = []
+    n0 = numba.get_num_threads()
+    for nt in sorted({1, n0}):
+        numba.set_num_threads(nt)
+        try:
+            part = SPGPart(X, np.arange(X.shape[0]), cells, "hexahedron", CARD, SPGOptions(integration="vci"))
+            st = state_for(X)
+            part.initialize(st)
+            st.u[:] = u
+            f = np.zeros_like(X)
+            part.add_forces(st, f)
+            out.append(f)
+        finally:
+            numba.set_num_threads(n0)
+    for f in out[1:]:
+        assert np.array_equal(f, out[0])   # gathers: bitwise identical
