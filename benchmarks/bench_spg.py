@@ -52,12 +52,16 @@ def time_numba(X, part, steps):
     part.initialize(st)
     part.add_forces(st, f)  # warm-up (compilation is cached, first call loads it)
     tot = 0.0
+    best = float("inf")
     for _ in range(steps):
         st.u += st.dt * st.v
         f.fill(0.0)
         t0 = time.perf_counter()
         part.add_forces(st, f)
-        tot += time.perf_counter() - t0
+        dt = time.perf_counter() - t0
+        tot += dt
+        best = min(best, dt)
+    time_numba.best = best
     return tot / steps, f
 
 
@@ -154,6 +158,7 @@ def main(argv: list[str]) -> list[dict]:
     X, part, t_build = make_part(a.particles, card=card)
     n = part.n
     t_nb, f_nb = time_numba(X, part, a.steps)
+    t_nb_best = time_numba.best
     t_sp, f_sp = time_scipy(X, part, a.steps)
     nthreads = numba.get_num_threads()
     t_1 = float("nan")
@@ -181,6 +186,7 @@ def main(argv: list[str]) -> list[dict]:
         "steps": int(a.steps),
         "build_seconds": float(t_build),
         "step_seconds": float(t_nb),
+        "step_seconds_min": float(t_nb_best),
         "scipy_step_seconds": float(t_sp),
         "speedup_vs_scipy": float(t_sp / t_nb),
         "particle_steps_per_second": float(n / t_nb),
