@@ -43,38 +43,55 @@ def median_edge(X: np.ndarray, cells: np.ndarray) -> float:
     return float(np.median(np.linalg.norm(e, axis=1)))
 
 
-def nodes_inside(X: np.ndarray, tets: np.ndarray, pts: np.ndarray, tol: float) -> np.ndarray:
-    """Boolean per point: inside (or within ≈ tol of) the union of the tets."""
+def nodes_inside(X: np.ndarray, tets: np.ndarray, pts: np.ndarray, tol: float, chunk: int = 200_000) -> np.ndarray:
+    """Boolean per point: inside (or within ≈ tol of) the union of the tets.
+
+    Candidates from a KD-tree of the tet centroids (radius = largest centroid–vertex distance + tol),
+    points outside the tets' bounding box skipped, candidate pairs processed in chunks of ``chunk``
+    (memory stays bounded for 10⁵-element parts); barycentric coordinates λ ≥ −tol/ℓ_tet decide.
+    """
     from scipy.spatial import cKDTree
 
     out = np.zeros(pts.shape[0], dtype=bool)
     if pts.shape[0] == 0 or tets.shape[0] == 0:
         return out
     xc = X[tets]                                  # (nt, 4, 3)
+    lo = xc.min(axis=(0, 1)) - tol
+    hi = xc.max(axis=(0, 1)) + tol
+    sel = np.flatnonzero(np.all((pts >= lo) & (pts <= hi), axis=1))
+    if sel.size == 0:
+        return out
     cen = xc.mean(axis=1)
     rad = np.linalg.norm(xc - cen[:, None, :], axis=2).max(axis=1)
     tree = cKDTree(cen)
-    cand = tree.query_ball_point(pts, r=float(rad.max()) + tol)
+    cand = tree.query_ball_point(pts[sel], r=float(rad.max()) + tol)
     lens = np.fromiter((len(c) for c in cand), dtype=np.int64, count=len(cand))
     if lens.sum() == 0:
         return out
-    pi = np.repeat(np.arange(pts.shape[0]), lens)
-    ti = np.fromiter(itertools.chain.from_iterable(cand), dtype=np.int64, count=int(lens.sum()))
-    a = xc[ti, 0]
-    T = np.stack([xc[ti, 1] - a, xc[ti, 2] - a, xc[ti, 3] - a], axis=2)  # columns = edges
-    rhs = pts[pi] - a
-    lam123 = np.linalg.solve(T, rhs[..., None])[..., 0]
-    lam = np.concatenate([1.0 - lam123.sum(axis=1, keepdims=True), lam123], axis=1)
-    # barycentric tolerance: tol divided by the tet's smallest altitude ≈ 3V/A_max
-    V = np.abs(np.linalg.det(T)) / 6.0
+    pi_all = np.repeat(sel, lens)
+    ti_all = np.fromiter(itertools.chain.from_iterable(cand), dtype=np.int64, count=int(lens.sum()))
     faces = ((1, 2, 3), (0, 2, 3), (0, 1, 3), (0, 1, 2))
-    amax = np.zeros(ti.size)
-    for f in faces:
-        p0, p1, p2 = xc[ti, f[0]], xc[ti, f[1]], xc[ti, f[2]]
-        amax = np.maximum(amax, 0.5 * np.linalg.norm(np.cross(p1 - p0, p2 - p0), axis=1))
-    lt = tol / np.maximum(3.0 * V / np.maximum(amax, 1e-300), 1e-300)
-    hit = (lam >= -lt[:, None]).all(axis=1)
-    out[pi[hit]] = True
+    for s0 in range(0, ti_all.size, chunk):
+        pi = pi_all[s0:s0 + chunk]
+        ti = ti_all[s0:s0 + chunk]
+        # cheap sphere filter before the barycentric solve
+        near = np.linalg.norm(pts[pi] - cen[ti], axis=1) <= rad[ti] + tol
+        pi, ti = pi[near], ti[near]
+        if ti.size == 0:
+            continue
+        a = xc[ti, 0]
+        T = np.stack([xc[ti, 1] - a, xc[ti, 2] - a, xc[ti, 3] - a], axis=2)  # columns = edges
+        lam123 = np.linalg.solve(T, (pts[pi] - a)[..., None])[..., 0]
+        lam = np.concatenate([1.0 - lam123.sum(axis=1, keepdims=True), lam123], axis=1)
+        # barycentric tolerance: tol divided by the tet's smallest altitude 3V/A_max
+        V = np.abs(np.linalg.det(T)) / 6.0
+        amax = np.zeros(ti.size)
+        for f in faces:
+            p0, p1, p2 = xc[ti, f[0]], xc[ti, f[1]], xc[ti, f[2]]
+            amax = np.maximum(amax, 0.5 * np.linalg.norm(np.cross(p1 - p0, p2 - p0), axis=1))
+        lt = tol / np.maximum(3.0 * V / np.maximum(amax, 1e-300), 1e-300)
+        hit = (lam >= -lt[:, None]).all(axis=1)
+        out[pi[hit]] = True
     return out
 
 
