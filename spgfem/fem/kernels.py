@@ -26,6 +26,12 @@ meshes: up to 1.127× for the Kuhn tet split and 1.21× for cubic hexahedra as �
 0.45, 0.49, 0.499; boxes 1×1×1, 1×1.3×0.7, 1×0.5×0.5, 2×1×1). κ = 0.88 (tet) and 0.82 (hex) puts
 every measured case at or below the bound (tests/test_fem.py::test_stable_dt_against_true_bound).
 
+Kernels: generic, for any cell type with scikit-fem's reference gradients and quadrature
+(:func:`strain_increments`, :func:`internal_forces`; used for hexahedra), and the P1-tet time-loop
+form (:func:`tet_step_kinematics`, :func:`tet_forces_from_cofactors`: the same equations in cofactor
+form with the element edges of x_{n−1} kept per element, so each step gathers the element's nodes
+once; checked against the generic kernels and scikit-fem's stiffness in tests/test_fem.py).
+
 Every kernel over elements writes only its own element's entries; the nodal force is a CSR
 node → (element, local node) reduction (gather, no scatter), so ``prange`` is race free and the
 result does not depend on the thread count.
