@@ -385,3 +385,35 @@ def test_hexahedral_part_erodes_by_element():
     assert 0 < p.n_eroded < p.n_el
     assert np.all(p.active == (p.pt_flags.reshape(4, 8) == 0).all(axis=1))
     assert epp[p.active].max() < 0.02 and np.all(epp[~p.active].max(axis=1) >= 0.02)
+
+
+def test_finite_uniaxial_strain_gives_logarithmic_strain():
+    """Large deformation: stretching a block to λ = 1.5 (lateral motion zero) in 200 steps gives the
+    hypoelastic Jaumann result σ_xx = (K + 4G/3) ln λ, σ_yy = (K − 2G/3) ln λ (midpoint rule: Σ Δλ/λ_mid
+    → ln λ with O(Δλ²) error), and the force on the x = L face = σ_xx × (unchanged) area."""
+    X, cells, faces = box_mesh((1.0, 0.5, 0.5), (4, 2, 2), cell_type="tetra")
+    p = FEMPart(X, cells, "tetra", ELASTIC)
+    st = new_state(X)
+    p.initialize(st)
+    f = np.zeros_like(X)
+    n = 200
+    for k in range(1, n + 1):
+        st.u[:, 0] = 0.5 * k / n * X[:, 0]
+        f.fill(0.0)
+        p.add_forces(st, f)
+    K, G = 1e6 / (3 * 0.4), 1e6 / 2.6
+    lnl = np.log(1.5)
+    assert np.allclose(p.stress[:, 0], (K + 4 * G / 3) * lnl, rtol=2e-6)
+    assert np.allclose(p.stress[:, 1], (K - 2 * G / 3) * lnl, rtol=2e-6)
+    assert np.abs(p.stress[:, 3:]).max() < 1e-9 * p.stress[:, 0].max()
+    right = np.unique(faces["xmax"][1])
+    assert -f[right, 0].sum() == pytest.approx(p.stress[0, 0] * 0.25, rel=1e-10)
+
+
+def test_plastic_kinematic_stem_erodes_at_FS():
+    stem = {"model": "plastic_kinematic", "RO": 202.64, "E": 280e6, "PR": 0.3, "SIGY": 12e6, "ETAN": 0.65e6,
+            "BETA": 1.0, "FS": 0.04}
+    p, st, f = _pulled_bar(stem)
+    assert p.n_eroded == p.n_el and np.all(p.eroded_reason == 1)
+    q, _, _ = _pulled_bar(dict(stem, FS=0.0))
+    assert q.n_eroded == 0 and q.element_eps_p().min() > 0.04
