@@ -13,8 +13,12 @@
    the inner-soil moduli. ``coupled_step_seconds`` is the mean wall time of one step,
    ``coupled_split`` the seconds per step of each provider and of the integrator's own work.
 
-Threads: ``--threads`` (default 2) via ``numba.set_num_threads``; the 1-minute load average is
-reported (the machine may be shared). Quick check: ``spgfem bench fem -- --quick``.
+Threads: ``--threads`` (default 2) via ``numba.set_num_threads``; threading layer
+``--threading-layer`` (default ``workqueue`` unless NUMBA_THREADING_LAYER is set): measured on the
+shared 2-core machine at load ≈ 7, 206 856 tets, 2 threads: workqueue 3.64–3.68 M tet-steps/s, omp
+(numba's default pick when TBB is absent) 2.0–2.6 M — the OpenMP barrier suffers more from
+oversubscription. The 1-minute load average and the layer used are reported. Quick check:
+``spgfem bench fem -- --quick``.
 """
 from __future__ import annotations
 
@@ -142,15 +146,20 @@ def main(argv: list[str]) -> list[dict]:
     ap.add_argument("--warmup", type=int, default=5)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--no-coupled", action="store_true", help="skip the coupled SPG + FEM step")
+    ap.add_argument("--threading-layer", default=None,
+                    help="numba threading layer (default: workqueue unless NUMBA_THREADING_LAYER is set)")
     ap.add_argument("--quick", action="store_true", help="small sizes (20 000 tets, 5 000 particles, 20 steps)")
     a = ap.parse_args([x for x in argv if x != "--"])
     if a.quick:
         a.elements, a.particles, a.coupled_elements, a.steps = 20_000, 5_000, 10_000, 20
     import numba
 
+    layer = a.threading_layer or os.environ.get("NUMBA_THREADING_LAYER") or "workqueue"
+    numba.config.THREADING_LAYER = layer  # effective only before the first parallel kernel runs
     numba.set_num_threads(min(a.threads, numba.config.NUMBA_NUM_THREADS))
     out = fem_only(a.elements, a.steps, a.warmup)
     out["threads"] = numba.get_num_threads()
+    out["threading_layer"] = numba.threading_layer()
     if not a.no_coupled:
         out.update(coupled(a.particles, a.coupled_elements, max(10, a.steps // 2), a.warmup))
     try:
