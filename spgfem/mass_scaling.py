@@ -58,7 +58,8 @@ def added_mass_for_dt(target_dt: float, n_nodes: int, fem_parts: Iterable = (),
     max_factor = 1.0
     for part in fem_parts:
         m_el = part.rho * part.vol
-        dt_el = np.where(part.active, part.dt_el, np.inf)
+        # unscaled element steps (a previous call's factor removed), so repeated calls do not compound
+        dt_el = np.where(part.active, part.dt_el / part.dt_scale, np.inf)
         dm = element_added_mass(target_dt, dt_el, m_el)
         nn = part.cells.shape[1]
         np.add.at(added, part.cells.ravel(), np.repeat(dm / nn, nn))

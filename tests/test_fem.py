@@ -348,6 +348,8 @@ def test_mass_scaling_reaches_target_dt():
     assert rep["max_factor"] == pytest.approx(2.25, rel=1e-9)
     dm = m_before * np.maximum(0.0, (target / (p.dt_el / p.dt_scale)) ** 2 - 1)
     assert added.sum() == pytest.approx(dm.sum(), rel=1e-12)
+    added_again, _ = added_mass_for_dt(target, X.shape[0], fem_parts=[p])  # idempotent
+    assert np.array_equal(added_again, added) and p.stable_dt() == pytest.approx(target, rel=1e-12)
     # the scaled system is stable at the target step: 2/ω_max ≥ target with the added mass
     import scipy.sparse as sp
     import scipy.sparse.linalg as sla
