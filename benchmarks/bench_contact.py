@@ -7,8 +7,9 @@
   distance (the interface layers overlap by 1 % of h: one contact pair per interface particle),
   friction on; seconds per step of
   :meth:`ParticleContact.add_forces` (search excluded) and per neighbour search (``rebuild``);
-* ``sdf_triangles``: :func:`sdf_from_triangles` of an icosphere (T triangles) on a grid of G
-  samples — seconds per (sample × triangle).
+* ``sdf_triangles_exact`` / ``sdf_triangles_narrow_band_4h``: :func:`sdf_from_triangles` of an
+  icosphere (T triangles) on a grid of G samples, exact (winding number) and narrow band (4 grid
+  steps, ray parity) — seconds and seconds per (sample × triangle).
 
 Not a test. Options: ``--nodes N --steps K --quick`` (N = 20 000, 20 steps, small SDF).
 """
@@ -36,7 +37,8 @@ def bench_rigid(n, steps):
     N = X.shape[0]
     top = X[:, 2].max()
     sdf = box_sdf((-h, -h, top + 1e-4), (X[:, 0].max() + h, X[:, 1].max() + h, top + 10 * h), h / 2)
-    tool = RigidTool(sdf, [ContactGroup("all", np.arange(N), 1e7, h ** 3, fs=0.3)], velocity=(0, 0, -0.1))
+    tool = RigidTool(sdf, [ContactGroup("all", np.arange(N), 1e7, h ** 3, fs=0.3)], velocity=(0, 0, -0.1),
+                     max_depth_fraction=None)  # the tool is placed deep at once: throughput only
     st = State(X=X, u=np.zeros_like(X), v=np.zeros_like(X), mass=np.full(N, 1800 * h ** 3), dt=1e-5)
     tool.initialize(st)
     f = np.zeros_like(X)
@@ -99,13 +101,17 @@ def bench_sdf(level, spacing):
     from spgfem.contact import sdf_from_triangles
 
     V, T = icosphere(0.05, level)
-    sdf_from_triangles(V, T, 0.05)  # warm-up: load the cached kernel
-    t0 = time.perf_counter()
-    g = sdf_from_triangles(V, T, spacing)
-    dt = time.perf_counter() - t0
-    G = int(np.prod(g.shape))
-    return {"benchmark": "sdf_triangles", "triangles": int(T.shape[0]), "grid_samples": G,
-            "seconds": dt, "seconds_per_sample_triangle": dt / (G * T.shape[0])}
+    sdf_from_triangles(V, T, 0.05, band=np.inf)  # warm-up: load the cached kernels
+    sdf_from_triangles(V, T, 0.05, band=0.1)
+    out = []
+    for mode, band in (("exact", np.inf), ("narrow_band_4h", 4 * spacing)):
+        t0 = time.perf_counter()
+        g = sdf_from_triangles(V, T, spacing, band=band)
+        dt = time.perf_counter() - t0
+        G = int(np.prod(g.shape))
+        out.append({"benchmark": f"sdf_triangles_{mode}", "triangles": int(T.shape[0]), "grid_samples": G,
+                    "seconds": dt, "seconds_per_sample_triangle": dt / (G * T.shape[0])})
+    return out
 
 
 def main(argv: list[str]) -> list[dict]:
@@ -116,7 +122,7 @@ def main(argv: list[str]) -> list[dict]:
     a = ap.parse_args(argv)
     n, steps = (20_000, 20) if a.quick else (a.nodes, a.steps)
     level, spacing = (2, 0.005) if a.quick else (4, 0.002)
-    return [bench_rigid(n, steps), bench_particle(n, steps), bench_sdf(level, spacing)]
+    return [bench_rigid(n, steps), bench_particle(n, steps), *bench_sdf(level, spacing)]
 
 
 if __name__ == "__main__":  # pragma: no cover

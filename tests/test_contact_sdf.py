@@ -135,3 +135,20 @@ def test_bad_inputs():
         SDFGrid((0, 0, 0), -0.1, np.ones((3, 3, 3)))
     with pytest.raises(UserError, match="upper"):
         box_sdf((0, 0, 0), (1, -1, 1), 0.1)
+
+
+def test_narrow_band_equals_exact_within_the_band():
+    """Narrow band + ray parity vs the exact all-pairs construction: identical within the band,
+    |φ| = band beyond it, same sign everywhere (box and icosphere, both orientations)."""
+    for V, T in (box_surface((0.0, 0.0, 0.0), (0.3, 0.2, 0.1)), icosphere(0.1, 2)):
+        for tri in (T, T[:, ::-1]):
+            ex = sdf_from_triangles(V, tri, 0.01, band=np.inf).values
+            band = 0.025
+            nb = sdf_from_triangles(V, tri, 0.01, band=band).values
+            near = np.abs(ex) < band
+            np.testing.assert_allclose(nb[near], ex[near], atol=1e-14)
+            np.testing.assert_allclose(np.abs(nb[~near]), band, atol=1e-14)
+            off = np.abs(ex) > 1e-12  # samples ON the surface (φ = ±1e-17) may take either sign
+            assert np.all(np.sign(nb[off]) == np.sign(ex[off]))
+    with pytest.raises(UserError, match="band"):
+        sdf_from_triangles(V, T, 0.01, band=-1.0)
