@@ -64,7 +64,8 @@ def node_critical_dt(X: np.ndarray, node_ids: np.ndarray, wave_modulus: float, r
                      out: np.ndarray | None = None) -> np.ndarray:
     """Per-node critical step Δt_I = ℓ_I / c (s) of a particle part, ℓ_I the distance to the nearest
     other particle, c = √(C/ρ), C = K + 4G/3 (SPG.md §6, the bound the SPG part uses); global array
-    (inf outside the part; when ``out`` is given, the minimum with its entries is kept)."""
+    (inf outside the part). ``out`` (n_nodes,), when given, is overwritten entirely and returned
+    (combine parts with ``np.minimum``)."""
     from scipy.spatial import cKDTree
 
     X = np.asarray(X, float)
@@ -76,8 +77,9 @@ def node_critical_dt(X: np.ndarray, node_ids: np.ndarray, wave_modulus: float, r
     d, _ = cKDTree(X[ids]).query(X[ids], k=2)
     dt = d[:, 1] / math.sqrt(wave_modulus / rho)
     if out is None:
-        out = np.full(X.shape[0], np.inf)
-    out[ids] = np.minimum(out[ids], dt)
+        out = np.empty(X.shape[0])
+    out.fill(np.inf)
+    out[ids] = dt
     return out
 
 
@@ -85,15 +87,13 @@ def provider_node_dt(provider, state, out: np.ndarray | None = None) -> np.ndarr
     """Per-node critical step of a particle provider (``node_ids``, ``K_bulk``, ``G_shear``,
     ``rho``, ``stable_dt``): ℓ_I / c from :func:`node_critical_dt`, rescaled by one factor so that
     its minimum equals the provider's own ``stable_dt(state)`` — whatever safety factor the provider
-    applies (the SPG part uses β/√(1 + η)) is kept, the node-to-node variation comes from ℓ_I."""
+    applies (the SPG part uses β/√(1 + η)) is kept, the node-to-node variation comes from ℓ_I.
+    Global array, inf outside the provider's nodes; ``out``, when given, is overwritten entirely."""
     X = state.X + state.u
     C = float(provider.K_bulk) + 4.0 * float(provider.G_shear) / 3.0
-    own = node_critical_dt(X, provider.node_ids, C, float(provider.rho))
+    out = node_critical_dt(X, provider.node_ids, C, float(provider.rho), out=out)
     ids = provider.node_ids
-    scale = float(provider.stable_dt(state)) / float(own[ids].min())
-    if out is None:
-        out = np.full(X.shape[0], np.inf)
-    out[ids] = np.minimum(out[ids], own[ids] * scale)
+    out[ids] *= float(provider.stable_dt(state)) / float(out[ids].min())
     return out
 
 

@@ -98,3 +98,12 @@ def test_quasi_static_verdict_on_the_punch():
     assert not bad["quasi_static"] and len(bad["reasons"]) == 2
     alone = quasi_static_verdict(runs[0.4][:, 2], runs[0.4][:, 3])
     assert "not run" in alone["criterion"] and alone["two_speed"] is None
+
+
+def test_node_dt_out_buffer_is_overwritten():
+    """A reused (uninitialised) buffer gives the same result as a fresh array: inf outside the part."""
+    X = np.array([[0, 0, 0], [1, 0, 0], [3, 0, 0], [9, 9, 9]], float)
+    buf = np.full(4, -7.0)
+    d = node_critical_dt(X, [0, 1, 2], 4.0, 1.0, out=buf)
+    assert d is buf
+    np.testing.assert_allclose(d, [0.5, 0.5, 1.0, np.inf])
