@@ -14,6 +14,11 @@ trapezoidal rule, which overestimates the bending stiffness by 2 (h/H)² (12.5 %
 L/20, L/40, L/80; with ν = 0 the measured errors −9.85 % / −2.67 % match this prediction
 −10.8 % / −2.9 %), and (ii) the 3D clamp (Poisson contraction restrained at the wall), ≈ 1.4 %
 stiffer than Timoshenko theory independently of h. Both make the SPG beam stiffer.
+(ii) is confirmed independently with scikit-fem (27-node hexahedra, ElementHex2, same clamp and
+traction): −1.83 %, −1.49 %, −1.38 % vs Timoshenko at 10×2×2, 20×4×4, 40×8×8 cells, i.e. the 3D
+elastic solution is ≈ 1.35 % stiffer than the Timoshenko formula the tolerance is written against.
+The full run computes the 40×8×8 FE reference and checks the SPG L/80 deflection against it
+(the remaining 0.8 % is the trapezoidal-quadrature term 2 (h/H)² = 0.78 %).
 """
 from __future__ import annotations
 
@@ -70,6 +75,34 @@ def tip_deflection(m: int, integration: str = "dni", eta: float | None = None) -
     return float(-(u[tip, 2] * wt).sum())
 
 
+def fe_reference(nx: int = 40) -> float:
+    """Tip deflection (m) of the same 3D clamped cantilever by scikit-fem, 27-node hexahedra
+    (ElementHex2, 4th-order quadrature), nx × nx/5 × nx/5 cells, u = 0 on x = 0, uniform traction
+    P/H² in −z on x = L; mean u_z over the tip face."""
+    from skfem import Basis, ElementHex2, ElementVector, FacetBasis, Functional, LinearForm, MeshHex, asm, condense, solve
+    from skfem.models.elasticity import lame_parameters, linear_elasticity
+
+    ny = max(2, nx // 5)
+    m = MeshHex.init_tensor(np.linspace(0, L, nx + 1), np.linspace(-H / 2, H / 2, ny + 1),
+                            np.linspace(-H / 2, H / 2, ny + 1))
+    e = ElementVector(ElementHex2())
+    ib = Basis(m, e, intorder=4)
+    K = asm(linear_elasticity(*lame_parameters(E, NU)), ib)
+    fb = FacetBasis(m, e, facets=m.facets_satisfying(lambda x: np.isclose(x[0], L)), intorder=4)
+
+    @LinearForm
+    def load(v, w):
+        return -P / (H * H) * v[2]
+
+    @Functional
+    def uz(w):
+        return w["u"][2]
+
+    D = ib.get_dofs(lambda x: np.isclose(x[0], 0.0)).all()
+    u = solve(*condense(K, asm(load, fb), D=D))
+    return float(-asm(uz, fb, u=fb.interpolate(u)) / (H * H))
+
+
 def run(ctx):
     ref = reference()
     ms = (20, 40) if ctx.quick else (20, 40, 80)
@@ -94,6 +127,16 @@ def run(ctx):
     rows.append(compare("A5_cantilever", f"observed convergence order over h = L/{', L/'.join(map(str, ms))}",
                         order, 0.9, None, relative=False, mode="ge", source=SOURCE,
                         note="least-squares slope of log|error| vs log h"))
+    if not ctx.quick:
+        fe = fe_reference(40)
+        rows.append(compare("A5_cantilever", "3D elasticity (scikit-fem Hex2, 40×8×8) vs Timoshenko tip deflection "
+                            "(the clamp effect the Timoshenko reference omits)", fe, ref, 0.02, unit="m",
+                            source="scikit-fem ElementHex2, same geometry, clamp and traction",
+                            note=f"3D FE error vs Timoshenko {100 * (fe / ref - 1):+.2f} %"))
+        rows.append(compare("A5_cantilever", "SPG tip deflection at h = L/80 vs 3D elasticity (scikit-fem Hex2)",
+                            ref * (1 + errs[80]), fe, 0.01, unit="m", source="scikit-fem ElementHex2 40×8×8",
+                            note=f"SPG − FE {100 * (ref * (1 + errs[80]) / fe - 1):+.2f} % (trapezoidal nodal "
+                                 "quadrature predicts −0.78 %)"))
     m_v = 40
     e_v = tip_deflection(m_v, integration="vci") / ref - 1.0
     rows.append(compare("A5_cantilever", f"VCI − DNI tip deflection error difference, h = L/{m_v}",
