@@ -133,6 +133,8 @@ def test_bad_inputs():
         SDFGrid((0, 0, 0), 0.1, -np.ones((3, 3, 3)))
     with pytest.raises(UserError, match="spacing"):
         SDFGrid((0, 0, 0), -0.1, np.ones((3, 3, 3)))
+    with pytest.raises(UserError, match="3 samples"):
+        SDFGrid((0, 0, 0), 0.1, -np.ones((2, 3, 3)), check_boundary=False)
     with pytest.raises(UserError, match="upper"):
         box_sdf((0, 0, 0), (1, -1, 1), 0.1)
 

@@ -42,7 +42,7 @@ class SDFGrid:
     """A signed distance field on a regular grid (body frame, m).
 
     origin : (3,) coordinates of sample (0, 0, 0); spacing : (3,) grid steps h_x, h_y, h_z > 0;
-    values : (n_x, n_y, n_z) φ samples (m), each n ≥ 2. ``grad`` (n_x, n_y, n_z, 3) is computed.
+    values : (n_x, n_y, n_z) φ samples (m), each n ≥ 3 (second-order gradient). ``grad`` (n_x, n_y, n_z, 3) is computed.
     """
 
     origin: np.ndarray
@@ -55,8 +55,8 @@ class SDFGrid:
         sp = np.asarray(self.spacing, dtype=np.float64)
         self.spacing = np.ascontiguousarray(np.broadcast_to(sp, (3,)), dtype=np.float64).copy()
         self.values = np.ascontiguousarray(self.values, dtype=np.float64)
-        if self.values.ndim != 3 or min(self.values.shape) < 2:
-            raise UserError(f"SDF values must be a 3-D array with ≥ 2 samples per axis, got shape "
+        if self.values.ndim != 3 or min(self.values.shape) < 3:
+            raise UserError(f"SDF values must be a 3-D array with ≥ 3 samples per axis, got shape "
                             f"{self.values.shape}")
         if not np.all(self.spacing > 0) or not np.all(np.isfinite(self.spacing)):
             raise UserError(f"SDF spacing = {self.spacing.tolist()} must be positive and finite (m)")
@@ -156,7 +156,7 @@ def grid_points(lo, hi, spacing) -> tuple[np.ndarray, np.ndarray, tuple[int, int
         raise UserError(f"SDF grid box: upper corner {hi.tolist()} must exceed lower corner {lo.tolist()}")
     if not np.all(h > 0):
         raise UserError(f"SDF grid spacing = {h.tolist()} must be positive (m)")
-    n = np.maximum(np.ceil((hi - lo) / h).astype(int), 1) + 1
+    n = np.maximum(np.ceil((hi - lo) / h).astype(int), 2) + 1
     if int(np.prod(n)) > 60_000_000:
         raise UserError(f"SDF grid of {n.tolist()} samples is too large (> 6e7): coarsen the spacing")
     step = (hi - lo) / (n - 1)
