@@ -117,7 +117,7 @@ def test_mesh_file_roundtrip(tmp_path):
 
     V, T = box_surface((0, 0, 0), (0.4, 0.4, 0.4))
     path = tmp_path / "box.stl"
-    meshio.write(path, meshio.Mesh(V * 1000.0, [("triangle", T)]))  # mm
+    meshio.write(path, meshio.Mesh(V * 1000.0, [("triangle", T)]), binary=True)  # mm
     g = sdf_from_mesh_file(path, 0.05, scale=1e-3)
     phi, _ = g.query(np.array([[0.2, 0.2, 0.2], [0.5, 0.2, 0.2]]))
     np.testing.assert_allclose(phi, [-0.2, 0.1], atol=1e-9)
