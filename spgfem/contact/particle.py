@@ -19,6 +19,16 @@ rebuilds by pair key. Bonded pairs: ``bonded`` of a group is a sorted int64 arra
 min(I, J)·n_nodes + max(I, J) in GLOBAL ids, or a callable returning it (called at every rebuild,
 e.g. :func:`spg_bonded_keys` of an SPG part, so that broken bonds start to contact).
 Energy kind "contact".
+
+Known behaviour (measured): sphere contact between particle lattices is geometrically ROUGH. A
+40 mm SPG cube (h = 10 mm, elastic 10 MPa) sliding down a fixed SPG slab at 30° through this
+contact (α = 0.1, spheres ½V^{1/3}: the spheres of facing lattice sites touch, so a sliding
+particle rises over one sphere and drops between two) accelerates at 2.17 m/s² with μ = 0 and
+VDC = 0 (energy balance 8e-16: the lost energy goes into the block's vibration), 2.13 with
+VDC = 20 %, 1.68 with μ = 0.3 — against g sin α = 4.90 and g(sin α − 0.3 cos α) = 2.36 for a
+smooth interface: an apparent friction coefficient of about 0.32 from the lattice alone. Contact
+spheres much smaller than the spacing make it worse (a sphere can drop between the spheres of the
+facing surface). Use :class:`RigidTool` (smooth SDF) where the interface is meant to be smooth.
 """
 from __future__ import annotations
 
