@@ -369,3 +369,22 @@ def test_forces_do_not_depend_on_thread_count():
             numba.set_num_threads(n0)
     for f in out[1:]:
         assert np.array_equal(f, out[0])   # gathers: bitwise identical
+
+
+def test_updated_reference_survives_an_inverted_cell_and_frees_isolated_particles():
+    """Cells only give the spacing in the updated reference: a crushed/inverted cell must not stop
+    the run; a particle whose rebuilt moment matrix is singular becomes free."""
+    X, cells = block(5)
+    part = SPGPart(X, np.arange(X.shape[0]), cells, "hexahedron", CARD,
+                   SPGOptions(kernel_update="updated", update_interval=1))
+    st = state_for(X)
+    part.initialize(st)
+    st.u[0] = [0.3, 0.3, 0.3]     # corner particle pushed through its cell (inverts it)
+    st.u[124] = [5.0, 5.0, 5.0]   # opposite corner flung far away: no neighbour left
+    f = np.zeros_like(X)
+    part.add_forces(st, f)
+    part.post_step(st)            # reference update
+    assert part.free[124] == 1 and part.free[0] == 0
+    S = part.matrices()[0]
+    rows = np.flatnonzero(part.free == 0)
+    assert np.abs((S @ np.ones(part.n))[rows] - 1).max() < 1e-12

@@ -103,6 +103,7 @@ class SPGPart(ForceProvider):
         self.X0 = np.ascontiguousarray(X[node_ids])
         self.V0, self.h = particles.nodal_volumes_and_spacing(self.X0, self.cells, cell_type)
         self.V_init = self.V0.copy()
+        self.h0 = self.h.copy()
         self.sphere = opt.kernel_shape == "cubic_sphere"
         self.X_ref = self.X0.copy()
         self.free = np.zeros(self.n, dtype=np.uint8)
@@ -136,9 +137,10 @@ class SPGPart(ForceProvider):
     # ------------------------------------------------------------------------------ operators
     def _build_operators(self, check: bool) -> None:
         opt = self.options
-        if self.X_ref is not self.X0:
-            # updated reference: spacing from the cells in the current reference configuration
-            _, self.h = particles.nodal_volumes_and_spacing(self.X_ref, self.cells, self.cell_type)
+        # The support sizes stay those of the initial mesh (h⁰) after reference updates: the cells
+        # move with the particles, so spacing from the current cells would give a particle flung
+        # far away a support that still reaches its old neighbours (tested). Our choice; SPG.md §4
+        # does not say how LS-DYNA sizes the supports after an update.
         self.a = support_sizes(self.h, opt.dilation, self.sphere)
         n = self.n
         free = self.free
@@ -162,7 +164,7 @@ class SPGPart(ForceProvider):
         if check:
             self.ops.check(self.node_ids)
         else:
-            self._free_cascade(np.flatnonzero(~(self.ops.cond <= 1e300)))
+            self._free_cascade(np.arange(self.n, dtype=np.int64))
         self.hN = self.h.max(axis=1)
         self._update_weights()
         self._newly = np.zeros(self.ops.nnz, dtype=np.uint8)
