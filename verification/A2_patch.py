@@ -8,7 +8,10 @@
     computed strain equals D⁻¹σ⁰ at every particle (≤ 1e-8); with plain DNI the error is reported
     (percent level expected; the row checks that it is indeed not exact, ≥ 1e-4);
 (c) the stabilisation force (I − S)ᵀ W (I − S) d of a linear field is zero (≤ 1e-12 relative to
-    max_N W_N |d_N|).
+    max_N W_N |d_N|);
+(d) linear momentum (SPG.md §3): the net internal force |Σ_J f_J| / Σ_J |f_J| of a random
+    displacement field is zero to round-off with DNI (Σ_J ∇Ψ_J = 0), and not zero with VCI (which
+    does not conserve momentum when the stress varies — reported, the row checks it is > 1e-10).
 """
 from __future__ import annotations
 
@@ -89,6 +92,19 @@ def run(ctx):
         scale = np.max(part.W[:, None] * np.abs(d))
         rows.append(compare("A2_patch", f"(c) stabilisation force of a linear field / max W|d|, {shape}",
                             np.abs(fs).max() / scale, 0.0, 1e-12, relative=False, source=SOURCE))
+    rng = np.random.default_rng(2)
+    dr = 1e-6 * rng.standard_normal(X.shape)
+    for integ in ("dni", "vci"):
+        part = SPGPart(X, ids, cells, "hexahedron", CARD, SPGOptions(integration=integ))
+        fnet = (part.stiffness() @ dr.ravel()).reshape(-1, 3)
+        rel = float(np.abs(fnet.sum(axis=0)).max() / np.abs(fnet).sum(axis=0).max())
+        if integ == "dni":
+            rows.append(compare("A2_patch", "(d) net internal force of a random field / Σ|f|, DNI", rel, 0.0, 1e-12,
+                                relative=False, source=SOURCE))
+        else:
+            rows.append(compare("A2_patch", "(d) net internal force of a random field / Σ|f|, VCI (reported; not "
+                                "momentum conserving)", rel, 1e-10, None, relative=False, mode="ge", source=SOURCE,
+                                note=f"VCI net force {rel:.3g} of Σ|f|"))
     sigma0 = np.array([1.0e3, -2.0e3, 5.0e2, 4.0e2, -3.0e2, 2.5e2])
     part_v = SPGPart(X, ids, cells, "hexahedron", CARD, SPGOptions(integration="vci"))
     err_v, lam_v = traction_patch(part_v, sigma0)
@@ -100,4 +116,10 @@ def run(ctx):
     rows.append(compare("A2_patch", "(b) traction patch test, plain DNI: max strain error / |ε⁰| (reported; "
                         "not exact)", err_d, 1e-4, None, relative=False, mode="ge", source=SOURCE,
                         note=f"DNI error {100 * err_d:.2f} % (percent level expected per VERIFICATION.md)"))
+    Xr, cr = lattice_hex_mesh(n, n, n, 1.0, 1.0, 1.0)
+    part_r = SPGPart(Xr, np.arange(Xr.shape[0]), cr, "hexahedron", CARD, SPGOptions(integration="dni"))
+    err_r, _ = traction_patch(part_r, sigma0)
+    rows.append(compare("A2_patch", "(b) traction patch test, plain DNI, regular grid: max strain error / |ε⁰| "
+                        "(reported; not exact)", err_r, 1e-4, None, relative=False, mode="ge", source=SOURCE,
+                        note=f"DNI error {100 * err_r:.2f} % on a regular {n}^3 grid (SPG.md measured 7.3 % on 7^3)"))
     return rows
