@@ -1,0 +1,638 @@
+"""The in-situ blade shear test of the primary paper (Sections 2.4, 3.2–3.3) — spgfem's main job.
+
+Setup (CONTACT_AND_BOUNDARIES.md, "The in-situ shear test"; ground surface z = 0, z up, stem axis = z):
+
+- composite: inner soil cylinder r = 100 mm, h = 200 mm as SPG particles (``fhwa_soil``, the paper's
+  Table 3 inner soil), the stubble (stem ``plastic_kinematic``, eight root levels
+  ``isotropic_plastic`` with erosion) as FEM tetrahedra sharing the interface nodes with the soil;
+- outer soil across the 2 mm gap (``outer_soil``):
+  ``"particles"`` — the paper's hollow box of SPG particles (same material as the inner soil, as in
+  the paper's simulation), sides SPC in x and y, non-reflecting outer faces, bottom fixed, with
+  particle contact across the gap; ``"rigid"`` — the outer soil's inner face as a fixed rigid
+  confining surface (a simplification: the outer soil "mainly plays a fixed role", paper §2.4.2;
+  it saves the outer particles, is labelled as such in the summary); ``"none"`` — unconfined;
+- soil bottom fixed;
+- blade: rigid 65Mn, 100 mm wide, 5 mm thick, 30° single bevel, circular-arc edge (sagitta 10 mm,
+  see :mod:`geometry.blade`), its width along x and thickness along y, at y = site offset (site I:
+  0, site II: 40 mm), moving in −z at ``speed``. It starts ``clearance`` above the highest material
+  under its footprint (site I: above the stem top) and stops when its edge centre reaches
+  ``stroke`` below the ground;
+- friction (paper Table 2, static): soil–blade 0.313, stubble–blade 0.6 (roots and the stem below
+  ground), straw–blade 0.3 (the stem above ground). The rolling-friction coefficients of Table 2 are
+  DEM parameters with no meaning for a continuum and are not used.
+
+Measured (the paper's evaluation): vertical blade force F_z vs blade displacement; cut depth
+d = max(0, −z_edge) of the edge centre; shear stress τ = F_z / (w · d) (w = blade width) vs depth;
+maximum and mean force; depth of the peak shear stress (taken over d ≥ ``tau_min_depth`` so that
+the first millimetres, where τ = F/(w·d) divides by d → 0, do not count).
+
+Quasi-static loading: the real test runs at 120 mm/min. We raise the blade speed (loading-rate
+scaling, rate effects off: GAMMAR = 0) and use nodal mass scaling to a target step; both are
+reported in the summary with the quasi-static check of :mod:`spgfem.quasistatic`.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import UserError
+
+MM = 1e-3
+SITES = {"I": 0.0, "II": 40.0 * MM, "soil-only": 0.0}
+REAL_SPEED = 120.0 * MM / 60.0   # 120 mm/min (paper §2.4.1), m/s
+FRICTION = {"soil": 0.313, "stubble": 0.6, "straw": 0.3}   # paper Table 2, static
+RESOLUTIONS = ("tiny", "coarse", "default", "fine")
+BLADE_SURFACE_SIZE = 4.0 * MM   # flat faces; the arc edge's chord error at 4 mm is 0.015 mm (R = 130 mm)
+BLADE_SDF_SPACING = 1.0 * MM
+BLADE_SDF_BAND = 4.0 * MM       # ≥ half the blade thickness (the tool's inner depth)
+
+
+@dataclass
+class ShearConfig:
+    """Parameters of one in-situ shear run (SI units). Validated by :meth:`validate`.
+
+    site : "I" (through the stem centre), "II" (40 mm from it), "soil-only" (no stubble) — or set
+        ``offset`` (m) for any other cutting plane.
+    resolution : mesh preset of :mod:`geometry.mesh` ("tiny" is a test-only preset: coarse soil,
+        few roots).
+    speed : simulated blade speed v_sim, m/s (> 0). The real test: 0.002 m/s.
+    stroke : final cut depth of the edge centre below the ground, m.
+    clearance : gap between the edge and the highest material under the blade at t = 0, m.
+    dt_target : mass-scaling target time step, s (None: TSSFAC × the median critical step of the
+        inner-soil particles, so mass is added only to the particles whose step is below the median:
+        the fine soil around the roots and the root elements).
+    bond_fs : SPG bond failure FS (IDAM 1): mean effective plastic strain of a bond's two particles
+        at which it breaks. Not given in the paper; 0.3 is our default (calibration parameter).
+    """
+
+    site: str = "II"
+    offset: float | None = None
+    resolution: str = "default"
+    speed: float = 0.5
+    stroke: float = 0.15
+    clearance: float = 2.0 * MM
+    dt_target: float | None = None
+    tssfac: float = 0.9
+    outer_soil: str = "rigid"
+    nonreflecting: bool = True
+    bond_fs: float = 0.3
+    dilation: float = 1.5
+    stabilization_eta: float = 0.05
+    kernel_update: str = "updated"
+    update_interval: int = 15
+    friction_soil: float = FRICTION["soil"]
+    friction_stubble: float = FRICTION["stubble"]
+    friction_straw: float = FRICTION["straw"]
+    root_erosion_strain: float = 0.5
+    damping: float = 0.0
+    output_every: float = 5.0 * MM
+    checkpoint_every: float = 10.0 * MM
+    tau_min_depth: float = 10.0 * MM
+    vtu: bool = True
+    mesh_cache: str | None = None
+    max_steps: int | None = None
+
+    def validate(self) -> "ShearConfig":
+        def bad(name, value, allowed):
+            raise UserError(f"shear: {name} = {value!r} is outside the allowed range {allowed}")
+
+        if self.site not in SITES:
+            raise UserError(f"shear: site = {self.site!r} is not one of {', '.join(SITES)}")
+        if self.resolution not in RESOLUTIONS:
+            raise UserError(f"shear: resolution = {self.resolution!r} is not one of {', '.join(RESOLUTIONS)}")
+        if not (self.speed > 0 and math.isfinite(self.speed)):
+            bad("speed", self.speed, "(0, inf) m/s")
+        if self.speed > 20.0:
+            bad("speed", self.speed, "(0, 20] m/s (faster is no longer a quasi-static shear test)")
+        if not (0 < self.stroke <= 0.2):
+            bad("stroke", self.stroke, "(0, 0.2] m (the soil is 0.2 m deep)")
+        if not (0 < self.clearance <= 0.05):
+            bad("clearance", self.clearance, "(0, 0.05] m (the blade must start outside the soil)")
+        off = self.blade_offset
+        half_t = 2.5 * MM
+        if not (abs(off) + half_t < 100.0 * MM):
+            raise UserError(f"shear: blade offset {off * 1e3:g} mm puts the blade outside the composite "
+                            f"(|offset| + half thickness must be < 100 mm, the soil radius)")
+        if self.outer_soil not in ("particles", "rigid", "none"):
+            raise UserError(f"shear: outer_soil = {self.outer_soil!r} is not one of particles, rigid, none")
+        if self.dt_target is not None and not (0 < self.dt_target < 1e-2):
+            bad("dt_target", self.dt_target, "(0, 0.01) s")
+        if not (0 < self.tssfac <= 1):
+            bad("tssfac", self.tssfac, "(0, 1]")
+        if not (self.bond_fs > 0):
+            bad("bond_fs", self.bond_fs, "(0, inf)")
+        for name in ("friction_soil", "friction_stubble", "friction_straw"):
+            if not (0 <= getattr(self, name) <= 2):
+                bad(name, getattr(self, name), "[0, 2]")
+        if not (self.root_erosion_strain > 0):
+            bad("root_erosion_strain", self.root_erosion_strain, "(0, inf)")
+        if not (0 < self.output_every <= self.stroke):
+            bad("output_every", self.output_every, f"(0, stroke = {self.stroke:g}] m")
+        if not (0 < self.checkpoint_every):
+            bad("checkpoint_every", self.checkpoint_every, "(0, inf) m")
+        if self.damping < 0:
+            bad("damping", self.damping, "[0, inf) 1/s")
+        if self.max_steps is not None and self.max_steps < 1:
+            bad("max_steps", self.max_steps, "[1, inf)")
+        return self
+
+    @property
+    def blade_offset(self) -> float:
+        return SITES[self.site] if self.offset is None else float(self.offset)
+
+    @property
+    def stubble(self) -> bool:
+        return self.site != "soil-only"
+
+    def echo(self) -> dict:
+        d = dataclasses.asdict(self)
+        d["blade_offset"] = self.blade_offset
+        return d
+
+    def fingerprint_inputs(self) -> dict:
+        """Inputs that define the physics (a resume must match them; output/limits excluded)."""
+        d = self.echo()
+        for k in ("vtu", "output_every", "checkpoint_every", "max_steps", "mesh_cache"):
+            d.pop(k)
+        return d
+
+
+# ---------------------------------------------------------------------------------------------
+def composite_params(cfg: ShearConfig):
+    """The :class:`geometry.mesh.CompositeParams` of a run."""
+    from geometry.mesh import CompositeParams
+
+    kw = dict(stubble=cfg.stubble, outer=(cfg.outer_soil == "particles"))
+    if cfg.resolution == "tiny":
+        kw.update(resolution="coarse", soil_size=16.0 * MM, levels=(1, 2, 3), max_roots_per_level=4,
+                  stem_size=9.0 * MM, root_size_max=5.0 * MM, growth=0.8)
+    else:
+        kw["resolution"] = cfg.resolution
+    return CompositeParams(**kw)
+
+
+def _card(name: str, **override) -> dict:
+    import materials.library as lib
+
+    card = dict(lib.load(name))
+    card.update(override)
+    return card
+
+
+@dataclass
+class ShearModel:
+    """Everything a shear run is made of (built by :func:`build`)."""
+
+    cfg: ShearConfig
+    mesh: object
+    model: object
+    providers: list
+    constraints: list
+    blade: object
+    blade_z0: float
+    edge_z0: float
+    mass_scaling: object | None
+    info: dict = field(default_factory=dict)
+
+
+def build(cfg: ShearConfig, progress: bool = True) -> ShearModel:
+    """Mesh, model, force providers and constraints of an in-situ shear run."""
+    import materials
+
+    from geometry.blade import BladeParams, blade_surface
+    from geometry.mesh import build as build_mesh
+
+    from .contact import ContactGroup, RigidTool, sdf_from_triangles, surface_nodes
+    from .fem import FEMPart
+    from .fem.coupling import check_interfaces
+    from .integrator import new_state
+    from .model import Model
+    from .providers import FixedComponents
+    from .spg import SPGOptions, SPGPart
+
+    cfg.validate()
+    t0 = time.perf_counter()
+    params = composite_params(cfg)
+    mesh = build_mesh(params, cache_dir=cfg.mesh_cache) if cfg.mesh_cache else build_mesh(params)
+    t_mesh = time.perf_counter() - t0
+
+    soil_card = _card("maize_inner_soil")
+    parts = {}
+    for name, (ctype, conn) in mesh.parts.items():
+        if name in ("inner_soil", "outer_soil"):
+            parts[name] = dict(kind="spg", cell_type=ctype, cells=conn, material=soil_card)
+        elif name == "stem":
+            parts[name] = dict(kind="fem", cell_type=ctype, cells=conn, material=_card("maize_stem"))
+        elif name.startswith("root_level_"):
+            card = _card(f"maize_{name}")
+            card["erosion"] = {"MXEPS": cfg.root_erosion_strain}
+            parts[name] = dict(kind="fem", cell_type=ctype, cells=conn, material=card)
+        else:
+            raise UserError(f"shear: unexpected mesh part {name!r}")
+    model = Model.from_arrays(mesh.nodes, parts, face_sets=mesh.face_sets)
+    if cfg.stubble:
+        check_interfaces(model)
+
+    spg_opts = SPGOptions(dilation=cfg.dilation, stabilization_eta=cfg.stabilization_eta,
+                          kernel_update=cfg.kernel_update, update_interval=cfg.update_interval,
+                          bond_failure=1, fs=cfg.bond_fs)
+    providers = []
+    spg_parts = {}
+    for name, p in model.parts.items():
+        if p.kind == "spg":
+            prov = SPGPart(model.X, p.node_ids, p.cells, p.cell_type, p.material, options=spg_opts, name=name)
+            spg_parts[name] = prov
+            providers.append(prov)
+        else:
+            providers.append(FEMPart(model.X, p.cells, p.cell_type, p.material, name=name))
+
+    # ---- blade: SDF in its body frame, placed above the highest material under its footprint
+    bp = BladeParams(mesh_size=BLADE_SURFACE_SIZE)
+    surf = blade_surface(bp)
+    off = cfg.blade_offset
+    X = model.X
+    margin = 3.0 * MM
+    under = (np.abs(X[:, 0]) <= bp.width / 2 + margin) & (np.abs(X[:, 1] - off) <= bp.thickness / 2 + margin)
+    top = float(X[under, 2].max()) if under.any() else 0.0
+    edge_z0 = top + cfg.clearance
+    # body frame = world frame at t = 0: the blade surface placed at the site, edge centre at edge_z0
+    grid = sdf_from_triangles(surf.vertices + np.array([0.0, off, edge_z0]), surf.triangles,
+                              spacing=BLADE_SDF_SPACING, band=BLADE_SDF_BAND)
+
+    # contact candidates: nodes the blade can reach (its footprint ± a margin along its travel)
+    reach = (np.abs(X[:, 0]) <= bp.width / 2 + 10 * MM) & (np.abs(X[:, 1] - off) <= bp.thickness / 2 + 10 * MM)
+    groups = []
+    taken = np.zeros(model.n_nodes, dtype=bool)
+    K_soil = materials.get(soil_card["model"]).bulk_modulus(soil_card)
+    if "inner_soil" in model.parts:
+        vol = model.nodal_volume("inner_soil")
+        ids = model.parts["inner_soil"].node_ids
+        ids = ids[reach[ids]]
+        taken[ids] = True
+        groups.append(ContactGroup("soil", ids, K_soil, vol[ids], fs=cfg.friction_soil))
+    stubble_names = [n for n, p in model.parts.items() if p.kind == "fem"]
+    if stubble_names:
+        vol = np.zeros(model.n_nodes)
+        Kn = np.zeros(model.n_nodes)
+        surf = []
+        for n in stubble_names:
+            p = model.parts[n]
+            v = model.nodal_volume(n)
+            vol += v
+            K = materials.get(p.material["model"]).bulk_modulus(p.material)
+            s = surface_nodes(p.cells, p.cell_type)
+            Kn[s] = np.maximum(Kn[s], K)
+            surf.append(s)
+        surf = np.unique(np.concatenate(surf))
+        surf = surf[reach[surf] & ~taken[surf]]
+        above = X[surf, 2] > 0.0
+        if (~above).any():
+            groups.append(ContactGroup("stubble", surf[~above], Kn[surf[~above]], vol[surf[~above]],
+                                       fs=cfg.friction_stubble))
+        if above.any():
+            groups.append(ContactGroup("straw", surf[above], Kn[surf[above]], vol[surf[above]],
+                                       fs=cfg.friction_straw))
+    blade = RigidTool(grid, groups, velocity=(0.0, 0.0, -cfg.speed), name="blade")
+    providers.append(blade)
+
+    # ---- boundaries
+    constraints = []
+    bottom = [model.node_sets[s] for s in ("soil_bottom", "outer_bottom") if s in model.node_sets]
+    constraints.append(FixedComponents(np.unique(np.concatenate(bottom)), (0, 1, 2), name="fixed_bottom"))
+    info = {"outer_soil": cfg.outer_soil}
+    if cfg.outer_soil == "particles":
+        from .boundaries import NonReflecting
+        from .contact import ParticleContact, ParticleGroup
+
+        constraints.append(FixedComponents(model.node_sets["outer_sides"], (0, 1), name="spc_outer_sides"))
+        if cfg.nonreflecting:
+            ctype, conn = model.face_sets["outer_sides"]
+            providers.append(NonReflecting.from_card(X, ctype, conn, soil_card, inside_point=(0.0, 0.0, -0.1),
+                                                     name="non_reflecting"))
+        inner = spg_parts["inner_soil"]
+        outer = spg_parts["outer_soil"]
+        a_ids = model.node_sets["soil_side"]
+        b_ids = model.node_sets["outer_inner"]
+        gap = params.gap
+        # contact spheres of radius ~gap/2 so that the gap closes before the particles touch
+        # (the ½V^{1/3} spheres of 7–10 mm particles would overlap across the 2 mm gap at t = 0)
+        r = 0.5 * gap
+        Ein = 9 * inner.K_bulk * inner.G_shear / (3 * inner.K_bulk + inner.G_shear)
+        providers.append(ParticleContact([ParticleGroup("inner_side", a_ids, (2 * r) ** 3, Ein),
+                                          ParticleGroup("outer_inner", b_ids, (2 * r) ** 3, Ein)],
+                                         fs=cfg.friction_soil, name="gap_contact"))
+        info["gap_contact_radius"] = r
+    elif cfg.outer_soil == "rigid":
+        R_in = params.soil_radius + params.gap
+        wall = _confining_wall_sdf(R_in, params.soil_height)
+        side = model.node_sets["soil_side"]
+        vol = model.nodal_volume("inner_soil")
+        providers.append(RigidTool(wall, [ContactGroup("soil_side", side, K_soil, vol[side],
+                                                       fs=cfg.friction_soil)], name="outer_wall"))
+        info["outer_wall_radius"] = R_in
+
+    # ---- mass scaling to the target step
+    state = new_state(model.X)
+    mass = np.zeros(model.n_nodes)
+    for p in providers:
+        p.add_mass(mass)
+    from .quasistatic import mass_scaling, provider_node_dt
+
+    node_dt = np.full(model.n_nodes, np.inf)
+    buf = np.empty(model.n_nodes)
+    for p in providers:
+        if hasattr(p, "V0") or hasattr(p, "dt_el") or p.__class__.__name__ in ("SPGPart", "FEMPart"):
+            try:
+                d = provider_node_dt(p, state, buf)
+                np.minimum(node_dt, d, out=node_dt)
+            except Exception:
+                pass
+    dt_target = cfg.dt_target
+    if dt_target is None:
+        soil_ids = model.parts["inner_soil"].node_ids
+        dt_target = cfg.tssfac * float(np.median(node_dt[soil_ids]))
+    ms = mass_scaling(mass, node_dt, dt_target, tssfac=cfg.tssfac, region=np.flatnonzero(reach))
+    info.update({"mesh_seconds": t_mesh, "build_seconds": time.perf_counter() - t0,
+                 "mesh_quality": mesh.quality, "blade_start_edge_z": edge_z0, "highest_material_z": top,
+                 "contact_groups": {g.name: int(np.size(g.node_ids)) for g in groups}})
+    return ShearModel(cfg=cfg, mesh=mesh, model=model, providers=providers, constraints=constraints,
+                      blade=blade, blade_z0=edge_z0, edge_z0=edge_z0, mass_scaling=ms, info=info)
+
+
+def _confining_wall_sdf(radius: float, height: float, spacing: float = 2.0 * MM):
+    """SDF of the region OUTSIDE a vertical cylinder r = radius (the soil is inside): φ = radius − r."""
+    from .contact import SDFGrid
+
+    pad = 12.0 * MM
+    R = radius + pad
+    n_xy = int(math.ceil(2 * R / spacing)) + 1
+    zs = np.linspace(-height - pad, pad, int(math.ceil((height + 2 * pad) / spacing)) + 1)
+    xs = np.linspace(-R, R, n_xy)
+    Xg, Yg = np.meshgrid(xs, xs, indexing="ij")
+    phi2 = radius - np.hypot(Xg, Yg)
+    values = np.repeat(phi2[:, :, None], zs.size, axis=2)
+    return SDFGrid(np.array([-R, -R, zs[0]]), np.array([xs[1] - xs[0], xs[1] - xs[0], zs[1] - zs[0]]),
+                   values, check_boundary=False)
+
+
+# ---------------------------------------------------------------------------------------------
+@dataclass
+class ShearRecord:
+    """Blade measurements at the output steps."""
+
+    time: list = field(default_factory=list)
+    displacement: list = field(default_factory=list)
+    force: list = field(default_factory=list)
+    depth: list = field(default_factory=list)
+    shear_stress: list = field(default_factory=list)
+
+    def add(self, t, disp, force, depth, width):
+        self.time.append(t)
+        self.displacement.append(disp)
+        self.force.append(force)
+        self.depth.append(depth)
+        self.shear_stress.append(force / (width * depth) if depth > 0 else 0.0)
+
+    def arrays(self):
+        return {k: np.asarray(v, float) for k, v in dataclasses.asdict(self).items()}
+
+    def write_csv(self, path: Path) -> Path:
+        a = self.arrays()
+        with open(path, "w") as fh:
+            fh.write("time_s,blade_displacement_m,vertical_force_N,cut_depth_m,shear_stress_Pa\n")
+            for row in zip(a["time"], a["displacement"], a["force"], a["depth"], a["shear_stress"]):
+                fh.write(",".join(repr(float(x)) for x in row) + "\n")
+        return path
+
+    @classmethod
+    def read_csv(cls, path: Path) -> "ShearRecord":
+        data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+        rec = cls()
+        for row in data:
+            rec.time.append(row[0])
+            rec.displacement.append(row[1])
+            rec.force.append(row[2])
+            rec.depth.append(row[3])
+            rec.shear_stress.append(row[4])
+        return rec
+
+
+def analyse(rec: ShearRecord, tau_min_depth: float) -> dict:
+    """Maximum and mean force (over the cut, d > 0), peak shear stress and its depth."""
+    a = rec.arrays()
+    cut = a["depth"] > 0
+    out = {"max_force_N": float(a["force"].max()) if a["force"].size else math.nan,
+           "mean_force_N": float(a["force"][cut].mean()) if cut.any() else math.nan,
+           "final_depth_m": float(a["depth"].max()) if a["depth"].size else 0.0}
+    sel = a["depth"] >= tau_min_depth
+    if sel.any():
+        k = int(np.argmax(np.where(sel, a["shear_stress"], -np.inf)))
+        out.update({"peak_shear_stress_Pa": float(a["shear_stress"][k]), "peak_shear_stress_depth_m": float(a["depth"][k])})
+    else:
+        out.update({"peak_shear_stress_Pa": math.nan, "peak_shear_stress_depth_m": math.nan})
+    return out
+
+
+def plot(rec: ShearRecord, path: Path, title: str = "", reference: dict | None = None) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    a = rec.arrays()
+    fig, ax = plt.subplots(1, 2, figsize=(10, 4))
+    ax[0].plot(a["displacement"] * 1e3, a["force"], "-", label="spgfem")
+    ax[0].set_xlabel("blade displacement (mm)")
+    ax[0].set_ylabel("vertical blade force (N)")
+    if reference and "max_force_N" in reference:
+        ax[0].axhline(reference["max_force_N"], color="k", ls="--", label=reference.get("label", "measured max"))
+    ax[0].legend()
+    sel = a["depth"] > 0
+    ax[1].plot(a["shear_stress"][sel] / 1e3, a["depth"][sel] * 1e3, "-")
+    ax[1].invert_yaxis()
+    ax[1].set_xlabel("shear stress F/(w·d) (kPa)")
+    ax[1].set_ylabel("cut depth (mm)")
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+# ---------------------------------------------------------------------------------------------
+def run(cfg: ShearConfig, out_dir: Path | str, resume: Path | str | None = None, progress: bool = True,
+        sm: ShearModel | None = None) -> dict:
+    """Run (or resume) an in-situ shear test; returns the summary (also ``summary.json``).
+
+    Outputs in ``out_dir``: force_displacement.csv/.png, energies.csv (the integrator history),
+    summary.json, fields_*.vtu + fields.pvd, checkpoint.npz (periodic; also on Ctrl-C and on failure).
+    """
+    from . import checkpoint
+    from .integrator import Simulation, new_state
+    from .output import RunOutput, read_history
+    from .quasistatic import energy_ratio_check, loading_rate_scaling
+
+    cfg.validate()
+    out_dir = Path(out_dir)
+    resume_dir = Path(resume) if resume is not None else None
+    if resume_dir is not None:
+        ck = resume_dir / "checkpoint.npz"
+        if not ck.is_file():
+            raise UserError(f"shear: --resume {str(resume_dir)!r} has no checkpoint.npz")
+        prev_cfg = resume_dir / "config.json"
+        if prev_cfg.is_file():
+            old = json.loads(prev_cfg.read_text())
+            fp_old = checkpoint.fingerprint(old)
+            if fp_old != checkpoint.fingerprint(cfg.fingerprint_inputs()):
+                diff = sorted(k for k in set(old) | set(cfg.fingerprint_inputs())
+                              if old.get(k) != cfg.fingerprint_inputs().get(k))
+                raise UserError(f"shear: resume directory {str(resume_dir)!r} is from another case "
+                                f"(differs in {', '.join(diff)})")
+        out_dir = resume_dir
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "config.json").write_text(json.dumps(cfg.fingerprint_inputs(), indent=2, default=str))
+
+    sm = sm or build(cfg, progress=progress)
+    model = sm.model
+    state = new_state(model.X)
+    ms = sm.mass_scaling
+    sim = Simulation(state, sm.providers, sm.constraints, damping=cfg.damping, **ms.simulation_kwargs())
+    fp = checkpoint.fingerprint(cfg.fingerprint_inputs())
+    width = 0.1
+    blade = sm.blade
+    stroke_time = (sm.edge_z0 + cfg.stroke) / cfg.speed
+    rec = ShearRecord()
+    hist_name = "energies.csv"
+    if resume_dir is not None:
+        checkpoint.load(sim, out_dir / "checkpoint.npz", fp)
+        if (out_dir / "force_displacement.csv").is_file():
+            rec = ShearRecord.read_csv(out_dir / "force_displacement.csv")
+            keep = [i for i, t in enumerate(rec.time) if t <= state.t * (1 + 1e-12)]
+            rec = ShearRecord(*[[getattr(rec, f.name)[i] for i in keep] for f in dataclasses.fields(ShearRecord)])
+    out = RunOutput(out_dir, model, sm.providers, inputs={"config": cfg.echo(), "blade_start_edge_z": sm.edge_z0},
+                    vtu=cfg.vtu, history_name=hist_name)
+    if resume_dir is not None:
+        out.series.entries = _existing_series(out_dir)
+
+    def measure(s):
+        t = s.state.t
+        disp = cfg.speed * t
+        z_edge = sm.edge_z0 - disp
+        depth = max(0.0, -z_edge)
+        fz = float(blade.reaction[2]) if hasattr(blade, "reaction") else float(blade.history().get("Fz", 0.0))
+        rec.add(t, disp, fz, depth, width)
+
+    next_ck = [state.t + cfg.checkpoint_every / cfg.speed]
+
+    def on_output(s):
+        measure(s)
+        out.write_step(s)
+        rec.write_csv(out_dir / "force_displacement.csv")
+        if s.state.t >= next_ck[0]:
+            checkpoint.save(s, out_dir / "checkpoint.npz", fp)
+            next_ck[0] = s.state.t + cfg.checkpoint_every / cfg.speed
+
+    def on_failure(s):
+        checkpoint.save(s, out_dir / "checkpoint_last_good.npz", fp)
+        rec.write_csv(out_dir / "force_displacement.csv")
+        return str(out_dir / "checkpoint_last_good.npz")
+
+    sim.on_failure = on_failure
+    bar = None
+    n_total = int(math.ceil(stroke_time / sim.dt))
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=n_total, initial=state.step, unit="step", desc=f"shear {cfg.site}", mininterval=1.0,
+                   dynamic_ncols=True)
+
+    def tick(s):
+        if bar is not None:
+            bar.update(1)
+            if s.state.step % 50 == 0:
+                z = sm.edge_z0 - cfg.speed * s.state.t
+                bar.set_postfix_str(f"depth {max(0.0, -z) * 1e3:5.1f} mm  F {blade.reaction[2]:7.1f} N")
+
+    status = "completed"
+    t_wall = time.perf_counter()
+    try:
+        sim.run(end_time=stroke_time, n_steps=cfg.max_steps, callback=on_output,
+                callback_interval=cfg.output_every / cfg.speed, progress=tick)
+        if cfg.max_steps is not None and state.t < stroke_time * (1 - 1e-9):
+            status = "stopped (max_steps)"
+    except KeyboardInterrupt:
+        status = "interrupted"
+        checkpoint.save(sim, out_dir / "checkpoint.npz", fp)
+        _finish(cfg, sm, sim, rec, out, out_dir, status, time.perf_counter() - t_wall)
+        raise
+    finally:
+        if bar is not None:
+            bar.close()
+    checkpoint.save(sim, out_dir / "checkpoint.npz", fp)
+    return _finish(cfg, sm, sim, rec, out, out_dir, status, time.perf_counter() - t_wall)
+
+
+def _existing_series(out_dir: Path):
+    from .output import read_pvd
+
+    pvd = out_dir / "fields.pvd"
+    if not pvd.is_file():
+        return []
+    return [(t, p.name) for t, p in read_pvd(pvd)]
+
+
+def _finish(cfg, sm, sim, rec, out, out_dir, status, wall):
+    from .output import read_history
+    from .quasistatic import energy_ratio_check, loading_rate_scaling
+
+    rec.write_csv(out_dir / "force_displacement.csv")
+    res = analyse(rec, cfg.tau_min_depth)
+    ref = {"max_force_N": 200.1, "label": "measured max, soil only (200.1 N)"} if cfg.site == "soil-only" else None
+    plot(rec, out_dir / "force_displacement.png", title=f"in-situ shear, site {cfg.site}, {cfg.resolution}",
+         reference=ref)
+    hist = read_history(out_dir / "energies.csv") if (out_dir / "energies.csv").is_file() else {}
+    qs = {}
+    if hist and len(hist.get("kinetic_energy", [])) > 2:
+        qs = energy_ratio_check(hist["kinetic_energy"], hist["internal_energy"])
+    counts = {"particles": int(sum(p.node_ids.size for p in sm.model.parts.values() if p.kind == "spg")),
+              "elements": int(sum(p.n_cells for p in sm.model.parts.values() if p.kind == "fem")),
+              "nodes": sm.model.n_nodes}
+    broken, eroded = 0.0, 0
+    for p in sm.providers:
+        h = p.history()
+        for k, v in h.items():
+            if "broken" in k and "fraction" in k:
+                broken = max(broken, float(v))
+            if "eroded" in k:
+                eroded += int(v)
+    extra = {
+        "results": res,
+        "quasi_static": {"energy_ratio": qs, "verdict": bool(qs.get("passed", False)),
+                         "criterion": "max E_kin/E_int ≤ 0.05 over the loading phase (spgfem.quasistatic)",
+                         "loading_rate": loading_rate_scaling(REAL_SPEED, cfg.speed)},
+        "mass_scaling": sm.mass_scaling.summary(),
+        "broken_bond_fraction_max": broken,
+        "eroded_elements": eroded,
+        "counts": counts,
+        "build": sm.info,
+        "steps_per_second": sim.steps_done / wall if wall > 0 else math.nan,
+        "particle_steps_per_second": counts["particles"] * sim.steps_done / wall if wall > 0 else math.nan,
+        "run_wall_time_s": wall,
+        "peak_rss_bytes": _peak_rss(),
+    }
+    if cfg.site == "soil-only":
+        extra["reference"] = {"max_force_measured_N": 200.1, "max_force_lsdyna_N": 221.61}
+    path = out.finish(sim, status=status, extra=extra)
+    return json.loads(path.read_text())
+
+
+def _peak_rss() -> int:
+    import resource
+
+    return int(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss) * 1024
