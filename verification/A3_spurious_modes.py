@@ -5,7 +5,8 @@ eigenvalues, dilations 1.5 and 2.0, η = 0 (plain DNI) and the default η:
 * the default η raises the lowest non-rigid eigenvalue at dilation 2.0 at least 3× over plain DNI;
 * the default η leaves exactly 6 zero eigenvalues (|λ| < 1e-8 λ_max) at both dilations;
 * checkerboard mode d_J = (−1)^{i+j+k} e_x: Rayleigh quotient dᵀKd / dᵀd / λ_max is reported.
-The four spectra are plotted (``A3_spectra.png``).
+The four spectra are plotted (``A3_spectra.png``; dense eigenvalues in the full run, the 16 lowest
+(ARPACK shift-invert) and the largest in the quick run).
 """
 from __future__ import annotations
 
@@ -21,21 +22,31 @@ CARD = {"model": "elastic", "RO": 1800.0, "E": 1.0e7, "PR": 0.3}
 ZERO_TOL = 1e-8
 
 
-def spectrum(n, dilation, eta):
+def spectrum(n, dilation, eta, dense=True):
     from spgfem.spg import SPGOptions, SPGPart
     from spgfem.spg.particles import lattice_hex_mesh
 
     X, cells = lattice_hex_mesh(n, n, n, 1.0, 1.0, 1.0)
     part = SPGPart(X, np.arange(X.shape[0]), cells, "hexahedron", CARD,
                    SPGOptions(dilation=dilation, stabilization_eta=eta))
-    K = part.stiffness().toarray()
-    K = 0.5 * (K + K.T)
-    lam = np.linalg.eigvalsh(K)
+    Ks = part.stiffness()
+    Ks = (0.5 * (Ks + Ks.T)).tocsc()
+    if dense:
+        K = Ks.toarray()
+        lam = np.linalg.eigvalsh(K)
+    else:
+        # quick variant: the 16 lowest (shift-invert just below 0; K is singular) and the largest
+        import scipy.sparse.linalg as spla
+
+        lmax = float(spla.eigsh(Ks, k=1, which="LA", return_eigenvectors=False, tol=1e-10)[0])
+        low = np.sort(spla.eigsh(Ks, k=16, sigma=-1e-6 * lmax, which="LM", return_eigenvectors=False, tol=1e-12))
+        lam = np.concatenate([low, [lmax]])
+        K = Ks
     ijk = np.stack(np.meshgrid(np.arange(n), np.arange(n), np.arange(n), indexing="ij"), -1).reshape(-1, 3)[:, ::-1]
     d = np.zeros((X.shape[0], 3))
     d[:, 0] = (-1.0) ** ijk.sum(axis=1)
     d = d.ravel()
-    rq = float(d @ K @ d / (d @ d))
+    rq = float(d @ (K @ d) / (d @ d))
     return lam, rq
 
 
@@ -47,7 +58,7 @@ def run(ctx):
     res = {}
     for dil in (1.5, 2.0):
         for eta in (0.0, eta_def):
-            res[(dil, eta)] = spectrum(n, dil, eta)
+            res[(dil, eta)] = spectrum(n, dil, eta, dense=not ctx.quick)
     rows = []
     plots = []
     try:
@@ -60,7 +71,8 @@ def run(ctx):
         for k, dil in enumerate((1.5, 2.0)):
             for eta, st in ((0.0, "--"), (eta_def, "-")):
                 lam = res[(dil, eta)][0]
-                ax[k].semilogy(np.arange(7, lam.size + 1), lam[6:] / lam[-1], st, label=f"η = {eta:g}")
+                ax[k].semilogy(np.arange(7, lam.size + 1), lam[6:] / lam[-1], st + ("" if not ctx.quick else "o"),
+                               label=f"η = {eta:g}" + (" (16 lowest + largest)" if ctx.quick else ""))
             ax[k].set_title(f"dilation {dil}: {n}³ free block")
             ax[k].set_xlabel("mode number")
             ax[k].set_ylabel("λ / λ_max")
