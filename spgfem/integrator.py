@@ -315,13 +315,14 @@ class Simulation:
         st = self.state
         t_end = math.inf if end_time is None else float(end_time)
         step_end = math.inf if n_steps is None else st.step + int(n_steps)
-        next_cb = st.t if callback_interval else None
+        # callbacks on the fixed schedule k·interval (a resumed run continues the same schedule)
+        next_cb = None
+        if callback_interval:
+            next_cb = (math.floor(st.t / callback_interval * (1 + 1e-12)) + 1) * callback_interval
         self._t_end = t_end
         t0 = time.perf_counter()
         if callback is not None and st.step == 0:
             callback(self)
-            if callback_interval:
-                next_cb = st.t + callback_interval
         last_cb_step = st.step
         try:
             while st.t < t_end * (1 - 1e-12) and st.step < step_end:

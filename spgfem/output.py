@@ -49,12 +49,27 @@ def versions() -> dict[str, str]:
 class HistoryWriter:
     """CSV history with columns fixed by the first row (later missing keys are left empty)."""
 
-    def __init__(self, path: Path):
+    def __init__(self, path: Path, keep_until: float | None = None):
+        """``keep_until``: continue an existing file (a resumed run), keeping its rows with
+        time ≤ keep_until and appending after them."""
         self.path = Path(path)
         self.columns: list[str] | None = None
         self._fh = None
         self._writer = None
         self.rows = 0
+        if keep_until is not None and self.path.is_file():
+            with open(self.path, newline="") as fh:
+                rows = list(csv.reader(fh))
+            if rows:
+                self.columns = rows[0]
+                k = self.columns.index("time") if "time" in self.columns else None
+                kept = [r for r in rows[1:] if k is None or float(r[k]) <= keep_until * (1 + 1e-12)]
+                self._fh = open(self.path, "w", newline="")
+                self._writer = csv.writer(self._fh)
+                self._writer.writerow(self.columns)
+                self._writer.writerows(kept)
+                self._fh.flush()
+                self.rows = len(kept)
 
     def write(self, row: dict) -> None:
         if self.columns is None:
@@ -143,7 +158,8 @@ class RunOutput:
     """
 
     def __init__(self, out_dir: Path | str, model=None, providers: Iterable = (), inputs: dict | None = None,
-                 vtu: bool = True, deformed: bool = True, history_name: str = "history.csv"):
+                 vtu: bool = True, deformed: bool = True, history_name: str = "history.csv",
+                 resume_until: float | None = None):
         self.out_dir = Path(out_dir)
         self.out_dir.mkdir(parents=True, exist_ok=True)
         self.model = model
@@ -152,7 +168,10 @@ class RunOutput:
         self.vtu = vtu
         self.deformed = deformed
         self.series = VTUSeries(self.out_dir, "fields")
-        self.history = HistoryWriter(self.out_dir / history_name)
+        self.history = HistoryWriter(self.out_dir / history_name, keep_until=resume_until)
+        if resume_until is not None and (self.out_dir / "fields.pvd").is_file():
+            self.series.entries = [(t, p.name) for t, p in read_pvd(self.out_dir / "fields.pvd")
+                                   if t <= resume_until * (1 + 1e-12)]
         self.t_start = time.perf_counter()
         self._cells, self._cell_parts = self._cell_blocks()
         self._part_id = model.part_ids() if model is not None else None

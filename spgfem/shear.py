@@ -466,7 +466,7 @@ def plot(rec: ShearRecord, path: Path, title: str = "", reference: dict | None =
 
 
 # ---------------------------------------------------------------------------------------------
-def run(cfg: ShearConfig, out_dir: Path | str, resume: Path | str | None = None, progress: bool = True,
+def run(cfg: ShearConfig, out_dir: Path | str | None, resume: Path | str | None = None, progress: bool = True,
         sm: ShearModel | None = None) -> dict:
     """Run (or resume) an in-situ shear test; returns the summary (also ``summary.json``).
 
@@ -479,7 +479,9 @@ def run(cfg: ShearConfig, out_dir: Path | str, resume: Path | str | None = None,
     from .quasistatic import energy_ratio_check, loading_rate_scaling
 
     cfg.validate()
-    out_dir = Path(out_dir)
+    if out_dir is None and resume is None:
+        raise UserError("shear: give an output directory (or a directory to resume)")
+    out_dir = Path(out_dir) if out_dir is not None else None
     resume_dir = Path(resume) if resume is not None else None
     if resume_dir is not None:
         ck = resume_dir / "checkpoint.npz"
@@ -509,16 +511,21 @@ def run(cfg: ShearConfig, out_dir: Path | str, resume: Path | str | None = None,
     stroke_time = (sm.edge_z0 + cfg.stroke) / cfg.speed
     rec = ShearRecord()
     hist_name = "energies.csv"
+    interval = cfg.output_every / cfg.speed
+    keep_until = None
     if resume_dir is not None:
         checkpoint.load(sim, out_dir / "checkpoint.npz", fp)
+        # keep the outputs on the schedule k·interval up to the checkpoint; the off-schedule row an
+        # interrupted run wrote at its last step is dropped (the resumed run writes identical rows)
         if (out_dir / "force_displacement.csv").is_file():
             rec = ShearRecord.read_csv(out_dir / "force_displacement.csv")
-            keep = [i for i, t in enumerate(rec.time) if t <= state.t * (1 + 1e-12)]
+            keep_until = _scheduled_until(rec.time, state.t, interval)
+            keep = [i for i, t in enumerate(rec.time) if t <= keep_until]
             rec = ShearRecord(*[[getattr(rec, f.name)[i] for i in keep] for f in dataclasses.fields(ShearRecord)])
+        else:
+            keep_until = state.t
     out = RunOutput(out_dir, model, sm.providers, inputs={"config": cfg.echo(), "blade_start_edge_z": sm.edge_z0},
-                    vtu=cfg.vtu, history_name=hist_name)
-    if resume_dir is not None:
-        out.series.entries = _existing_series(out_dir)
+                    vtu=cfg.vtu, history_name=hist_name, resume_until=keep_until)
 
     def measure(s):
         t = s.state.t
@@ -563,7 +570,7 @@ def run(cfg: ShearConfig, out_dir: Path | str, resume: Path | str | None = None,
     t_wall = time.perf_counter()
     try:
         sim.run(end_time=stroke_time, n_steps=cfg.max_steps, callback=on_output,
-                callback_interval=cfg.output_every / cfg.speed, progress=tick)
+                callback_interval=interval, progress=tick)
         if cfg.max_steps is not None and state.t < stroke_time * (1 - 1e-9):
             status = "stopped (max_steps)"
     except KeyboardInterrupt:
@@ -578,13 +585,23 @@ def run(cfg: ShearConfig, out_dir: Path | str, resume: Path | str | None = None,
     return _finish(cfg, sm, sim, rec, out, out_dir, status, time.perf_counter() - t_wall)
 
 
-def _existing_series(out_dir: Path):
-    from .output import read_pvd
+def _scheduled_until(times, t_ck: float, interval: float) -> float:
+    """Latest output time to keep when resuming from a checkpoint at ``t_ck``.
 
-    pvd = out_dir / "fields.pvd"
-    if not pvd.is_file():
-        return []
-    return [(t, p.name) for t, p in read_pvd(pvd)]
+    Outputs fall on the first step at or after k·interval; a run stopped early also wrote one
+    off-schedule row at its last step (= ``t_ck``). That row is dropped when an earlier row already
+    holds its slot k = ⌊t/interval⌋, so that the resumed run writes exactly the rows of an
+    uninterrupted one.
+    """
+    times = [float(t) for t in times if t <= t_ck * (1 + 1e-12)]
+    if not times:
+        return -math.inf
+    last = times[-1]
+    if len(times) >= 2 and abs(last - t_ck) <= 1e-12 * max(t_ck, 1e-300):
+        slot = lambda t: math.floor(t / interval * (1 + 1e-12))  # noqa: E731
+        if slot(last) == slot(times[-2]):
+            return times[-2] * (1 + 1e-12)
+    return last * (1 + 1e-12)
 
 
 def _finish(cfg, sm, sim, rec, out, out_dir, status, wall):

@@ -1,0 +1,59 @@
+"""``spgfem shear``: the in-situ blade shear test of the primary paper (the main job)."""
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "shear", help="in-situ blade shear of the maize root-soil composite (main job)",
+        description="Run the primary paper's in-situ shear test: a rigid blade cuts the SPG soil / FEM "
+                    "stubble composite at site I (stem centre), site II (40 mm off) or soil only. Writes "
+                    "force_displacement.csv/.png, energies.csv, summary.json, a VTU/PVD series and "
+                    "checkpoints into --out.")
+    p.add_argument("--site", default="II", choices=["I", "II", "soil-only"], help="cutting position (default II)")
+    p.add_argument("--offset-mm", type=float, default=None,
+                   help="cutting plane distance from the stem axis in mm (overrides the site's offset)")
+    p.add_argument("--resolution", default="default", choices=["tiny", "coarse", "default", "fine"],
+                   help="mesh resolution preset (default: default; tiny is for tests)")
+    p.add_argument("--speed", type=float, default=0.5, help="simulated blade speed, m/s (default 0.5)")
+    p.add_argument("--stroke-mm", type=float, default=150.0, help="final cut depth, mm (default 150)")
+    p.add_argument("--outer-soil", default="rigid", choices=["rigid", "particles", "none"],
+                   help="outer soil across the 2 mm gap: rigid confining wall (default), SPG particles, none")
+    p.add_argument("--bond-fs", type=float, default=None, help="SPG bond failure FS (effective plastic strain)")
+    p.add_argument("--out", type=Path, default=None, help="output directory (default results/shear/SITE_RESOLUTION)")
+    p.add_argument("--resume", type=Path, default=None, help="continue the run in this directory from its checkpoint")
+    p.add_argument("--max-steps", type=int, default=None, help="stop after this many steps (partial run)")
+    p.add_argument("--no-vtu", action="store_true", help="do not write the VTU/PVD series")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_run)
+
+
+def config_from_args(args):
+    from spgfem.shear import ShearConfig
+
+    kw = dict(site=args.site, resolution=args.resolution, speed=args.speed, stroke=args.stroke_mm * 1e-3,
+              outer_soil=args.outer_soil, vtu=not args.no_vtu, max_steps=args.max_steps)
+    if args.offset_mm is not None:
+        kw["offset"] = args.offset_mm * 1e-3
+    if args.bond_fs is not None:
+        kw["bond_fs"] = args.bond_fs
+    return ShearConfig(**kw).validate()
+
+
+def _run(args) -> int:
+    from spgfem.shear import run
+
+    cfg = config_from_args(args)
+    out = args.out or Path("results") / "shear" / f"{cfg.site}_{cfg.resolution}"
+    s = run(cfg, out if args.resume is None else args.resume, resume=args.resume, progress=not args.no_progress)
+    r = s["results"]
+    qs = s["quasi_static"]["energy_ratio"]
+    print(f"{s['status']}: site {cfg.site}, {s['counts']['particles']} particles, {s['counts']['elements']} elements, "
+          f"{s['steps']} steps, {s['run_wall_time_s']:.0f} s")
+    print(f"  max force {r['max_force_N']:.1f} N, mean force {r['mean_force_N']:.1f} N, peak shear stress "
+          f"{r['peak_shear_stress_Pa'] / 1e3:.1f} kPa at {r['peak_shear_stress_depth_m'] * 1e3:.0f} mm")
+    print(f"  quasi-static: KE/IE max {qs.get('ke_ie_max', float('nan')):.3f} -> "
+          f"{'passed' if s['quasi_static']['verdict'] else 'NOT passed'}; energy balance error "
+          f"{s['energies']['balance_error']:.2e}; outputs in {out if args.resume is None else args.resume}")
+    return 0

@@ -1,0 +1,97 @@
+"""The in-situ blade shear driver at a tiny resolution: outputs, restart, bad input."""
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from spgfem.errors import UserError
+from spgfem.shear import ShearConfig, ShearRecord, analyse, build, run
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def mesh_cache(tmp_path_factory):
+    return str(tmp_path_factory.mktemp("meshes"))
+
+
+def tiny(mesh_cache, **kw):
+    base = dict(site="soil-only", resolution="tiny", speed=2.0, stroke=0.03, output_every=0.005,
+                checkpoint_every=0.01, mesh_cache=mesh_cache, vtu=True)
+    base.update(kw)
+    return ShearConfig(**base)
+
+
+def test_soil_only_tiny_run_writes_every_output(tmp_path, mesh_cache):
+    s = run(tiny(mesh_cache), tmp_path, progress=False)
+    assert s["status"] == "completed"
+    for name in ("force_displacement.csv", "force_displacement.png", "energies.csv", "summary.json",
+                 "fields.pvd", "checkpoint.npz"):
+        assert (tmp_path / name).is_file(), name
+    rec = ShearRecord.read_csv(tmp_path / "force_displacement.csv")
+    a = rec.arrays()
+    assert a["depth"].max() == pytest.approx(0.03, abs=1e-9)
+    assert np.all(np.diff(a["displacement"]) > 0)
+    cut = a["depth"] > 0.01
+    assert np.all(a["force"][cut] > 0), "the soil resists the blade once it cuts"
+    assert np.allclose(a["shear_stress"][cut], a["force"][cut] / (0.1 * a["depth"][cut]))
+    r = s["results"]
+    assert r["max_force_N"] == pytest.approx(a["force"].max())
+    assert s["energies"]["balance_error"] < 0.05
+    assert s["counts"]["particles"] > 500 and s["counts"]["elements"] == 0
+    assert s["mass_scaling"]["dt_target"] > 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["inputs"]["config"]["site"] == "soil-only"
+
+
+def test_resume_continues_to_identical_results(tmp_path, mesh_cache):
+    full = run(tiny(mesh_cache, vtu=False), tmp_path / "full", progress=False)
+    part = tiny(mesh_cache, vtu=False, max_steps=full["steps"] // 2)
+    s1 = run(part, tmp_path / "split", progress=False)
+    assert s1["status"].startswith("stopped")
+    s2 = run(tiny(mesh_cache, vtu=False), tmp_path / "ignored", resume=tmp_path / "split", progress=False)
+    assert s2["steps"] == full["steps"]
+    a = ShearRecord.read_csv(tmp_path / "full" / "force_displacement.csv").arrays()
+    b = ShearRecord.read_csv(tmp_path / "split" / "force_displacement.csv").arrays()
+    assert np.allclose(a["time"], b["time"], rtol=0, atol=1e-12)
+    assert np.allclose(a["force"], b["force"], rtol=1e-9, atol=1e-9)
+
+
+def test_resume_from_another_case_is_refused(tmp_path, mesh_cache):
+    run(tiny(mesh_cache, vtu=False, max_steps=5), tmp_path, progress=False)
+    with pytest.raises(UserError, match="from another case"):
+        run(tiny(mesh_cache, vtu=False, speed=1.0), tmp_path / "x", resume=tmp_path, progress=False)
+
+
+@pytest.mark.parametrize("kw,match", [
+    (dict(speed=0.0), r"speed = 0.0 is outside the allowed range \(0, inf\) m/s"),
+    (dict(speed=-1.0), "speed"),
+    (dict(offset=0.099), "outside the composite"),
+    (dict(site="III"), "site = 'III' is not one of"),
+    (dict(clearance=-0.01), "blade must start outside the soil"),
+    (dict(resolution="ultra"), "resolution"),
+])
+def test_bad_input_is_refused_before_any_work(kw, match):
+    with pytest.raises(UserError, match=match):
+        ShearConfig(**kw).validate()
+
+
+def test_cli_refuses_bad_speed_with_one_line():
+    exe = Path(sys.executable).with_name("spgfem")
+    r = subprocess.run([str(exe), "shear", "--speed", "-2", "--resolution", "tiny"], capture_output=True,
+                       text=True, cwd=ROOT, timeout=300)
+    assert r.returncode == 2
+    assert r.stderr.strip().splitlines() == ["spgfem shear: error: shear: speed = -2.0 is outside the allowed range (0, inf) m/s"]
+
+
+def test_analyse_peak_shear_depth_ignores_the_first_millimetres():
+    rec = ShearRecord()
+    for d, f in ((0.001, 10.0), (0.02, 100.0), (0.05, 300.0), (0.1, 400.0)):
+        rec.add(d, d, f, d, 0.1)
+    r = analyse(rec, tau_min_depth=0.01)
+    assert r["max_force_N"] == 400.0
+    assert r["peak_shear_stress_depth_m"] == pytest.approx(0.05)
+    assert r["peak_shear_stress_Pa"] == pytest.approx(300.0 / (0.1 * 0.05))
