@@ -353,15 +353,19 @@ def check_in_soil(stubble: Stubble, soil_radius: float, soil_height: float, clea
     return msgs
 
 
-def root_stations(root: Root, max_angle: float = math.radians(12.0), max_step: float = 25.0 * MM) -> np.ndarray:
+def root_stations(root: Root, max_angle: float = math.radians(12.0), max_step: float = 25.0 * MM,
+                  max_aspect: float = 3.0) -> np.ndarray:
     """Indices of the centreline samples used as loft sections: both ends, every piece boundary,
-    and enough on the arc that the tangent turns ≤ ``max_angle`` between stations."""
+    enough on the arc that the tangent turns ≤ ``max_angle`` between stations, and a spacing of at
+    most ``max_step`` and ``max_aspect`` × the local circumference (each ruled face between two
+    sections then has a well-shaped parametric domain for the surface mesher)."""
     l = root.arclength
+    max_step = min(max_step, max_aspect * 2.0 * math.pi * float(root.radius.min()))
     seg = root.segments
     Ls, arc = seg["straight"], seg["arc"]
     targets = [0.0, Ls, Ls + arc, l[-1]]
     if arc > 0:
-        n_arc = max(1, int(math.ceil((arc / seg["arc_radius"]) / max_angle)))
+        n_arc = max(1, int(math.ceil((arc / seg["arc_radius"]) / max_angle)), int(math.ceil(arc / max_step)))
         targets += list(np.linspace(Ls, Ls + arc, n_arc + 1))
     if root.l_exit > 0:
         targets.append(root.l_exit)
