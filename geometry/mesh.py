@@ -20,15 +20,24 @@ ground surface z = 0, z up, stem axis = z axis.
   (20 layers of 10 mm); not connected to the inner soil (the gap);
 - the soil-only variant (``stubble=False``) is the same without the stubble.
 
-Mesh size (a gmsh size callback, so the rule is exactly this, in metres)::
+Mesh size (gmsh background fields, evaluated in C++; SI). Per root level k, with ρ_k,min/ρ_k,max
+the level's tip/base radii and d the distance to the level's centrelines::
 
-    h(x) = clip( min( h_soil, h_stem(x), min_i [ f·ρ_i + g·max(0, d_i(x) − ρ_i) ] ), h_min, h_soil )
+    h_k(d) = h_k                                  d ≤ ρ_k,max
+    h_k(d) = h_k + g·(d − ρ_k,max)                up to h_soil,     h_k = min(f·ρ_k,min, root_size_max)
 
-d_i = distance to root i's centreline, ρ_i its local radius there, f = ``root_size_factor`` (size
-on a root surface / local radius; ≤ 1 since gmsh's 3D mesher fails when the size exceeds a root's
-radius, GEOMETRY_NOTES.md), capped at ``root_size_max``; g = ``growth`` (size increase per metre
-away from the root surface), so the size returns to the soil size within (h_soil − fρ)/g of the
-root. Stem: ``stem_size`` on its surface, growing with g. Outer soil: ``outer_size`` (10 mm).
+f = ``root_size_factor`` (size on a root surface / its thinnest radius; ≤ 1, gmsh's 3D mesher fails
+when the size exceeds a root's radius, GEOMETRY_NOTES.md), g = ``growth`` (size increase per metre
+away from the root), so the size returns to the soil size within (h_soil − h_k)/g of the root.
+Stem: ``stem_size`` on its surface, growing with g. Outer soil: ``outer_size`` (10 mm as in the
+paper; 20 mm in the "coarse" preset). h = min over all of them, clipped to [min_size, h_soil].
+
+Measured cost (gmsh 4.15.2, Delaunay 2D/3D, a 2-core machine shared with other jobs): the surface
+of the roots alone needs about Σ 14.6·L/(f²ρ) nodes (L root length, ρ radius) — ≈ 1.3·10⁵ for
+the 73 Table-4 roots at f = 1 — so no preset of the full stubble can have a few thousand soil
+nodes: "coarse" (levels with d ≥ 2 mm, 69 roots) gave 154 072 nodes, 130 839 inner-soil nodes,
+835 587 cells in 568 s; the soil-only "coarse" 4 505 inner-soil nodes in 1.6 s. Reduced stubbles
+(``levels``, ``max_roots_per_level``) are the way to small models.
 
 Parts (cell type, meshio names): ``inner_soil`` (tetra), ``outer_soil`` (hexahedron), ``stem``
 (tetra), ``root_level_<k>`` (tetra) for every level k in the traits table. Each stubble tetrahedron
