@@ -71,7 +71,7 @@ import numpy as np
 from .stubble import Stubble, StubbleParams, build_stubble, check_in_soil, root_stations
 from .traits import MM, Traits, TraitsError, load_traits, perturbed
 
-CACHE_FORMAT = 3
+CACHE_FORMAT = 4
 
 
 class MeshError(ValueError):
@@ -279,6 +279,10 @@ def make_stubble(params: CompositeParams) -> Stubble:
     traits: Traits = load_traits(params.traits_path)
     if params.perturb_seed is not None:
         traits = perturbed(traits, params.perturb_seed)
+    sp = params.stubble_params
+    if sp.stem_bottom_depth is None:  # the stem of the full table, whatever levels are kept
+        first = min((l.depth for l in traits.levels), default=0.0)
+        sp = replace(sp, stem_bottom_depth=first + sp.stem_below_first_level)
     if params.levels is not None:
         known = {l.level for l in traits.levels}
         missing = [k for k in params.levels if k not in known]
@@ -295,7 +299,7 @@ def make_stubble(params: CompositeParams) -> Stubble:
     if params.max_roots_per_level is not None:
         traits = replace(traits, levels=tuple(replace(l, count=min(l.count, params.max_roots_per_level))
                                               for l in traits.levels))
-    st = build_stubble(traits, params.stubble_params)
+    st = build_stubble(traits, sp)
     st.outside_messages = check_in_soil(st, params.soil_radius, params.soil_height, params.root_clearance,
                                         params.outside_soil)
     return st

@@ -74,6 +74,7 @@ class StubbleParams:
     start_inside: float = 0.5             # centreline start radius / local stem radius, [0, 1)
     stem_cap: float | None = None         # height of the rounded bottom [m]; None → stem radius
     stem_below_first_level: float = 65.0 * MM  # stem bottom below the first root level [m]
+    stem_bottom_depth: float | None = None  # depth of the stem bottom [m]; None → first level + the above
     min_diameter: float = 0.3 * MM        # roots with a tip diameter below this are refused [m]
     samples_per_mm: float = 2.0           # centreline sampling density for slicing / classification
     azimuth_mode: str = "stagger"         # "stagger": rotate each level for the largest clearance; "table"
@@ -92,6 +93,8 @@ class StubbleParams:
             bad("start_inside", self.start_inside, "[0, 1)")
         if self.stem_cap is not None and not (0.0 < self.stem_cap < 1.0):
             bad("stem_cap", self.stem_cap, "(0, 1) m or None")
+        if self.stem_bottom_depth is not None and not (-10.0 < self.stem_bottom_depth < 10.0):
+            bad("stem_bottom_depth", self.stem_bottom_depth, "(-10, 10) m or None")
         if not (0.0 < self.stem_below_first_level < 10.0):
             bad("stem_below_first_level", self.stem_below_first_level, "(0, 10) m")
         if self.azimuth_mode not in ("stagger", "table"):
@@ -104,7 +107,7 @@ class StubbleParams:
     def key(self) -> tuple:
         return tuple(round(float(v), 12) if isinstance(v, float) else v for v in
                      (self.taper, self.bend_radius, self.tip_depth, self.start_inside, self.stem_cap,
-                      self.stem_below_first_level, self.min_diameter, self.azimuth_mode,
+                      self.stem_below_first_level, self.stem_bottom_depth, self.min_diameter, self.azimuth_mode,
                       self.azimuth_candidates))
 
 
@@ -168,8 +171,11 @@ class Stubble:
 
 def make_stem(traits: Traits, params: StubbleParams) -> Stem:
     R = 0.5 * traits.stem_diameter
-    first = min((l.depth for l in traits.levels), default=0.0)
-    bottom = -(first + params.stem_below_first_level)
+    if params.stem_bottom_depth is not None:
+        bottom = -params.stem_bottom_depth
+    else:
+        first = min((l.depth for l in traits.levels), default=0.0)
+        bottom = -(first + params.stem_below_first_level)
     cap = R if params.stem_cap is None else params.stem_cap
     if bottom + cap > traits.stem_top:
         raise TraitsError(f"stem: the rounded bottom (height {cap / MM:g} mm, bottom at z = {bottom / MM:g} mm) "

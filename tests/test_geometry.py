@@ -164,6 +164,8 @@ def test_mesh_arrays_contract(small_mesh):
         assert ct == ("hexahedron" if name == "outer_soil" else "tetra")
         assert len(conn) > 0
     assert set(m.cell_level["root_level_6"]) == {6} and set(m.cell_level["stem"]) == {0}
+    # the stem of the full table (bottom 65 mm below level 1), whichever levels are kept
+    assert m.nodes[np.unique(m.parts["stem"][1]), 2].min() == pytest.approx(-0.051, abs=2e-4)
     for fs in ("soil_bottom", "soil_top", "soil_side", "interface", "outer_bottom", "outer_sides", "outer_top"):
         ct, conn = m.face_sets[fs]
         assert len(conn) > 0 and ct in ("triangle", "quad")
@@ -334,3 +336,26 @@ def test_cli_circumference_and_mesh(tmp_path, capsys, monkeypatch):
     bad.write_text("level,part\n0,stem\n")
     assert main(["circumference", "--traits", str(bad)]) == 2
     assert "missing column" in capsys.readouterr().err
+
+
+def test_meshed_root_surface_matches_centreline_model(small_mesh):
+    """The gmsh lofts are the tubes of geometry.stubble: slicing the meshed interface at 100 mm
+    depth (roots separate, below the stem) gives the tube slice, less the inscribed-polygon deficit
+    of a surface mesh of size h on a radius ρ, ≈ (h/ρ)²/24 per root."""
+    from geometry.mesh import make_stubble
+
+    m, p, _ = small_mesh
+    st = make_stubble(p)
+    tri = m.face_sets["interface"][1]
+    a, b = circ.slice_triangles(m.nodes, tri, -0.1)
+    c_mesh = float(np.linalg.norm(b - a, axis=1).sum())
+    c_tube, _ = circ.circumference_at(st, 0.1, n_around=256)
+    sizes = m.quality["timings_s"]["size_fields"]
+    num = den = 0.0
+    for r in st.roots:
+        rho = float(np.interp(-0.1, r.points[::-1, 2], r.radius[::-1]))
+        h = sizes[f"level_{r.level}_surface_size_mm"] * 1e-3
+        num += rho * (h / rho) ** 2 / 24
+        den += rho
+    deficit = num / den
+    assert 1 - 2 * deficit - 2e-3 < c_mesh / c_tube < 1 + 2e-3, (c_mesh, c_tube, deficit)
