@@ -14,10 +14,10 @@ ground surface z = 0, z up, stem axis = z axis.
   cross, are absorbed by the fuse);
 - inner soil: cylinder r = 100 mm, h = 200 mm (z ∈ [−H, 0]); ``occ.fragment`` with the stubble makes
   the interface conformal: soil and stubble share the interface nodes (tested);
-- outer soil: a hollow box of half-width ``outer_half_width`` (170 mm: with 10 mm hexahedra over
-  the 200 mm height it has 16.6 k elements, the paper has 16 000) around a cylindrical hole of
-  radius R + gap (gap 2 mm), meshed with hexahedra by extruding a recombined quad mesh
-  (20 layers of 10 mm); not connected to the inner soil (the gap);
+- outer soil: a hollow box of half-width ``outer_half_width`` (155 mm: with 10 mm hexahedra over
+  the 200 mm height it has 16 020 elements, the paper 16 000) around a cylindrical hole of radius
+  R + gap (gap 2 mm), meshed with hexahedra by extruding a recombined quad mesh (20 layers of
+  10 mm); not connected to the inner soil (the gap);
 - the soil-only variant (``stubble=False``) is the same without the stubble.
 
 Mesh size (gmsh background fields, evaluated in C++; SI). Per root level k, with ρ_k,min/ρ_k,max
@@ -71,7 +71,7 @@ import numpy as np
 from .stubble import Stubble, StubbleParams, build_stubble, check_in_soil, root_stations
 from .traits import MM, Traits, TraitsError, load_traits, perturbed
 
-CACHE_FORMAT = 4
+CACHE_FORMAT = 5
 
 
 class MeshError(ValueError):
@@ -112,7 +112,7 @@ class CompositeParams:
     soil_height: float = 200.0 * MM
     outer: bool = True
     gap: float = 2.0 * MM
-    outer_half_width: float = 170.0 * MM
+    outer_half_width: float = 155.0 * MM
     outer_size: float | None = None          # preset: 10 mm (paper), 20 mm for "coarse"
     outer_hex: bool = True
     min_root_diameter: float | None = None    # levels thinner than this are dropped (warning); preset
@@ -323,7 +323,8 @@ def _size_fields(gmsh, params: CompositeParams, stubble: Stubble | None, stem_su
     not part of any volume, their nodes are dropped) and a Threshold: h = h_k for d ≤ ρ_k,max,
     rising linearly to h_soil at d = ρ_k,max + (h_soil − h_k)/g, where
     h_k = min(f·ρ_k,min, root_size_max) and ρ_k,min/ρ_k,max are the level's tip/base radii.
-    Stem: Distance to its surfaces, h_stem rising with g. Outer soil: ``outer_size`` (Box field).
+    Stem: Distance to its surfaces, h_stem rising with g. Inside r = R + gap/2 at most h_soil,
+    outside it ``outer_size`` (a Cylinder field).
     The background field is the minimum of all.
     """
     occ = gmsh.model.occ
@@ -369,18 +370,14 @@ def _size_fields(gmsh, params: CompositeParams, stubble: Stubble | None, stem_su
         gmsh.model.mesh.field.setNumber(th, "DistMin", 0.0)
         gmsh.model.mesh.field.setNumber(th, "DistMax", max(hs - h_stem, 0.0) / g)
         fields.append(th)
-    const = gmsh.model.mesh.field.add("MathEval")
-    gmsh.model.mesh.field.setString(const, "F", repr(float(hs)))
-    fields.append(const)
-    if params.outer:
-        # outside r = R + gap/2 the outer size (a cylinder field: inside VIn, outside VOut)
-        cyl = gmsh.model.mesh.field.add("Cylinder")
-        R = params.soil_radius + 0.5 * params.gap
-        for k, v in (("Radius", R), ("XCenter", 0.0), ("YCenter", 0.0), ("ZCenter", -0.5 * params.soil_height),
-                     ("XAxis", 0.0), ("YAxis", 0.0), ("ZAxis", 2.0 * params.soil_height), ("VIn", 1e22),
-                     ("VOut", params.size("outer_size"))):
-            gmsh.model.mesh.field.setNumber(cyl, k, v)
-        fields.append(cyl)
+    # soil size inside r = R + gap/2 (the inner soil), the outer soil's size outside
+    cyl = gmsh.model.mesh.field.add("Cylinder")
+    R = params.soil_radius + 0.5 * params.gap
+    for k, v in (("Radius", R), ("XCenter", 0.0), ("YCenter", 0.0), ("ZCenter", -0.5 * params.soil_height),
+                 ("XAxis", 0.0), ("YAxis", 0.0), ("ZAxis", 4.0 * params.soil_height), ("VIn", hs),
+                 ("VOut", params.size("outer_size") if params.outer else hs)):
+        gmsh.model.mesh.field.setNumber(cyl, k, v)
+    fields.append(cyl)
     mn = gmsh.model.mesh.field.add("Min")
     gmsh.model.mesh.field.setNumbers(mn, "FieldsList", fields)
     gmsh.model.mesh.field.setAsBackgroundMesh(mn)
