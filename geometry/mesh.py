@@ -505,9 +505,10 @@ def _mesh_with_gmsh(params: CompositeParams, stubble: Stubble | None) -> MeshArr
             except Exception as exc:
                 raise MeshError(f"gmsh boolean fuse of the stem and {len(solids) - 1} roots failed: {exc}") from None
             if params.outside_soil == "clip" and getattr(stubble, "outside_messages", None):
+                # clip at the soil cylinder itself: a clipped root ends flush with the soil side /
+                # bottom (a sliver of soil between a clip surface and the side would not mesh)
                 top = stubble.stem.top + 1.0
-                keep = occ.addCylinder(0, 0, -H + params.root_clearance, 0, 0, top + H,
-                                       Rs - params.root_clearance)
+                keep = occ.addCylinder(0, 0, -H, 0, 0, top + H, Rs)
                 fused, _ = occ.intersect(fused, [(3, keep)])
             timings["occ_fuse_s"] = time.perf_counter() - t0
             try:

@@ -337,7 +337,8 @@ def check_in_soil(stubble: Stubble, soil_radius: float, soil_height: float, clea
     """Check every root surface stays inside the soil cylinder (r ≤ R − clearance, z ≥ −H + clearance).
 
     ``mode="refuse"`` raises :class:`TraitsError` naming the level; ``"clip"`` returns the warnings
-    (the mesher then intersects the stubble with the shrunken cylinder) and emits them.
+    (the mesher then intersects the stubble with the soil cylinder: a clipped root ends flush with
+    the soil side or bottom) and emits them.
     """
     if mode not in ("refuse", "clip"):
         raise TraitsError(f"outside_soil = {mode!r} must be 'refuse' or 'clip'")

@@ -359,3 +359,17 @@ def test_meshed_root_surface_matches_centreline_model(small_mesh):
         den += rho
     deficit = num / den
     assert 1 - 2 * deficit - 2e-3 < c_mesh / c_tube < 1 + 2e-3, (c_mesh, c_tube, deficit)
+
+
+def test_root_leaving_the_soil_is_refused_or_clipped(tmp_path):
+    from geometry.mesh import CompositeParams, build
+
+    wide = tmp_path / "wide.csv"
+    wide.write_text(HEADER + "1,root,4,1,20,99,60\n")
+    with pytest.raises(TraitsError, match=r"level 1: roots reach r = 100\.\d\d mm.*outside_soil='clip'"):
+        build(CompositeParams(resolution="coarse", traits_path=str(wide), outer=False), cache_dir=tmp_path)
+    with pytest.warns(UserWarning, match="clipped"):
+        m = build(CompositeParams(resolution="coarse", traits_path=str(wide), outer=False, outside_soil="clip"),
+                  cache_dir=tmp_path)
+    X = m.nodes[np.unique(m.parts["root_level_1"][1])]
+    assert np.hypot(X[:, 0], X[:, 1]).max() == pytest.approx(0.1, abs=1e-9)
