@@ -26,7 +26,7 @@ install: $(VENV)/.installed
 install-test: $(VENV)/.installed-test
 
 run: $(VENV)/.installed
-	$(BIN)/spgfem verify --quick
+	$(BIN)/spgfem shear --site soil-only --resolution default --out results/shear/soil-only_default
 
 test: $(VENV)/.installed-test
 	$(BIN)/python -m pytest -q

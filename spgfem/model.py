@@ -400,3 +400,43 @@ def box_mesh(size=(1.0, 1.0, 1.0), divisions=(4, 4, 4), origin=(0.0, 0.0, 0.0),
     for name, k0 in (("zmin", 0), ("zmax", nz)):
         faces[name] = ("quad", np.column_stack([nid(I, J, k0), nid(I + 1, J, k0), nid(I + 1, J + 1, k0), nid(I, J + 1, k0)]))
     return nodes, cells.astype(np.int64), {k: (t, c.astype(np.int64)) for k, (t, c) in faces.items()}
+
+
+def locality_permutation(n_nodes: int, cell_blocks) -> np.ndarray:
+    """Node permutation (new → old) by reverse Cuthill–McKee on the node graph of all cell blocks.
+
+    gmsh's node order is not local; the SPG and FEM gathers run several times faster on a banded
+    numbering (measured in :func:`spgfem.spg.particles.locality_order`: random order 3.5× slower
+    than lattice order at 97k particles, RCM restores it).
+    """
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import reverse_cuthill_mckee
+
+    rows, cols = [], []
+    for cells in cell_blocks:
+        cells = np.asarray(cells, dtype=np.int64)
+        k = cells.shape[1]
+        rows.append(np.repeat(cells, k, axis=1).ravel())
+        cols.append(np.tile(cells, (1, k)).ravel())
+    r = np.concatenate(rows)
+    c = np.concatenate(cols)
+    A = sp.csr_matrix((np.ones(r.size, dtype=np.int8), (r, c)), shape=(n_nodes, n_nodes))
+    return np.asarray(reverse_cuthill_mckee(A, symmetric_mode=True), dtype=np.int64)
+
+
+def renumber(nodes: np.ndarray, parts: dict, node_sets: dict | None = None, face_sets: dict | None = None,
+             perm: np.ndarray | None = None):
+    """Apply a node permutation (new → old; default :func:`locality_permutation`) to mesh arrays.
+
+    ``parts`` and ``face_sets``: name → (cell_type, conn); ``node_sets``: name → ids. Returns
+    (nodes, parts, node_sets, face_sets, perm) in the new numbering.
+    """
+    n = len(nodes)
+    if perm is None:
+        perm = locality_permutation(n, [c for _, c in parts.values()])
+    inv = np.empty(n, dtype=np.int64)
+    inv[perm] = np.arange(n)
+    new_parts = {k: (t, inv[np.asarray(c)]) for k, (t, c) in parts.items()}
+    new_faces = {k: (t, inv[np.asarray(c)]) for k, (t, c) in (face_sets or {}).items()}
+    new_sets = {k: np.sort(inv[np.asarray(v)]) for k, v in (node_sets or {}).items()}
+    return np.asarray(nodes)[perm], new_parts, new_sets, new_faces, perm

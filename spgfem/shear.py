@@ -64,9 +64,9 @@ class ShearConfig:
     speed : simulated blade speed v_sim, m/s (> 0). The real test: 0.002 m/s.
     stroke : final cut depth of the edge centre below the ground, m.
     clearance : gap between the edge and the highest material under the blade at t = 0, m.
-    dt_target : mass-scaling target time step, s (None: TSSFAC × the median critical step of the
-        inner-soil particles, so mass is added only to the particles whose step is below the median:
-        the fine soil around the roots and the root elements).
+    dt_target : the run's time step after mass scaling, s (None: TSSFAC × the median critical
+        step of the inner-soil particles, so mass is added only where the step is below that: the
+        fine soil around the roots, the root elements and stiff nodes in contact with the blade).
     bond_fs : SPG bond failure FS (IDAM 1): mean effective plastic strain of a bond's two particles
         at which it breaks. Not given in the paper; 0.3 is our default (calibration parameter).
     """
@@ -209,10 +209,10 @@ def build(cfg: ShearConfig, progress: bool = True) -> ShearModel:
     from geometry.mesh import build as build_mesh
 
     from .contact import ContactGroup, RigidTool, sdf_from_triangles, surface_nodes
-    from .fem import FEMPart
+    from .fem import FEMOptions, FEMPart
     from .fem.coupling import check_interfaces
     from .integrator import new_state
-    from .model import Model
+    from .model import Model, renumber
     from .providers import FixedComponents
     from .spg import SPGOptions, SPGPart
 
@@ -235,7 +235,12 @@ def build(cfg: ShearConfig, progress: bool = True) -> ShearModel:
             parts[name] = dict(kind="fem", cell_type=ctype, cells=conn, material=card)
         else:
             raise UserError(f"shear: unexpected mesh part {name!r}")
-    model = Model.from_arrays(mesh.nodes, parts, face_sets=mesh.face_sets)
+    # banded node numbering (gmsh's is not local): the particle and element gathers run faster
+    nodes, cellsets, _, faces, _ = renumber(mesh.nodes, {k: (v["cell_type"], v["cells"]) for k, v in parts.items()},
+                                            face_sets=mesh.face_sets)
+    for k, (_, conn) in cellsets.items():
+        parts[k]["cells"] = conn
+    model = Model.from_arrays(nodes, parts, face_sets=faces)
     if cfg.stubble:
         check_interfaces(model)
 
@@ -250,7 +255,9 @@ def build(cfg: ShearConfig, progress: bool = True) -> ShearModel:
             spg_parts[name] = prov
             providers.append(prov)
         else:
-            providers.append(FEMPart(model.X, p.cells, p.cell_type, p.material, name=name))
+            # an element the blade crushes to zero volume is eroded (LS-DYNA ERODE = 1), not fatal
+            providers.append(FEMPart(model.X, p.cells, p.cell_type, p.material, name=name,
+                                     options=FEMOptions(on_inversion="erode")))
 
     # ---- blade: SDF in its body frame, placed above the highest material under its footprint
     bp = BladeParams(mesh_size=BLADE_SURFACE_SIZE)
@@ -337,32 +344,76 @@ def build(cfg: ShearConfig, progress: bool = True) -> ShearModel:
                                                        fs=cfg.friction_soil)], name="outer_wall"))
         info["outer_wall_radius"] = R_in
 
-    # ---- mass scaling to the target step
-    state = new_state(model.X)
-    mass = np.zeros(model.n_nodes)
-    for p in providers:
-        p.add_mass(mass)
-    from .quasistatic import mass_scaling, provider_node_dt
-
-    node_dt = np.full(model.n_nodes, np.inf)
-    buf = np.empty(model.n_nodes)
-    for p in providers:
-        if hasattr(p, "V0") or hasattr(p, "dt_el") or p.__class__.__name__ in ("SPGPart", "FEMPart"):
-            try:
-                d = provider_node_dt(p, state, buf)
-                np.minimum(node_dt, d, out=node_dt)
-            except Exception:
-                pass
-    dt_target = cfg.dt_target
-    if dt_target is None:
-        soil_ids = model.parts["inner_soil"].node_ids
-        dt_target = cfg.tssfac * float(np.median(node_dt[soil_ids]))
-    ms = mass_scaling(mass, node_dt, dt_target, tssfac=cfg.tssfac, region=np.flatnonzero(reach))
+    # ---- mass scaling to the target step (SPG particles per node, FEM elements, tool contact nodes)
+    ms = _mass_scaling(cfg, model, providers, spg_parts, reach)
     info.update({"mesh_seconds": t_mesh, "build_seconds": time.perf_counter() - t0,
                  "mesh_quality": mesh.quality, "blade_start_edge_z": edge_z0, "highest_material_z": top,
                  "contact_groups": {g.name: int(np.size(g.node_ids)) for g in groups}})
     return ShearModel(cfg=cfg, mesh=mesh, model=model, providers=providers, constraints=constraints,
                       blade=blade, blade_z0=edge_z0, edge_z0=edge_z0, mass_scaling=ms, info=info)
+
+
+@dataclass
+class MassScalingPlan:
+    """Added mass and the fixed step of a mass-scaled run (see :func:`_mass_scaling`)."""
+
+    added_mass: np.ndarray
+    dt_target: float
+    tssfac: float
+    report: dict
+
+    def simulation_kwargs(self) -> dict:
+        # the providers' stable_dt do not know the added SPG/contact mass, so the step is fixed here
+        # after the bound was checked node by node / element by element
+        return {"added_mass": self.added_mass, "dt": self.tssfac * self.dt_target, "allow_unstable_dt": True,
+                "tssfac": self.tssfac}
+
+    def summary(self) -> dict:
+        return dict(self.report, dt=self.tssfac * self.dt_target, tssfac=self.tssfac)
+
+
+def _mass_scaling(cfg, model, providers, spg_parts, region) -> MassScalingPlan:
+    """Selective mass scaling to the critical step Δt* (before TSSFAC), :mod:`spgfem.mass_scaling`.
+
+    Critical steps: SPG particles ℓ_I/c (:func:`spgfem.quasistatic.provider_node_dt`), FEM elements
+    their own ``dt_el``, and every node in contact with a rigid tool 2√(m_I/k_I) with k_I the
+    bulk-modulus penalty term (the mass term is scaled to the step by construction). Default Δt*:
+    the median particle step of the inner soil.
+    """
+    from .contact import RigidTool
+    from .fem import FEMPart
+    from .integrator import new_state
+    from .mass_scaling import added_mass_for_dt
+    from .quasistatic import provider_node_dt
+
+    state = new_state(model.X)
+    mass = np.zeros(model.n_nodes)
+    for p in providers:
+        p.add_mass(mass)
+    nodal = []
+    soil_dt = None
+    for name, prov in spg_parts.items():
+        d = provider_node_dt(prov, state, np.empty(model.n_nodes))
+        ids = prov.node_ids
+        nodal.append((ids, d[ids], prov.rho * prov.V_init))
+        if name == "inner_soil":
+            soil_dt = d[ids]
+    for p in providers:
+        if isinstance(p, RigidTool):
+            m = mass[p.ids]
+            nodal.append((p.ids, 2.0 * np.sqrt(m / p.k_bulk), m))
+    target = cfg.dt_target / cfg.tssfac if cfg.dt_target is not None else float(np.median(soil_dt))
+    fem_parts = [p for p in providers if isinstance(p, FEMPart)]
+    added, report = added_mass_for_dt(target, model.n_nodes, fem_parts=fem_parts, nodal=nodal)
+    reg = np.zeros(model.n_nodes, dtype=bool)
+    reg[np.asarray(region)] = True if np.asarray(region).dtype != bool else False
+    if np.asarray(region).dtype == bool:
+        reg = np.asarray(region)
+    phys = float(mass.sum())
+    report.update({"physical_mass": phys, "added_fraction_of_model": float(added.sum()) / phys,
+                   "added_mass_in_blade_region": float(added[reg].sum()),
+                   "region_fraction_of_added": float(added[reg].sum() / added.sum()) if added.sum() > 0 else 0.0})
+    return MassScalingPlan(added, target, cfg.tssfac, report)
 
 
 def _confining_wall_sdf(radius: float, height: float, spacing: float = 2.0 * MM):

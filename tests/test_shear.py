@@ -42,7 +42,7 @@ def test_soil_only_tiny_run_writes_every_output(tmp_path, mesh_cache):
     assert r["max_force_N"] == pytest.approx(a["force"].max())
     assert s["energies"]["balance_error"] < 0.05
     assert s["counts"]["particles"] > 500 and s["counts"]["elements"] == 0
-    assert s["mass_scaling"]["dt_target"] > 0
+    assert s["mass_scaling"]["target_dt"] > 0 and s["mass_scaling"]["dt"] > 0
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["inputs"]["config"]["site"] == "soil-only"
 

@@ -1,0 +1,42 @@
+"""The shear example scripts run as a user would run them, at the tiny test resolution."""
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+EX = Path(__file__).resolve().parents[1] / "examples"
+FAST = dict(stroke=0.02, speed=2.0, output_every=0.005, vtu=False)
+
+
+def load(name):
+    spec = importlib.util.spec_from_file_location(name, EX / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory):
+    return str(tmp_path_factory.mktemp("meshes"))
+
+
+def test_soil_only_example(tmp_path, cache):
+    s = load("shear_soil_only").main("tiny", tmp_path, mesh_cache=cache, **FAST)
+    assert s["results"]["max_force_N"] > 0
+
+
+def test_sites_example(tmp_path, cache):
+    # the composite runs are slow (graded soil around the roots): the test takes the first steps only
+    res = load("shear_sites").main("tiny", tmp_path, mesh_cache=cache, max_steps=15, **FAST)
+    assert set(res) == {"I", "II"}
+
+
+def test_speed_study_example(tmp_path, cache):
+    cmp = load("shear_speed_study").main("tiny", tmp_path, speeds=(1.0, 2.0), mesh_cache=cache,
+                                         **{k: v for k, v in FAST.items() if k != "speed"})
+    assert cmp["peak_a"] > 0 and cmp["peak_b"] > 0 and "passed" in cmp
+
+
+def test_resolution_study_example(tmp_path, cache):
+    rows, change = load("shear_resolution_study").main(("tiny", "tiny"), tmp_path, mesh_cache=cache, **FAST)
+    assert change == pytest.approx(0.0, abs=1e-12)  # same resolution twice: deterministic

@@ -1,0 +1,31 @@
+"""E1 — soil-only in-situ shear: maximum blade force vs the measured 200.1 N (primary paper §3.2).
+
+Reference: measured maximum vertical blade force 200.1 N (six repeats, soil only); LS-DYNA FEM–SPG
+221.61 N (10.75 % error). Pass: within ±15 % of 200.1 N (VERIFICATION.md E1). The mean force is
+reported (the paper gives only its 8.74 % error, not the measured mean).
+"""
+from __future__ import annotations
+
+from verification import harness
+from verification._shear_runs import resolution, shear_run
+
+TITLE = "soil-only blade shear: max force vs measured 200.1 N (±15 %)"
+QUICK = False
+SOURCE = "maize-root-soil-FEM-SPG paper, Section 3.2 and Fig. 12 (measured 200.1 N; LS-DYNA 221.61 N)"
+
+
+def run(ctx):
+    import shutil
+    from pathlib import Path
+
+    s = shear_run(ctx, "soil-only")
+    r = s["results"]
+    png = Path(s.get("out_dir", ctx.out_dir)) / "force_displacement.png"
+    plots = []
+    if png.is_file():
+        dst = ctx.plot_path("E1_soil_only_force_displacement.png")
+        shutil.copyfile(png, dst)
+        plots.append(str(dst))
+    note = f"resolution {resolution()}; mean force {r['mean_force_N']:.1f} N; LS-DYNA reached 221.61 N"
+    return [harness.compare("E1_soil_only_peak", "max blade force", r["max_force_N"], 200.1, 0.15,
+                            unit="N", source=SOURCE, note=note, plots=plots)]

@@ -1,0 +1,35 @@
+"""E2 — root–soil composite: site II peak shear stress > site I, its depth in 100–150 mm, and the
+root–soil peak force above the soil-only peak (primary paper §3.3.1–3.3.2, Fig. 13–14).
+
+Shear stress τ = F_z / (w · d) (blade width w = 100 mm, cut depth d); its peak is taken over
+d ≥ 10 mm (see :mod:`spgfem.shear`). The paper's simulated peak lies at 116 mm.
+"""
+from __future__ import annotations
+
+from verification import harness
+from verification._shear_runs import resolution, shear_run
+
+TITLE = "root-soil shear: site II > site I, peak-stress depth 100-150 mm, root-soil > soil-only"
+QUICK = False
+SOURCE = "maize-root-soil-FEM-SPG paper, Sections 3.3.1-3.3.2 (simulated peak at 116 mm)"
+
+
+def run(ctx):
+    s1 = shear_run(ctx, "I")
+    s2 = shear_run(ctx, "II")
+    s0 = shear_run(ctx, "soil-only")
+    r1, r2, r0 = s1["results"], s2["results"], s0["results"]
+    note = f"resolution {resolution()}"
+    rows = [
+        harness.compare("E2_root_soil", "peak shear stress site II − site I", r2["peak_shear_stress_Pa"] - r1["peak_shear_stress_Pa"],
+                        0.0, 0.0, unit="Pa", source=SOURCE, mode="ge",
+                        note=f"{note}; site I {r1['peak_shear_stress_Pa'] / 1e3:.1f} kPa, site II {r2['peak_shear_stress_Pa'] / 1e3:.1f} kPa"),
+        harness.compare("E2_root_soil", "peak shear stress depth, site II (≥ 100 mm)", r2["peak_shear_stress_depth_m"] * 1e3,
+                        100.0, 0.0, unit="mm", source=SOURCE, mode="ge", note=note),
+        harness.compare("E2_root_soil", "peak shear stress depth, site II (≤ 150 mm)", r2["peak_shear_stress_depth_m"] * 1e3,
+                        150.0, 0.0, unit="mm", source=SOURCE, mode="le", note=note),
+        harness.compare("E2_root_soil", "max force site II − soil only", r2["max_force_N"] - r0["max_force_N"],
+                        0.0, 0.0, unit="N", source=SOURCE, mode="ge",
+                        note=f"{note}; site II {r2['max_force_N']:.1f} N, soil only {r0['max_force_N']:.1f} N"),
+    ]
+    return rows

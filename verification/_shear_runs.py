@@ -1,0 +1,40 @@
+"""Shared in-situ shear runs of the E cases (one run per configuration per process, cached on disk).
+
+The runs are the packaged default case (:mod:`spgfem.shear`) at the resolution named by
+``SPGFEM_VERIFY_SHEAR_RESOLUTION`` (default ``default``; ``coarse`` for a cheaper report). Each
+run's directory ``<out>/shear/<site>_<resolution>/`` keeps its outputs; a finished run (summary with
+status ``completed`` and the same configuration) is reused instead of being run again.
+"""
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+_MEMO: dict = {}
+
+
+def resolution() -> str:
+    return os.environ.get("SPGFEM_VERIFY_SHEAR_RESOLUTION", "default")
+
+
+def shear_run(ctx, site: str, res: str | None = None, **kw) -> dict:
+    from spgfem.shear import ShearConfig, run
+
+    res = res or resolution()
+    cfg = ShearConfig(site=site, resolution=res, vtu=False, **kw)
+    key = json.dumps(cfg.fingerprint_inputs(), sort_keys=True, default=str)
+    if key in _MEMO:
+        return _MEMO[key]
+    out = Path(ctx.out_dir) / "shear" / f"{site}_{res}"
+    summ = out / "summary.json"
+    if summ.is_file() and (out / "config.json").is_file():
+        old = json.loads(summ.read_text())
+        cfg_old = json.loads((out / "config.json").read_text())
+        if old.get("status") == "completed" and json.dumps(cfg_old, sort_keys=True, default=str) == key:
+            _MEMO[key] = old
+            return old
+    s = run(cfg, out, progress=False)
+    s["out_dir"] = str(out)
+    _MEMO[key] = s
+    return s
