@@ -69,6 +69,7 @@ class ShearConfig:
         fine soil around the roots, the root elements and stiff nodes in contact with the blade).
     bond_fs : SPG bond failure FS (IDAM 1): mean effective plastic strain of a bond's two particles
         at which it breaks. Not given in the paper; 0.3 is our default (calibration parameter).
+    contact_sfs : LS-DYNA SFS, scale of the blade's penalty stiffness (default 1).
     """
 
     site: str = "II"
@@ -90,6 +91,7 @@ class ShearConfig:
     friction_stubble: float = FRICTION["stubble"]
     friction_straw: float = FRICTION["straw"]
     root_erosion_strain: float = 0.5
+    contact_sfs: float = 1.0
     damping: float = 0.0
     output_every: float = 5.0 * MM
     checkpoint_every: float = 10.0 * MM
@@ -130,6 +132,8 @@ class ShearConfig:
         for name in ("friction_soil", "friction_stubble", "friction_straw"):
             if not (0 <= getattr(self, name) <= 2):
                 bad(name, getattr(self, name), "[0, 2]")
+        if not (0 < self.contact_sfs <= 1e4):
+            bad("contact_sfs", self.contact_sfs, "(0, 1e4]")
         if not (self.root_erosion_strain > 0):
             bad("root_erosion_strain", self.root_erosion_strain, "(0, inf)")
         if not (0 < self.output_every <= self.stroke):
@@ -282,7 +286,7 @@ def build(cfg: ShearConfig, progress: bool = True) -> ShearModel:
         ids = model.parts["inner_soil"].node_ids
         ids = ids[reach[ids]]
         taken[ids] = True
-        groups.append(ContactGroup("soil", ids, K_soil, vol[ids], fs=cfg.friction_soil))
+        groups.append(ContactGroup("soil", ids, K_soil, vol[ids], fs=cfg.friction_soil, sfs=cfg.contact_sfs))
     stubble_names = [n for n, p in model.parts.items() if p.kind == "fem"]
     if stubble_names:
         vol = np.zeros(model.n_nodes)
@@ -301,10 +305,10 @@ def build(cfg: ShearConfig, progress: bool = True) -> ShearModel:
         above = X[surf, 2] > 0.0
         if (~above).any():
             groups.append(ContactGroup("stubble", surf[~above], Kn[surf[~above]], vol[surf[~above]],
-                                       fs=cfg.friction_stubble))
+                                       fs=cfg.friction_stubble, sfs=cfg.contact_sfs))
         if above.any():
             groups.append(ContactGroup("straw", surf[above], Kn[surf[above]], vol[surf[above]],
-                                       fs=cfg.friction_straw))
+                                       fs=cfg.friction_straw, sfs=cfg.contact_sfs))
     blade = RigidTool(grid, groups, velocity=(0.0, 0.0, -cfg.speed), name="blade")
     providers.append(blade)
 
