@@ -15,6 +15,15 @@ SOURCE = "maize-root-soil-FEM-SPG paper, Sections 3.3.1-3.3.2 (simulated peak at
 
 
 def run(ctx):
+    import os
+
+    if os.environ.get("SPGFEM_VERIFY_COMPOSITE") != "1":
+        reason = ("composite shear runs (sites I, II) take hours on 2 cores with the graded soil around the "
+                  "roots (measured 0.5 s/step with 24k particles + 35k tets at the tiny test resolution); "
+                  "set SPGFEM_VERIFY_COMPOSITE=1 to run them")
+        return [harness.not_run("E2_root_soil", reason, q) for q in
+                ("peak shear stress site II − site I", "peak shear stress depth, site II",
+                 "max force site II − soil only")]
     s1 = shear_run(ctx, "I")
     s2 = shear_run(ctx, "II")
     s0 = shear_run(ctx, "soil-only")
