@@ -71,7 +71,7 @@ import numpy as np
 from .stubble import Stubble, StubbleParams, build_stubble, check_in_soil, root_stations
 from .traits import MM, Traits, TraitsError, load_traits, perturbed
 
-CACHE_FORMAT = 5
+CACHE_FORMAT = 6
 
 
 class MeshError(ValueError):
@@ -81,14 +81,17 @@ class MeshError(ValueError):
 #: resolution presets (SI). The soil particle count follows from h_soil (SPG particles = soil nodes).
 PRESETS = {
     "coarse": dict(soil_size=12.0 * MM, root_size_factor=1.0, root_size_max=4.0 * MM, growth=0.8,
-                   stem_size=7.0 * MM, min_size=0.25 * MM, outer_size=20.0 * MM, min_root_diameter=2.0 * MM),
+                   stem_size=7.0 * MM, min_size=0.25 * MM, outer_size=20.0 * MM, min_root_diameter=2.0 * MM,
+                   algorithm3d=1),
     "default": dict(soil_size=8.0 * MM, root_size_factor=1.0, root_size_max=3.0 * MM, growth=0.6,
-                    stem_size=5.0 * MM, min_size=0.2 * MM, outer_size=10.0 * MM, min_root_diameter=0.3 * MM),
+                    stem_size=5.0 * MM, min_size=0.2 * MM, outer_size=10.0 * MM, min_root_diameter=0.3 * MM,
+                    algorithm3d=1),
     "fine": dict(soil_size=5.0 * MM, root_size_factor=0.7, root_size_max=1.8 * MM, growth=0.4,
-                 stem_size=3.0 * MM, min_size=0.15 * MM, outer_size=10.0 * MM, min_root_diameter=0.3 * MM),
+                 stem_size=3.0 * MM, min_size=0.15 * MM, outer_size=10.0 * MM, min_root_diameter=0.3 * MM,
+                 algorithm3d=10),
 }
 _PRESET_FIELDS = ("soil_size", "root_size_factor", "root_size_max", "growth", "stem_size", "min_size",
-                  "outer_size", "min_root_diameter")
+                  "outer_size", "min_root_diameter", "algorithm3d")
 SITES = {"I": 0.0, "II": 40.0 * MM, "soil_only": 0.0}
 
 
@@ -129,7 +132,7 @@ class CompositeParams:
     seed: int = 1
     threads: int = 2
     algorithm2d: int = 5                      # gmsh Mesh.Algorithm (5 Delaunay, 6 Frontal-Delaunay)
-    algorithm3d: int = 1                      # gmsh Mesh.Algorithm3D (1 Delaunay, 10 HXT)
+    algorithm3d: int | None = None            # gmsh Mesh.Algorithm3D (1 Delaunay, 10 HXT); preset
     optimize: bool = True
     verbose: bool = False
 
@@ -175,7 +178,7 @@ class CompositeParams:
             bad("threads", self.threads, "[1, 64]")
         if self.algorithm2d not in (1, 2, 5, 6, 8, 9):
             bad("algorithm2d", self.algorithm2d, "{1, 2, 5, 6, 8, 9}")
-        if self.algorithm3d not in (1, 4, 7, 10):
+        if self.size("algorithm3d") not in (1, 4, 7, 10):
             bad("algorithm3d", self.algorithm3d, "{1, 4, 7, 10}")
         if self.max_roots_per_level is not None and self.max_roots_per_level < 1:
             bad("max_roots_per_level", self.max_roots_per_level, "[1, ∞) or None")
@@ -316,15 +319,16 @@ def check_sizes(params: CompositeParams, stubble: Stubble) -> None:
                         "StubbleParams.taper / drop the level")
 
 
-def _size_fields(gmsh, params: CompositeParams, stubble: Stubble | None, stem_surfaces: list[int]) -> dict:
+def _size_fields(gmsh, params: CompositeParams, stubble: Stubble | None, stem_surfaces: list[int],
+                 inner_vols: list[int], outer_vols: list[int]) -> dict:
     """gmsh background size field of the module docstring (evaluated in C++ by gmsh).
 
     Per root level k: a Distance field to the level's centrelines (added as free B-spline curves,
     not part of any volume, their nodes are dropped) and a Threshold: h = h_k for d ≤ ρ_k,max,
     rising linearly to h_soil at d = ρ_k,max + (h_soil − h_k)/g, where
     h_k = min(f·ρ_k,min, root_size_max) and ρ_k,min/ρ_k,max are the level's tip/base radii.
-    Stem: Distance to its surfaces, h_stem rising with g. Inside r = R + gap/2 at most h_soil,
-    outside it ``outer_size`` (a Cylinder field).
+    Stem: Distance to its surfaces, h_stem rising with g. The minimum of these and h_soil is
+    restricted to the composite's volumes; the outer soil box gets ``outer_size`` alone.
     The background field is the minimum of all.
     """
     occ = gmsh.model.occ
@@ -370,16 +374,28 @@ def _size_fields(gmsh, params: CompositeParams, stubble: Stubble | None, stem_su
         gmsh.model.mesh.field.setNumber(th, "DistMin", 0.0)
         gmsh.model.mesh.field.setNumber(th, "DistMax", max(hs - h_stem, 0.0) / g)
         fields.append(th)
-    # soil size inside r = R + gap/2 (the inner soil), the outer soil's size outside
-    cyl = gmsh.model.mesh.field.add("Cylinder")
-    R = params.soil_radius + 0.5 * params.gap
-    for k, v in (("Radius", R), ("XCenter", 0.0), ("YCenter", 0.0), ("ZCenter", -0.5 * params.soil_height),
-                 ("XAxis", 0.0), ("YAxis", 0.0), ("ZAxis", 4.0 * params.soil_height), ("VIn", hs),
-                 ("VOut", params.size("outer_size") if params.outer else hs)):
-        gmsh.model.mesh.field.setNumber(cyl, k, v)
-    fields.append(cyl)
+    # the composite (inner soil + stubble) gets min(root/stem fields, h_soil); the outer soil box
+    # gets outer_size only (Restrict: each applies to its volumes and their boundaries)
+    const = gmsh.model.mesh.field.add("MathEval")
+    gmsh.model.mesh.field.setString(const, "F", repr(float(hs)))
+    fields.append(const)
+    inner_min = gmsh.model.mesh.field.add("Min")
+    gmsh.model.mesh.field.setNumbers(inner_min, "FieldsList", fields)
+    r_in = gmsh.model.mesh.field.add("Restrict")
+    gmsh.model.mesh.field.setNumber(r_in, "InField", inner_min)
+    gmsh.model.mesh.field.setNumbers(r_in, "VolumesList", inner_vols)
+    gmsh.model.mesh.field.setNumber(r_in, "IncludeBoundary", 1)
+    top = [r_in]
+    if outer_vols:
+        oc = gmsh.model.mesh.field.add("MathEval")
+        gmsh.model.mesh.field.setString(oc, "F", repr(float(params.size("outer_size"))))
+        r_out = gmsh.model.mesh.field.add("Restrict")
+        gmsh.model.mesh.field.setNumber(r_out, "InField", oc)
+        gmsh.model.mesh.field.setNumbers(r_out, "VolumesList", outer_vols)
+        gmsh.model.mesh.field.setNumber(r_out, "IncludeBoundary", 1)
+        top.append(r_out)
     mn = gmsh.model.mesh.field.add("Min")
-    gmsh.model.mesh.field.setNumbers(mn, "FieldsList", fields)
+    gmsh.model.mesh.field.setNumbers(mn, "FieldsList", top)
     gmsh.model.mesh.field.setAsBackgroundMesh(mn)
     return info
 
@@ -554,7 +570,7 @@ def _mesh_with_gmsh(params: CompositeParams, stubble: Stubble | None) -> MeshArr
         gmsh.option.setNumber("Mesh.MeshSizeFromCurvature", 0)
         gmsh.option.setNumber("Mesh.MeshSizeMin", params.size("min_size"))
         gmsh.option.setNumber("Mesh.MeshSizeMax", max(params.size("soil_size"), params.size("outer_size")))
-        size_info = _size_fields(gmsh, params, stubble, stem_surfaces)
+        size_info = _size_fields(gmsh, params, stubble, stem_surfaces, list(soil_vols) + list(stub_tags), outer_vols)
         timings["size_fields"] = {k: v for k, v in size_info.items() if k != "free_curves"}
         gmsh.option.setNumber("Mesh.RandomSeed", params.seed)
         gmsh.option.setNumber("Mesh.MaxNumThreads1D", params.threads)
@@ -562,7 +578,7 @@ def _mesh_with_gmsh(params: CompositeParams, stubble: Stubble | None) -> MeshArr
         gmsh.option.setNumber("Mesh.MaxNumThreads3D", params.threads)
         gmsh.option.setNumber("General.NumThreads", params.threads)
         gmsh.option.setNumber("Mesh.Algorithm", params.algorithm2d)
-        gmsh.option.setNumber("Mesh.Algorithm3D", params.algorithm3d)
+        gmsh.option.setNumber("Mesh.Algorithm3D", params.size("algorithm3d"))
         gmsh.option.setNumber("Mesh.Optimize", 1 if params.optimize else 0)
         gmsh.option.setNumber("Mesh.ElementOrder", 1)
         t1 = time.perf_counter()
