@@ -51,6 +51,11 @@ Face sets (boundary faces as ("triangle"|"quad", conn)): ``soil_bottom``, ``soil
 ``outer_bottom``, ``outer_sides`` (the four outer faces of the box), ``outer_inner`` (the hole's
 face, faces the gap), ``outer_top``. Node sets: the nodes of each face set and of each part.
 
+Reproducibility (measured, gmsh 4.15.2): with ``threads = 1`` (default) two builds of the same
+parameters give identical arrays (Delaunay and HXT); with 2 threads the node count already
+differs between runs (15 672 vs 15 679 on a reduced stubble), so ``threads`` is part of the
+cache key and > 1 only buys speed.
+
 Cache: ``build`` stores the arrays in ``<cache_dir>/<sha256>.npz`` keyed by every parameter that
 changes the mesh and the gmsh version; a rerun loads them (``cache_dir`` argument, else
 ``$SPGFEM_CACHE_DIR``, else ``~/.cache/spgfem/meshes``).
@@ -71,7 +76,7 @@ import numpy as np
 from .stubble import Stubble, StubbleParams, build_stubble, check_in_soil, root_stations
 from .traits import MM, Traits, TraitsError, load_traits, perturbed
 
-CACHE_FORMAT = 6
+CACHE_FORMAT = 7
 
 
 class MeshError(ValueError):
@@ -130,7 +135,7 @@ class CompositeParams:
     site: str = "I"
     blade_offset: float | None = None
     seed: int = 1
-    threads: int = 2
+    threads: int = 1                          # gmsh threads; > 1 is faster but NOT reproducible (measured)
     algorithm2d: int = 5                      # gmsh Mesh.Algorithm (5 Delaunay, 6 Frontal-Delaunay)
     algorithm3d: int | None = None            # gmsh Mesh.Algorithm3D (1 Delaunay, 10 HXT); preset
     optimize: bool = True
@@ -190,7 +195,7 @@ class CompositeParams:
         import gmsh
 
         d = asdict(self)
-        for k in ("site", "blade_offset", "verbose", "threads"):
+        for k in ("site", "blade_offset", "verbose"):
             d.pop(k)
         d["stubble_params"] = list(self.stubble_params.key())
         for k in _PRESET_FIELDS:

@@ -373,3 +373,12 @@ def test_root_leaving_the_soil_is_refused_or_clipped(tmp_path):
                   cache_dir=tmp_path)
     X = m.nodes[np.unique(m.parts["root_level_1"][1])]
     assert np.hypot(X[:, 0], X[:, 1]).max() == pytest.approx(0.1, abs=1e-9)
+
+
+def test_mesh_is_reproducible_single_threaded(tmp_path):
+    from geometry.mesh import CompositeParams, build
+
+    p = CompositeParams(resolution="coarse", levels=(6,), max_roots_per_level=1, outer=False)
+    a, b = build(p, use_cache=False), build(p, use_cache=False)
+    assert np.array_equal(a.nodes, b.nodes)
+    assert all(np.array_equal(a.parts[k][1], b.parts[k][1]) for k in a.parts)

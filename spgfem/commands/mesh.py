@@ -18,7 +18,7 @@ def register(sub) -> None:
     p.add_argument("--outside-soil", choices=["refuse", "clip"], default="refuse",
                    help="a root leaving the soil cylinder: refuse (default) or clip with a warning")
     p.add_argument("--seed", type=int, default=1, help="gmsh Mesh.RandomSeed")
-    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--threads", type=int, default=1, help="gmsh threads (default 1: reproducible; >1 is not)")
     p.add_argument("--out", type=Path, default=Path("results") / "mesh", help="output directory")
     p.add_argument("--cache-dir", type=Path, default=None,
                    help="mesh cache (default $SPGFEM_CACHE_DIR/meshes or ~/.cache/spgfem/meshes)")
