@@ -32,12 +32,23 @@ away from the root), so the size returns to the soil size within (h_soil − h_k
 Stem: ``stem_size`` on its surface, growing with g. Outer soil: ``outer_size`` (10 mm as in the
 paper; 20 mm in the "coarse" preset). h = min over all of them, clipped to [min_size, h_soil].
 
-Measured cost (gmsh 4.15.2, Delaunay 2D/3D, a 2-core machine shared with other jobs): the surface
-of the roots alone needs about Σ 14.6·L/(f²ρ) nodes (L root length, ρ radius) — ≈ 1.3·10⁵ for
-the 73 Table-4 roots at f = 1 — so no preset of the full stubble can have a few thousand soil
-nodes: "coarse" (levels with d ≥ 2 mm, 69 roots) gave 154 072 nodes, 130 839 inner-soil nodes,
-835 587 cells in 568 s; the soil-only "coarse" 4 505 inner-soil nodes in 1.6 s. Reduced stubbles
-(``levels``, ``max_roots_per_level``) are the way to small models.
+Measured cost (gmsh 4.15.2, a 2-core machine shared with other jobs; full Table-4 stubble). The
+root surfaces alone need about Σ 14.6·L/(f²ρ) nodes (L root length, ρ radius) — ≈ 1.3·10⁵ for the
+73 roots at f = 1 — and they are soil nodes too (shared), so no preset of the full stubble has a
+few thousand soil nodes; reduced stubbles (``levels``, ``max_roots_per_level``) are the way to
+small models.
+
+========== ========== ========= =========== ============ ======== ==========================
+preset     roots      nodes     inner soil  cells        wall     3D mesher
+========== ========== ========= =========== ============ ======== ==========================
+coarse     69 (d≥2mm) 154 072   130 839     835 587      568 s    Delaunay, 2 threads
+default    73         226 860   191 415     1 221 777    254 s    Delaunay, 2 threads
+fine       73         510 185   385 614     2 591 539    230 s    HXT, 2 threads
+soil-only  —          6 592 / 30 073 / 66 434 (coarse / default / fine), 0.5 / 1.3 / 5.8 s
+========== ========== ========= =========== ============ ======== ==========================
+
+(coarse ran while the machine was loaded 3×; fine with Delaunay stalled in point insertion for
+more than 10 min, hence HXT for "fine", which also gave the best minimum dihedral angle, 4.3°.)
 
 Parts (cell type, meshio names): ``inner_soil`` (tetra), ``outer_soil`` (hexahedron), ``stem``
 (tetra), ``root_level_<k>`` (tetra) for every level k in the traits table. Each stubble tetrahedron
