@@ -192,8 +192,14 @@ def write_report(rows: list[CaseResult], out_dir: Path, quick: bool = False,
         "|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
-        err = "—" if r.error is None else (f"{100 * r.error:.3g} %" if r.relative and r.note.find("[ge]") < 0 and r.note.find("[le]") < 0 else _fmt(r.error))
-        tol = "—" if r.tolerance is None else (f"{100 * r.tolerance:.3g} %" if r.relative else _fmt(r.tolerance))
+        bound = "[ge]" in r.note or "[le]" in r.note
+        err = "—" if r.error is None else (f"{100 * r.error:.3g} %" if r.relative and not bound else _fmt(r.error))
+        if r.tolerance is None:
+            tol = "—"
+        elif bound:
+            tol = "≥ reference" if "[ge]" in r.note else "≤ reference"
+        else:
+            tol = f"{100 * r.tolerance:.3g} %" if r.relative else _fmt(r.tolerance)
         unit = f" {r.unit}" if r.unit else ""
         note = r.note.replace("|", "/").replace("\n", " ")
         lines.append(f"| {r.case} | {r.quantity} | {_fmt(r.measured)}{unit} | {_fmt(r.reference)}{unit} | "
