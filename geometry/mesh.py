@@ -714,9 +714,10 @@ def _assemble(params, stubble, nodes, parts_all, timings, t0) -> MeshArrays:
 
 
 def build(params: CompositeParams | None = None, *, cache_dir: str | Path | None = None, use_cache: bool = True,
-          **overrides) -> MeshArrays:
+          isolate: bool = True, **overrides) -> MeshArrays:
     """Build (or load from the disk cache) the composite mesh of ``params`` (``overrides`` replace
-    fields, e.g. ``build(resolution="coarse", stubble=False)``)."""
+    fields, e.g. ``build(resolution="coarse", stubble=False)``). ``isolate``: run gmsh in a forked
+    child process so that a crash inside gmsh is reported as a :class:`MeshError`."""
     params = params or CompositeParams()
     if overrides:
         try:
@@ -737,9 +738,39 @@ def build(params: CompositeParams | None = None, *, cache_dir: str | Path | None
             m.params = params.echo()
             m.quality["from_cache"] = str(path)
             return m
-    m = _mesh_with_gmsh(params, stubble)
+    m = _mesh_isolated(params, stubble) if isolate else _mesh_with_gmsh(params, stubble)
     if path is not None:
         m.save(path)
+    return m
+
+
+def _child(params, stubble, out):  # pragma: no cover - runs in the forked child
+    try:
+        _mesh_with_gmsh(params, stubble).save(Path(out))
+    except MeshError as exc:
+        Path(out + ".err").write_text(str(exc))
+        os._exit(3)
+    os._exit(0)
+
+
+def _mesh_isolated(params: CompositeParams, stubble: Stubble | None) -> MeshArrays:
+    """Mesh in a forked child process, so that a gmsh crash (e.g. "double free or corruption",
+    seen with HXT on one thread for the default composite) becomes a MeshError here."""
+    import multiprocessing as mp
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="spgfem-mesh-") as tmp:
+        out = str(Path(tmp) / "mesh.npz")
+        proc = mp.get_context("fork").Process(target=_child, args=(params, stubble, out))
+        proc.start()
+        proc.join()
+        if Path(out + ".err").is_file():
+            raise MeshError(Path(out + ".err").read_text())
+        if proc.exitcode != 0 or not Path(out).is_file():
+            raise MeshError(f"gmsh crashed while meshing (child exit code {proc.exitcode}); "
+                            f"3D algorithm {params.size('algorithm3d')}, threads {params.threads}: try "
+                            "algorithm3d=1 (Delaunay) or 10 (HXT), or another thread count")
+        m = MeshArrays.load(Path(out))
     return m
 
 

@@ -382,3 +382,19 @@ def test_mesh_is_reproducible_single_threaded(tmp_path):
     a, b = build(p, use_cache=False), build(p, use_cache=False)
     assert np.array_equal(a.nodes, b.nodes)
     assert all(np.array_equal(a.parts[k][1], b.parts[k][1]) for k in a.parts)
+
+
+def test_gmsh_crash_becomes_mesh_error(tmp_path, monkeypatch):
+    import os
+
+    import geometry.mesh as gm
+
+    monkeypatch.setattr(gm, "_mesh_with_gmsh", lambda params, stubble: os._exit(6))
+    with pytest.raises(gm.MeshError, match="gmsh crashed while meshing \\(child exit code 6\\)"):
+        gm.build(gm.CompositeParams(resolution="coarse", stubble=False), cache_dir=tmp_path)
+
+    def fail(params, stubble):
+        raise gm.MeshError("gmsh 3D meshing failed (Invalid boundary mesh)")
+    monkeypatch.setattr(gm, "_mesh_with_gmsh", fail)
+    with pytest.raises(gm.MeshError, match="Invalid boundary mesh"):
+        gm.build(gm.CompositeParams(resolution="coarse", stubble=False), cache_dir=tmp_path)
