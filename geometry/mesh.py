@@ -41,14 +41,16 @@ small models.
 ========== ========== ========= =========== ============ ======== ==========================
 preset     roots      nodes     inner soil  cells        wall     3D mesher
 ========== ========== ========= =========== ============ ======== ==========================
-coarse     69 (d≥2mm) 154 072   130 839     835 587      568 s    Delaunay, 2 threads
+coarse     69 (d≥2mm) 154 072*  130 839     835 587*     568 s    Delaunay, 2 threads
 default    73         226 860   191 415     1 221 777    254 s    Delaunay, 2 threads
-fine       73         510 185   385 614     2 591 539    230 s    HXT, 2 threads
+fine       73         459 927   386 314     2 555 374    224 s    HXT, 1 thread
 soil-only  —          6 592 / 30 073 / 66 434 (coarse / default / fine), 0.5 / 1.3 / 5.8 s
 ========== ========== ========= =========== ============ ======== ==========================
 
-(coarse ran while the machine was loaded 3×; fine with Delaunay stalled in point insertion for
-more than 10 min, hence HXT for "fine", which also gave the best minimum dihedral angle, 4.3°.)
+(* coarse ran while the machine was loaded 3× and before the outer box kept its own size: its
+outer soil then had 7 170 hexahedra instead of 2 140. Fine with Delaunay stalled in point insertion
+for more than 10 min, hence HXT for "fine", which also gave the best minimum dihedral angle, 4.4°;
+HXT on one thread crashed gmsh ("double free") on the default composite, see ``_mesh_isolated``.)
 
 Parts (cell type, meshio names): ``inner_soil`` (tetra), ``outer_soil`` (hexahedron), ``stem``
 (tetra), ``root_level_<k>`` (tetra) for every level k in the traits table. Each stubble tetrahedron
