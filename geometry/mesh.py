@@ -143,6 +143,9 @@ class CompositeParams:
     growth: float | None = None
     stem_size: float | None = None
     min_size: float | None = None
+    cut_band_size: float | None = None        # soil size in the band the blade cuts (None: no band)
+    cut_band_y: float = 0.0                   # centre plane y of the band (the blade's offset), m
+    cut_band_half_width: float = 10.0 * MM    # half width of the band in y, m
     root_clearance: float = 2.0 * MM          # roots must stay this far inside the soil cylinder
     outside_soil: str = "refuse"              # a root leaving the soil: "refuse" or "clip" (warning)
     site: str = "I"
@@ -190,6 +193,10 @@ class CompositeParams:
             bad("growth", g, "[0.01, 2]")
         if self.size("min_size") > self.size("soil_size"):
             bad("min_size", self.size("min_size"), f"(0, soil_size = {self.size('soil_size'):g} m]")
+        if self.cut_band_size is not None and not (self.size("min_size") <= self.cut_band_size <= self.size("soil_size")):
+            bad("cut_band_size", self.cut_band_size, f"[min_size, soil_size] = [{self.size('min_size'):g}, {self.size('soil_size'):g}] m")
+        if not (0 < self.cut_band_half_width < self.soil_radius):
+            bad("cut_band_half_width", self.cut_band_half_width, f"(0, soil_radius = {self.soil_radius:g}) m")
         if self.outside_soil not in ("refuse", "clip"):
             bad("outside_soil", self.outside_soil, "{'refuse', 'clip'}")
         if not (1 <= self.threads <= 64):
@@ -392,6 +399,17 @@ def _size_fields(gmsh, params: CompositeParams, stubble: Stubble | None, stem_su
         gmsh.model.mesh.field.setNumber(th, "DistMin", 0.0)
         gmsh.model.mesh.field.setNumber(th, "DistMax", max(hs - h_stem, 0.0) / g)
         fields.append(th)
+    if params.cut_band_size is not None:
+        # refinement band along the cutting plane: the blade (5 mm thick) must meet several particles
+        # across its thickness; the size grows back to h_soil over a distance (h_soil − h_band)/g
+        hb = float(params.cut_band_size)
+        box = gmsh.model.mesh.field.add("Box")
+        R, H, w, y0 = params.soil_radius, params.soil_height, params.cut_band_half_width, params.cut_band_y
+        for key, val in (("VIn", hb), ("VOut", hs), ("XMin", -R), ("XMax", R), ("YMin", y0 - w),
+                         ("YMax", y0 + w), ("ZMin", -H), ("ZMax", 0.0), ("Thickness", max(hs - hb, 0.0) / g)):
+            gmsh.model.mesh.field.setNumber(box, key, float(val))
+        fields.append(box)
+        info["cut_band_size_mm"] = hb / MM
     # the composite (inner soil + stubble) gets min(root/stem fields, h_soil); the outer soil box
     # gets outer_size only (Restrict: each applies to its volumes and their boundaries)
     const = gmsh.model.mesh.field.add("MathEval")

@@ -70,6 +70,7 @@ class ShearConfig:
     bond_fs : SPG bond failure FS (IDAM 1): mean effective plastic strain of a bond's two particles
         at which it breaks. Not given in the paper; 0.3 is our default (calibration parameter).
     contact_sfs : LS-DYNA SFS, scale of the blade's penalty stiffness (default 1).
+    cut_band_size : soil mesh size in a ±10 mm band around the cutting plane, m (None: no band).
     """
 
     site: str = "II"
@@ -92,6 +93,7 @@ class ShearConfig:
     friction_straw: float = FRICTION["straw"]
     root_erosion_strain: float = 0.5
     contact_sfs: float = 1.0
+    cut_band_size: float | None = None
     damping: float = 0.0
     output_every: float = 5.0 * MM
     checkpoint_every: float = 10.0 * MM
@@ -173,6 +175,8 @@ def composite_params(cfg: ShearConfig):
     from geometry.mesh import CompositeParams
 
     kw = dict(stubble=cfg.stubble, outer=(cfg.outer_soil == "particles"))
+    if cfg.cut_band_size is not None:
+        kw.update(cut_band_size=cfg.cut_band_size, cut_band_y=cfg.blade_offset)
     if cfg.resolution == "tiny":
         kw.update(resolution="coarse", soil_size=16.0 * MM, levels=(1, 2, 3), max_roots_per_level=4,
                   stem_size=9.0 * MM, root_size_max=5.0 * MM, growth=0.8)
