@@ -21,6 +21,9 @@ def register(sub) -> None:
     p.add_argument("--outer-soil", default="rigid", choices=["rigid", "particles", "none"],
                    help="outer soil across the 2 mm gap: rigid confining wall (default), SPG particles, none")
     p.add_argument("--bond-fs", type=float, default=None, help="SPG bond failure FS (effective plastic strain)")
+    p.add_argument("--sfs", type=float, default=None, help="blade penalty scale SFS (LS-DYNA; default 1)")
+    p.add_argument("--cut-band-mm", type=float, default=None,
+                   help="soil mesh size (mm) in a ±10 mm band around the cutting plane (default: none)")
     p.add_argument("--out", type=Path, default=None, help="output directory (default results/shear/SITE_RESOLUTION)")
     p.add_argument("--resume", type=Path, default=None, help="continue the run in this directory from its checkpoint")
     p.add_argument("--max-steps", type=int, default=None, help="stop after this many steps (partial run)")
@@ -38,6 +41,10 @@ def config_from_args(args):
         kw["offset"] = args.offset_mm * 1e-3
     if args.bond_fs is not None:
         kw["bond_fs"] = args.bond_fs
+    if args.sfs is not None:
+        kw["contact_sfs"] = args.sfs
+    if args.cut_band_mm is not None:
+        kw["cut_band_size"] = args.cut_band_mm * 1e-3
     return ShearConfig(**kw).validate()
 
 
