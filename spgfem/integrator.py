@@ -266,7 +266,6 @@ class Simulation:
         st.t += dt
         st.step += 1
         self.dt_prev = dt
-        self.dt_last = dt
         for p in self.providers:
             p.post_step(st)
         if st.step % self.check_interval == 0:

@@ -203,13 +203,12 @@ class ShearModel:
     providers: list
     constraints: list
     blade: object
-    blade_z0: float
     edge_z0: float
     mass_scaling: object | None
     info: dict = field(default_factory=dict)
 
 
-def build(cfg: ShearConfig, progress: bool = True) -> ShearModel:
+def build(cfg: ShearConfig) -> ShearModel:
     """Mesh, model, force providers and constraints of an in-situ shear run."""
     import materials
 
@@ -219,7 +218,6 @@ def build(cfg: ShearConfig, progress: bool = True) -> ShearModel:
     from .contact import ContactGroup, RigidTool, sdf_from_triangles, surface_nodes
     from .fem import FEMOptions, FEMPart
     from .fem.coupling import check_interfaces
-    from .integrator import new_state
     from .model import Model, renumber
     from .providers import FixedComponents
     from .spg import SPGOptions, SPGPart
@@ -331,7 +329,6 @@ def build(cfg: ShearConfig, progress: bool = True) -> ShearModel:
             providers.append(NonReflecting.from_card(X, ctype, conn, soil_card, inside_point=(0.0, 0.0, -0.1),
                                                      name="non_reflecting"))
         inner = spg_parts["inner_soil"]
-        outer = spg_parts["outer_soil"]
         a_ids = model.node_sets["soil_side"]
         b_ids = model.node_sets["outer_inner"]
         gap = params.gap
@@ -358,7 +355,7 @@ def build(cfg: ShearConfig, progress: bool = True) -> ShearModel:
                  "mesh_quality": mesh.quality, "blade_start_edge_z": edge_z0, "highest_material_z": top,
                  "contact_groups": {g.name: int(np.size(g.node_ids)) for g in groups}})
     return ShearModel(cfg=cfg, mesh=mesh, model=model, providers=providers, constraints=constraints,
-                      blade=blade, blade_z0=edge_z0, edge_z0=edge_z0, mass_scaling=ms, info=info)
+                      blade=blade, edge_z0=edge_z0, mass_scaling=ms, info=info)
 
 
 @dataclass
@@ -413,10 +410,7 @@ def _mass_scaling(cfg, model, providers, spg_parts, region) -> MassScalingPlan:
     target = cfg.dt_target / cfg.tssfac if cfg.dt_target is not None else float(np.median(soil_dt))
     fem_parts = [p for p in providers if isinstance(p, FEMPart)]
     added, report = added_mass_for_dt(target, model.n_nodes, fem_parts=fem_parts, nodal=nodal)
-    reg = np.zeros(model.n_nodes, dtype=bool)
-    reg[np.asarray(region)] = True if np.asarray(region).dtype != bool else False
-    if np.asarray(region).dtype == bool:
-        reg = np.asarray(region)
+    reg = np.asarray(region, dtype=bool)
     phys = float(mass.sum())
     report.update({"physical_mass": phys, "added_fraction_of_model": float(added.sum()) / phys,
                    "added_mass_in_blade_region": float(added[reg].sum()),
@@ -534,8 +528,7 @@ def run(cfg: ShearConfig, out_dir: Path | str | None, resume: Path | str | None 
     """
     from . import checkpoint
     from .integrator import Simulation, new_state
-    from .output import RunOutput, read_history
-    from .quasistatic import energy_ratio_check, loading_rate_scaling
+    from .output import RunOutput
 
     cfg.validate()
     if out_dir is None and resume is None:
@@ -559,7 +552,7 @@ def run(cfg: ShearConfig, out_dir: Path | str | None, resume: Path | str | None 
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "config.json").write_text(json.dumps(cfg.fingerprint_inputs(), indent=2, default=str))
 
-    sm = sm or build(cfg, progress=progress)
+    sm = sm or build(cfg)
     model = sm.model
     state = new_state(model.X)
     ms = sm.mass_scaling
@@ -591,7 +584,7 @@ def run(cfg: ShearConfig, out_dir: Path | str | None, resume: Path | str | None 
         disp = cfg.speed * t
         z_edge = sm.edge_z0 - disp
         depth = max(0.0, -z_edge)
-        fz = float(blade.reaction[2]) if hasattr(blade, "reaction") else float(blade.history().get("Fz", 0.0))
+        fz = float(blade.reaction[2])
         rec.add(t, disp, fz, depth, width)
 
     next_ck = [state.t + cfg.checkpoint_every / cfg.speed]

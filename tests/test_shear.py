@@ -95,3 +95,10 @@ def test_analyse_peak_shear_depth_ignores_the_first_millimetres():
     assert r["max_force_N"] == 400.0
     assert r["peak_shear_stress_depth_m"] == pytest.approx(0.05)
     assert r["peak_shear_stress_Pa"] == pytest.approx(300.0 / (0.1 * 0.05))
+
+
+def test_outer_soil_as_particles_with_gap_contact(tmp_path, mesh_cache):
+    s = run(tiny(mesh_cache, outer_soil="particles", vtu=False, max_steps=30), tmp_path, progress=False)
+    assert s["status"].startswith("stopped")
+    assert s["build"]["outer_soil"] == "particles" and s["build"]["gap_contact_radius"] == pytest.approx(1e-3)
+    assert s["counts"]["particles"] > 2000  # inner + outer soil
