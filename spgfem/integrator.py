@@ -266,6 +266,7 @@ class Simulation:
         st.t += dt
         st.step += 1
         self.dt_prev = dt
+        self.dt_last = dt  # the step actually taken (the last one may be shortened to land on end_time)
         for p in self.providers:
             p.post_step(st)
         if st.step % self.check_interval == 0:
