@@ -1,0 +1,106 @@
+"""The root rigs of the virtual laboratory (issue #9 items 3–6) at tiny resolution: root tension,
+root shear, pull-out, composite box — outputs, the physics checks that a tiny run can make, and the
+refusal of bad input before any work."""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from spgfem.errors import UserError
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _outputs(out: Path, name: str):
+    assert (out / f"{name}.csv").is_file()
+    assert (out / f"{name}.png").is_file()
+    s = json.loads((out / "summary.json").read_text())
+    assert s["rig"] == name and "versions" in s and s["steps"] > 0
+    return s
+
+
+# ------------------------------------------------------------------ root tension
+def test_root_tension_tiny_breaks_at_strength_times_area(tmp_path):
+    from spgfem.lab import root_tension as rt
+
+    cfg = rt.Config(length=12e-3, mesh_size=1.5e-3, samples=60, vtu_every=20)
+    s = rt.run(cfg, tmp_path, progress=False)
+    _outputs(tmp_path, "root_tension")
+    assert (tmp_path / "fields.pvd").is_file()
+    r = s["results"]
+    assert s["status"] == "completed (root broken)" and r["broken"]
+    # the peak is the tensile strength SIGY·A0 (3 %, issue #9; measured 0.984 at this size)
+    assert abs(r["ratio_to_reference"] - 1.0) < 0.03
+    assert r["eroded_elements"] > 0
+    data = np.loadtxt(tmp_path / "root_tension.csv", delimiter=",", skiprows=1)
+    assert data.shape[1] == 4 and np.all(np.diff(data[:, 1]) >= 0)
+
+
+@pytest.mark.parametrize("field,value,match", [
+    ("speed", 0.0, "speed"), ("speed", -1.0, "speed"), ("diameter", 0.0, "diameter"),
+    ("diameter", -2e-3, "diameter"), ("mesh_size", 3e-3, "mesh_size"), ("length", 5e-3, "length")])
+def test_root_tension_refuses_bad_input(field, value, match):
+    from spgfem.lab import root_tension as rt
+
+    with pytest.raises(UserError, match=match):
+        rt.Config(**{field: value}).validate()
+
+
+def test_root_tension_refuses_unknown_card_field():
+    from spgfem.lab import root_tension as rt
+
+    with pytest.raises(UserError, match="FOO"):
+        rt.Config(card={"FOO": 1.0}).validate()
+
+
+# ------------------------------------------------------------------ root shear
+def test_root_shear_tiny_runs(tmp_path):
+    from spgfem.lab import root_shear as rs
+
+    cfg = rs.Config(length=12e-3, mesh_size=1.5e-3, cutter_thickness=3e-3, stroke=2e-3, samples=40,
+                    vtu_every=20)
+    s = rs.run(cfg, tmp_path, progress=False)
+    _outputs(tmp_path, "root_shear")
+    r = s["results"]
+    assert r["breaking_force_N"] > 0 and np.isfinite(r["ratio_to_double_shear"])
+    assert s["reference"]["role"].startswith("informative")
+    # the double-shear estimate 2·SIGY/√3·πd²/4 of the level-4 card
+    assert r["double_shear_estimate_N"] == pytest.approx(2 * 14.3e6 / np.sqrt(3) * np.pi * 4e-3 ** 2 / 4)
+
+
+@pytest.mark.parametrize("kw,match", [
+    (dict(cutter_offset=10e-3), "misses the root"),                 # beside the root
+    (dict(cut_position=0.99), "misses the root's free span"),      # in the grip
+    (dict(cut_position=-0.2), "misses the root's free span"),
+    (dict(stroke=0.1e-3), "never reaches the root"),                # stops before touching it
+    (dict(speed=0.0), "speed"), (dict(speed=-0.5), "speed"), (dict(diameter=0.0), "diameter")])
+def test_root_shear_refuses_bad_input(kw, match):
+    from spgfem.lab import root_shear as rs
+
+    with pytest.raises(UserError, match=match):
+        rs.Config(**kw).validate()
+
+
+def test_root_shear_cli_refuses_missing_cutter(tmp_path):
+    env = dict(os.environ, NUMBA_NUM_THREADS="1")
+    p = subprocess.run([sys.executable, "-m", "spgfem.cli", "lab", "root_shear", "--cutter-offset-mm", "20",
+                        "--out", str(tmp_path)], capture_output=True, text=True, env=env, cwd=ROOT)
+    assert p.returncode != 0
+    assert "misses the root" in (p.stdout + p.stderr)
+    assert not (tmp_path / "summary.json").exists()
+
+
+# ------------------------------------------------------------------ examples
+@pytest.mark.parametrize("script", ["lab_root_tension.py", "lab_root_shear.py"])
+def test_root_examples_tiny(script, tmp_path):
+    env = dict(os.environ, SPGFEM_EXAMPLE_TINY="1", NUMBA_NUM_THREADS="1")
+    p = subprocess.run([sys.executable, str(ROOT / "examples" / script), "--out", str(tmp_path)],
+                       capture_output=True, text=True, env=env, cwd=ROOT, timeout=300)
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert (tmp_path / "summary.json").is_file()
