@@ -289,10 +289,11 @@ def test_updated_reference_matches_lagrangian_in_small_elastic_motion():
     v0 = 1e-4 * np.sin(np.pi * X)  # smooth initial velocity, no net momentum
     v0 -= v0.mean(axis=0)
     out = []
-    for opts in (SPGOptions(), SPGOptions(kernel_update="updated", update_interval=5),
-                 SPGOptions(kernel_update="updated", update_interval=1),
+    for opts in (SPGOptions(), SPGOptions(kernel_update="updated", update_interval=5, carry_stabilization=True),
+                 SPGOptions(kernel_update="updated", update_interval=1, carry_stabilization=True),
                  SPGOptions(stabilization_eta=0.0), SPGOptions(stabilization_eta=0.0, kernel_update="updated",
-                                                               update_interval=5)):
+                                                               update_interval=5),
+                 SPGOptions(kernel_update="updated", update_interval=5)):
         part = SPGPart(X, np.arange(X.shape[0]), cells, "hexahedron", CARD, opts)
         st = new_state(X)
         st.v[:] = v0
@@ -303,6 +304,10 @@ def test_updated_reference_matches_lagrangian_in_small_elastic_motion():
     # measured 3.4e-6 (η default, stabilisation force carried over resets) and 4.9e-6 (η = 0)
     for a, b in ((0, 1), (0, 2), (3, 4)):
         assert np.abs(out[a] - out[b]).max() < 1e-4 * np.abs(out[a]).max()
+    # default (the stabilisation acts on the displacement since the last reset, SPG.md §4): the
+    # penalty is weaker between resets — measured 2.5 % from the Lagrangian run (interval 5)
+    diff = np.abs(out[0] - out[5]).max() / np.abs(out[0]).max()
+    assert 1e-3 < diff < 0.05
 
 
 def test_tet_mesh_part_reproduces_and_passes_linear_patch():

@@ -8,8 +8,9 @@ load 0.1 N spread by face area, clamped particle DOFs) is run to rest with the e
 ``kernel_update = "lagrangian"`` and ``"updated"`` with ``update_interval`` 15 (SMSTEP default)
 and 5. Checks: the Lagrangian dynamic-relaxation deflection equals the linear static solution of
 the same discretisation within 0.5 % (geometric nonlinearity at 2.5 % deflection is < 0.1 %), and
-each updated-reference run equals the Lagrangian one within 0.2 % (measured: 0.047 %, 0.023 %,
-0.024 %).
+each updated-reference run equals the Lagrangian one within 0.2 % (measured: 0.047 %, 0.033 %,
+0.033 % since the stabilisation acts on the displacement since the last reset; 0.023 %, 0.024 % when
+carried over resets).
 """
 from __future__ import annotations
 

@@ -13,6 +13,10 @@ kernel_update       KERNEL 0 (ours)        ``lagrangian`` (operators on the init
                                            ``updated`` (reference reset every ``update_interval`` steps)
 update_interval     SMSTEP                 steps between reference updates; 15 (SMSTEP default for
                                            KERNEL 0); integer ≥ 1
+carry_stabilization (ours)                 keep the stabilisation force of each reset as a constant
+                                           nodal force afterwards; default False: the stabilisation acts
+                                           on the displacement since the last reset (SPG.md §4) — see
+                                           SPGPart.update_reference for the measured reason
 bond_failure        IDAM                   ``0`` off, ``1`` effective plastic strain (mean of the pair ≥ FS)
 fs                  FS                     critical effective plastic strain; 1e10 (off); > 0
 stretch             STRETCH                critical stretch λ ≥ STRETCH or ≤ 1/STRETCH; 1e10 (off); > 1
@@ -47,6 +51,7 @@ class SPGOptions:
     integration: str = "dni"
     kernel_update: str = "lagrangian"
     update_interval: int = 15
+    carry_stabilization: bool = False
     bond_failure: int = 1
     fs: float = 1e10
     stretch: float = 1e10
@@ -73,6 +78,8 @@ class SPGOptions:
         if isinstance(ui, bool) or not isinstance(ui, (int, float)) or ui != int(ui) or int(ui) < 1:
             raise UserError(f"spg.update_interval = {ui!r} must be an integer in [1, inf)")
         self.update_interval = int(ui)
+        if not isinstance(self.carry_stabilization, bool):
+            raise UserError(f"spg.carry_stabilization = {self.carry_stabilization!r} must be true or false")
         bf = self.bond_failure
         if isinstance(bf, bool) or bf not in (0, 1):
             raise UserError(f"spg.bond_failure = {bf!r} must be 0 (off) or 1 (IDAM 1: effective plastic strain)")

@@ -258,15 +258,21 @@ class SPGPart(ForceProvider):
         (broken bonds stay broken, free particles stay free), F ← I; the accumulated stress is kept.
         A particle whose new moment matrix is ill-conditioned (κ₁ > COND_MAX) becomes free.
 
-        The stabilisation force at the reset, (I − S)ᵀ W (I − S) d, is carried over in ``fs_acc``
-        (SPG.md says only that the stabilisation acts on the displacement since the last reset).
-        Measured on a 6³ jittered block, 60 steps, η = 0.05: dropping it made the displacement
-        differ from the Lagrangian run by 2.5 % (interval 5) and 3.4 % (interval 1); with η = 0
-        both agree to 5e-6. Limitation: ``fs_acc`` is not rotated with the material.
+        The stabilisation acts on the displacement since the last reset (SPG.md §4): its force
+        (I − S)ᵀ W (I − S) d is dropped at the reset (the penalty energy it stored is lost, never
+        created). ``options.carry_stabilization = True`` instead keeps it as a constant nodal force
+        ``fs_acc``. Measured: on a 6³ jittered block, 60 small-strain steps, η = 0.05, carrying it
+        keeps the displacement within 5e-6 of the Lagrangian run, dropping it differs by 2.5 %
+        (interval 5) / 3.4 % (interval 1); but in the blade shear (soil only, coarse, SST = V^{1/3},
+        100 mm stroke) the carried forces — fixed vectors that neither rotate nor follow the cut —
+        did work on the separating soil: internal energy −27.8 J and kinetic energy 39.8 J at the
+        end of the stroke (energy created), against internal +7.06 J, kinetic 0.35 J with η = 0
+        and +7.20 J, 0.36 J Lagrangian. Hence the default follows the spec.
         """
-        S = self.ops.matrices()[0]
-        w = self.Pw[:, 9:12]
-        self.fs_acc += w - S.T @ w
+        if self.options.carry_stabilization:
+            S = self.ops.matrices()[0]
+            w = self.Pw[:, 9:12]
+            self.fs_acc += w - S.T @ w
         self.V0 = self.V0 * self.Jdet
         self.X_ref = self.X_ref + self.d
         self.u_ref += self.d
