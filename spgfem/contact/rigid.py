@@ -50,7 +50,10 @@ class ContactGroup:
     node_ids : global node ids (SPG particles, FEM surface nodes); bulk_modulus : K of the nodes'
     material, Pa (scalar or per node); volume : nodal volume V_i, m³ (scalar or per node);
     fs, fd : static / dynamic friction coefficients (FD defaults to FS); dc : exponential decay
-    coefficient DC, s/m; vdc : viscous damping, % of critical [0, 100]; sfs : penalty scale SFS.
+    coefficient DC, s/m; vdc : viscous damping, % of critical [0, 100]; sfs : penalty scale SFS;
+    sst : contact thickness of the nodes (LS-DYNA SST), m (scalar or per node, ≥ 0): a node touches
+    the tool when its distance to the surface is below SST/2 — a particle of diameter SST instead of
+    a point, so that a tool thinner than the particle spacing cannot slip between particles.
     """
 
     name: str
@@ -62,6 +65,7 @@ class ContactGroup:
     dc: float = 0.0
     vdc: float = 0.0
     sfs: float = 1.0
+    sst: float | np.ndarray = 0.0
 
     def validated(self):
         ids = np.asarray(self.node_ids, dtype=np.int64).ravel()
@@ -76,6 +80,9 @@ class ContactGroup:
             raise UserError(f"contact group {self.name!r}: bulk_modulus min = {K.min():g} Pa must be in (0, inf)")
         if not np.all(V > 0) or not np.all(np.isfinite(V)):
             raise UserError(f"contact group {self.name!r}: volume min = {V.min():g} m^3 must be in (0, inf)")
+        sst = np.broadcast_to(np.asarray(self.sst, dtype=float), (n,)).copy()
+        if not np.all(sst >= 0) or not np.all(np.isfinite(sst)):
+            raise UserError(f"contact group {self.name!r}: SST min = {sst.min():g} m must be in [0, inf)")
         fd = self.fs if self.fd is None else self.fd
         for fname, val, lo, hi in (("FS", self.fs, 0.0, 10.0), ("FD", fd, 0.0, 10.0),
                                    ("DC", self.dc, 0.0, 1e6), ("VDC", self.vdc, 0.0, 100.0),
@@ -83,7 +90,7 @@ class ContactGroup:
             if not (lo <= float(val) <= hi):
                 raise UserError(f"contact group {self.name!r}: {fname} = {val!r} is outside the allowed "
                                 f"range [{lo:g}, {hi:g}]")
-        return ids, K, V, float(self.fs), float(fd), float(self.dc), float(self.vdc), float(self.sfs)
+        return ids, K, V, float(self.fs), float(fd), float(self.dc), float(self.vdc), float(self.sfs), sst
 
 
 def group_from_spg(part, name: str | None = None, **coefficients) -> ContactGroup:
@@ -180,10 +187,11 @@ class Motion:
 
 
 @njit(parallel=True, cache=True)
-def tool_contact_kernel(ids, X, u, v, R, c, p0, vc, omega, origin, spacing, values, grad,
+def tool_contact_kernel(ids, X, u, v, R, c, p0, vc, omega, origin, spacing, values, grad, half_sst,
                         k, cdamp, fs, fd, dc, dt, ft, fc, gap, diss, nrm_b):
-    """Per contact node (each iteration writes its own rows): gap, force fc on the node, tangential
-    state ft, friction dissipation; nodes outside the tool get zero force and a reset spring.
+    """Per contact node (each iteration writes its own rows): gap g = φ − SST/2, force fc on the
+    node, tangential state ft, friction dissipation; nodes outside the tool get zero force and a
+    reset spring.
     ``nrm_b`` (n, 3) is a work buffer (body-frame normals)."""
     for q in prange(ids.shape[0]):
         i = ids[q]
@@ -197,7 +205,7 @@ def tool_contact_kernel(ids, X, u, v, R, c, p0, vc, omega, origin, spacing, valu
         b0 = p0[0] + R[0, 0] * r0 + R[1, 0] * r1 + R[2, 0] * r2
         b1 = p0[1] + R[0, 1] * r0 + R[1, 1] * r1 + R[2, 1] * r2
         b2 = p0[2] + R[0, 2] * r0 + R[1, 2] * r1 + R[2, 2] * r2
-        g = sdf_point(b0, b1, b2, origin, spacing, values, grad, nrm_b[q])
+        g = sdf_point(b0, b1, b2, origin, spacing, values, grad, nrm_b[q]) - half_sst[q]
         gap[q] = g
         diss[q] = 0.0
         if g >= 0.0:
@@ -309,6 +317,15 @@ class RigidTool(ForceProvider):
         self.V = np.concatenate([p[2] for p in parts])
         cols = [np.concatenate([np.full(p[0].size, p[j]) for p in parts]) for j in range(3, 8)]
         self.fs, self.fd, self.dc, self.vdc, self.sfs = (np.ascontiguousarray(a) for a in cols)
+        self.half_sst = np.ascontiguousarray(0.5 * np.concatenate([p[8] for p in parts]))
+        if self.half_sst.max() > 0.0:
+            # the field must reach SST/2 outside the tool: on the grid's boundary (beyond it φ = FAR)
+            v = sdf.values
+            edge = min(v[0].min(), v[-1].min(), v[:, 0].min(), v[:, -1].min(), v[:, :, 0].min(), v[:, :, -1].min())
+            if edge <= self.half_sst.max():
+                raise UserError(f"tool {name!r}: SST/2 = {self.half_sst.max():.4g} m is not below the distance "
+                                f"field's reach outside the tool ({edge:.4g} m on the grid boundary): enlarge the "
+                                "SDF grid padding / narrow band, or lower SST")
         n = self.ids.size
         self.k = np.zeros(n)
         self.k_bulk = self.slsfac * self.sfs * self.K * self.V ** (1.0 / 3.0)
@@ -318,6 +335,7 @@ class RigidTool(ForceProvider):
         self.fc = np.zeros((n, 3))
         self.gap = np.full(n, FAR)
         self.diss = np.zeros(n)
+        self._centre_gap = np.zeros(n)
         self._nb = np.zeros((n, 3))
         self.reaction = np.zeros(6)
         self.friction_work = 0.0
@@ -344,6 +362,7 @@ class RigidTool(ForceProvider):
         R, c = self.pose(state.t)
         x = state.X[self.ids] + state.u[self.ids]
         phi, _ = self.sdf.query((x - c) @ R + self.p0)
+        phi = phi - self.half_sst
         tol = 1e-9 * float(self.sdf.spacing.min())  # round-off of a node placed on the surface
         if np.any(phi < -tol):
             j = int(np.argmin(phi))
@@ -380,13 +399,15 @@ class RigidTool(ForceProvider):
         vc = self.motion.velocity(t - 0.5 * dt)
         s = self.sdf
         tool_contact_kernel(self.ids, state.X, state.u, state.v, R, c, self.p0, vc, self.omega,
-                            s.origin, s.spacing, s.values, s.grad, self.k, self.cdamp, self.fs, self.fd,
-                            self.dc, dt, self.ft, self.fc, self.gap, self.diss, self._nb)
+                            s.origin, s.spacing, s.values, s.grad, self.half_sst, self.k, self.cdamp, self.fs,
+                            self.fd, self.dc, dt, self.ft, self.fc, self.gap, self.diss, self._nb)
         scatter_reaction(self.ids, state.X, state.u, c, self.fc, f, self.reaction)
         self.friction_work += float(self.diss.sum())
-        gmin = float(self.gap.min())
+        # the pass-through guard looks at the node centre (the gap without SST/2)
+        np.add(self.gap, self.half_sst, out=self._centre_gap)
+        gmin = float(self._centre_gap.min())
         if -gmin > self.depth_limit:
-            j = int(np.argmin(self.gap))
+            j = int(np.argmin(self._centre_gap))
             raise SimulationError(f"tool {self.name!r}: a node penetrated {-gmin:.4g} m, beyond "
                                   f"{self.depth_limit / self.depth:.0%} of the tool's inner depth {self.depth:.4g} m "
                                   "(it would pass through the tool); raise SFS/SOFSCL, refine the time step "
