@@ -70,7 +70,15 @@ class ShearConfig:
     bond_fs : SPG bond failure FS (IDAM 1): mean effective plastic strain of a bond's two particles
         at which it breaks. Not given in the paper; 0.3 is our default (calibration parameter).
     contact_sfs : LS-DYNA SFS, scale of the blade's penalty stiffness (default 1).
+    contact_sst_factor : contact thickness of the soil particles against the blade, as a fraction of
+        each particle's size: SST_i = factor · V_i^{1/3} (LS-DYNA SST; a particle touches the blade at
+        distance SST_i/2). 0 = point contact: a blade thinner than the particle spacing can then slip
+        between particles.
     cut_band_size : soil mesh size in a ±10 mm band around the cutting plane, m (None: no band).
+    soil : overrides of the inner-soil card ``maize_inner_soil`` (``fhwa_soil``), LS-DYNA field names
+        and SI units, e.g. ``{"COH": 1.2e5, "PHIMAX": 0.5}`` — what a calibration study varies. Outer
+        soil particles (``outer_soil = "particles"``) use the same card, as in the paper's simulation;
+        the blade contact stiffness follows the overridden bulk modulus.
     """
 
     site: str = "II"
@@ -93,6 +101,7 @@ class ShearConfig:
     friction_straw: float = FRICTION["straw"]
     root_erosion_strain: float = 0.5
     contact_sfs: float = 1.0
+    contact_sst_factor: float = 0.0
     cut_band_size: float | None = None
     damping: float = 0.0
     output_every: float = 5.0 * MM
@@ -101,6 +110,7 @@ class ShearConfig:
     vtu: bool = True
     mesh_cache: str | None = None
     max_steps: int | None = None
+    soil: dict = field(default_factory=dict)
 
     def validate(self) -> "ShearConfig":
         def bad(name, value, allowed):
@@ -136,6 +146,8 @@ class ShearConfig:
                 bad(name, getattr(self, name), "[0, 2]")
         if not (0 < self.contact_sfs <= 1e4):
             bad("contact_sfs", self.contact_sfs, "(0, 1e4]")
+        if not (0 <= self.contact_sst_factor <= 2):
+            bad("contact_sst_factor", self.contact_sst_factor, "[0, 2]")
         if not (self.root_erosion_strain > 0):
             bad("root_erosion_strain", self.root_erosion_strain, "(0, inf)")
         if not (0 < self.output_every <= self.stroke):
@@ -144,9 +156,36 @@ class ShearConfig:
             bad("checkpoint_every", self.checkpoint_every, "(0, inf) m")
         if self.damping < 0:
             bad("damping", self.damping, "[0, inf) 1/s")
+        self.soil_card()
         if self.max_steps is not None and self.max_steps < 1:
             bad("max_steps", self.max_steps, "[1, inf)")
         return self
+
+    def soil_card(self) -> dict:
+        """The inner-soil card with :attr:`soil` applied, validated (UserError names the field)."""
+        import materials
+
+        if not isinstance(self.soil, dict):
+            raise UserError(f"shear: soil = {self.soil!r} must be a table of card fields, e.g. {{COH = 1e5}}")
+        card = _card("maize_inner_soil")
+        for name, value in self.soil.items():
+            if name in ("model", "source"):
+                raise UserError(f"shear: soil.{name} cannot be overridden (the inner soil is {card['model']})")
+            if name not in card:
+                import difflib
+
+                close = difflib.get_close_matches(name, [k for k in card if k not in ("model", "source")], n=1)
+                raise UserError(f"shear: soil.{name} is not a field of the inner-soil card ({card['model']})"
+                                + (f"; did you mean {close[0]!r}?" if close else ""))
+            try:
+                card[name] = float(value)
+            except (TypeError, ValueError):
+                raise UserError(f"shear: soil.{name} = {value!r} is not a number") from None
+        try:
+            materials.get(card["model"]).validate(card)
+        except materials.MaterialCardError as exc:
+            raise UserError(f"shear: soil card: {exc}") from None
+        return card
 
     @property
     def blade_offset(self) -> float:
@@ -228,7 +267,7 @@ def build(cfg: ShearConfig) -> ShearModel:
     mesh = build_mesh(params, cache_dir=cfg.mesh_cache) if cfg.mesh_cache else build_mesh(params)
     t_mesh = time.perf_counter() - t0
 
-    soil_card = _card("maize_inner_soil")
+    soil_card = cfg.soil_card()
     parts = {}
     for name, (ctype, conn) in mesh.parts.items():
         if name in ("inner_soil", "outer_soil"):
@@ -273,13 +312,22 @@ def build(cfg: ShearConfig) -> ShearModel:
     margin = 3.0 * MM
     under = (np.abs(X[:, 0]) <= bp.width / 2 + margin) & (np.abs(X[:, 1] - off) <= bp.thickness / 2 + margin)
     top = float(X[under, 2].max()) if under.any() else 0.0
-    edge_z0 = top + cfg.clearance
-    # body frame = world frame at t = 0: the blade surface placed at the site, edge centre at edge_z0
+    # soil particles' contact thickness SST_i = factor · V_i^{1/3} (0: point contact)
+    sst_soil = None
+    half_sst_max = 0.0
+    if "inner_soil" in model.parts and cfg.contact_sst_factor > 0:
+        sst_soil = cfg.contact_sst_factor * np.cbrt(model.nodal_volume("inner_soil"))
+        half_sst_max = 0.5 * float(sst_soil[model.parts["inner_soil"].node_ids].max())
+    edge_z0 = top + cfg.clearance + half_sst_max
+    # body frame = world frame at t = 0: the blade surface placed at the site, edge centre at edge_z0;
+    # the field must reach SST/2 outside the blade (grid margin and narrow band)
+    reach_out = max(BLADE_SDF_BAND, half_sst_max + 2.0 * BLADE_SDF_SPACING)
     grid = sdf_from_triangles(surf.vertices + np.array([0.0, off, edge_z0]), surf.triangles,
-                              spacing=BLADE_SDF_SPACING, band=BLADE_SDF_BAND)
+                              spacing=BLADE_SDF_SPACING, band=reach_out, margin=reach_out + BLADE_SDF_SPACING)
 
     # contact candidates: nodes the blade can reach (its footprint ± a margin along its travel)
-    reach = (np.abs(X[:, 0]) <= bp.width / 2 + 10 * MM) & (np.abs(X[:, 1] - off) <= bp.thickness / 2 + 10 * MM)
+    reach = ((np.abs(X[:, 0]) <= bp.width / 2 + 10 * MM + half_sst_max)
+             & (np.abs(X[:, 1] - off) <= bp.thickness / 2 + 10 * MM + half_sst_max))
     groups = []
     taken = np.zeros(model.n_nodes, dtype=bool)
     K_soil = materials.get(soil_card["model"]).bulk_modulus(soil_card)
@@ -288,7 +336,8 @@ def build(cfg: ShearConfig) -> ShearModel:
         ids = model.parts["inner_soil"].node_ids
         ids = ids[reach[ids]]
         taken[ids] = True
-        groups.append(ContactGroup("soil", ids, K_soil, vol[ids], fs=cfg.friction_soil, sfs=cfg.contact_sfs))
+        groups.append(ContactGroup("soil", ids, K_soil, vol[ids], fs=cfg.friction_soil, sfs=cfg.contact_sfs,
+                                   sst=0.0 if sst_soil is None else sst_soil[ids]))
     stubble_names = [n for n, p in model.parts.items() if p.kind == "fem"]
     if stubble_names:
         vol = np.zeros(model.n_nodes)

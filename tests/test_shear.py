@@ -73,6 +73,10 @@ def test_resume_from_another_case_is_refused(tmp_path, mesh_cache):
     (dict(site="III"), "site = 'III' is not one of"),
     (dict(clearance=-0.01), "blade must start outside the soil"),
     (dict(resolution="ultra"), "resolution"),
+    (dict(soil={"COHX": 1e5}), r"soil.COHX is not a field of the inner-soil card .*did you mean 'COH'"),
+    (dict(soil={"COH": -5.0}), r"COH = -5 is outside the allowed range"),
+    (dict(soil={"model": "elastic"}), "cannot be overridden"),
+    (dict(contact_sst_factor=3.0), r"contact_sst_factor = 3.0 is outside the allowed range \[0, 2\]"),
 ])
 def test_bad_input_is_refused_before_any_work(kw, match):
     with pytest.raises(UserError, match=match):
@@ -102,3 +106,35 @@ def test_outer_soil_as_particles_with_gap_contact(tmp_path, mesh_cache):
     assert s["status"].startswith("stopped")
     assert s["build"]["outer_soil"] == "particles" and s["build"]["gap_contact_radius"] == pytest.approx(1e-3)
     assert s["counts"]["particles"] > 2000  # inner + outer soil
+
+
+def test_soil_card_overrides_reach_the_particles(mesh_cache):
+    sm = build(tiny(mesh_cache, vtu=False, soil={"COH": 1.5e5, "PHIMAX": 0.5}))
+    card = sm.model.parts["inner_soil"].material
+    assert card["COH"] == 1.5e5 and card["PHIMAX"] == 0.5 and card["model"] == "fhwa_soil"
+
+
+def test_soil_particles_with_contact_thickness_meet_the_blade_earlier(mesh_cache):
+    """SST = V^{1/3}: the blade starts SST/2 higher and touches the particles at distance SST/2."""
+    a = build(tiny(mesh_cache, vtu=False))
+    b = build(tiny(mesh_cache, vtu=False, contact_sst_factor=1.0))
+    vol = b.model.nodal_volume("inner_soil")[b.model.parts["inner_soil"].node_ids]
+    assert b.edge_z0 - a.edge_z0 == pytest.approx(0.5 * np.cbrt(vol).max(), rel=1e-12)
+    ids = b.blade.ids
+    assert np.allclose(b.blade.half_sst, 0.5 * np.cbrt(b.model.nodal_volume("inner_soil")[ids]), rtol=1e-12)
+    assert np.all(a.blade.half_sst == 0.0)
+
+
+def test_soil_work_stays_positive_while_the_blade_cuts(tmp_path, mesh_cache):
+    """The soil's internal energy (stored + dissipated, the work of the internal forces) cannot be
+    negative: with the stabilisation force carried over reference resets as constant nodal forces
+    it went to −27.8 J at the coarse resolution (spgfem.spg.part.SPGPart.update_reference)."""
+    from spgfem.output import read_history
+
+    s = run(tiny(mesh_cache, vtu=False, contact_sst_factor=1.0, stroke=0.06), tmp_path, progress=False)
+    assert s["status"] == "completed"
+    h = read_history(tmp_path / "energies.csv")
+    ie, ke = h["internal_energy"], h["kinetic_energy"]
+    assert ie[-1] > 0 and ie.min() >= -1e-6 * ie.max()
+    assert s["energies"]["balance_error"] < 1e-6
+    assert s["results"]["max_force_N"] > 0

@@ -24,6 +24,9 @@ def register(sub) -> None:
     p.add_argument("--sfs", type=float, default=None, help="blade penalty scale SFS (LS-DYNA; default 1)")
     p.add_argument("--cut-band-mm", type=float, default=None,
                    help="soil mesh size (mm) in a ±10 mm band around the cutting plane (default: none)")
+    p.add_argument("--soil", action="append", default=[], metavar="FIELD=VALUE",
+                   help="override a field of the inner-soil card (fhwa_soil, SI units), e.g. --soil COH=1.2e5 "
+                        "--soil PHIMAX=0.5; repeatable")
     p.add_argument("--out", type=Path, default=None, help="output directory (default results/shear/SITE_RESOLUTION)")
     p.add_argument("--resume", type=Path, default=None, help="continue the run in this directory from its checkpoint")
     p.add_argument("--max-steps", type=int, default=None, help="stop after this many steps (partial run)")
@@ -33,6 +36,7 @@ def register(sub) -> None:
 
 
 def config_from_args(args):
+    from spgfem.errors import UserError
     from spgfem.shear import ShearConfig
 
     kw = dict(site=args.site, resolution=args.resolution, speed=args.speed, stroke=args.stroke_mm * 1e-3,
@@ -45,6 +49,17 @@ def config_from_args(args):
         kw["contact_sfs"] = args.sfs
     if args.cut_band_mm is not None:
         kw["cut_band_size"] = args.cut_band_mm * 1e-3
+    soil = {}
+    for item in args.soil:
+        field, sep, value = item.partition("=")
+        if not sep or not field.strip():
+            raise UserError(f"--soil {item!r}: expected FIELD=VALUE, e.g. COH=1.2e5")
+        try:
+            soil[field.strip()] = float(value)
+        except ValueError:
+            raise UserError(f"--soil {item!r}: {value!r} is not a number") from None
+    if soil:
+        kw["soil"] = soil
     return ShearConfig(**kw).validate()
 
 
