@@ -280,3 +280,153 @@ def run_simulation(sim, end_time: float, *, out=None, measure: Callable | None =
             bar.close()
     del t_start
     return status
+
+
+# ---------------------------------------------------------------------------------------------
+# specimens and loading devices shared by the rigs
+def cylinder_hex_mesh(radius: float, height: float, n_across: int, n_z: int, z0: float = 0.0):
+    """Structured hexahedral mesh of a solid cylinder (axis z, base at ``z0``): nodes (n, 3) m,
+    hexahedra (n_cells, 8) in VTK order, and the index sets ``bottom``, ``top``, ``side`` (node ids)
+    and the side faces ``side_quads`` (n_side, 4), outward by the right-hand rule.
+
+    The square [−1, 1]² with ``n_across`` × ``n_across`` cells is mapped onto the disc by blending
+    a scaled square (inside) into concentric circles (outside): with ρ = max(|u|, |v|) and
+    w = clip((ρ − 0.3)/0.7, 0, 1),
+
+        (x, y) = R [ (1 − w) · 0.75 (u, v) + w · ρ (u, v)/|(u, v)| ],
+
+    continuous, orientation preserving, the square's boundary nodes exactly on r = R. (The
+    elliptical squircle map x = Ru√(1 − v²/2) was tried first: its corner cells get edges of 0.22 h
+    and cut the stable step 4-fold; this blend keeps every edge ≥ 0.52 h, cell volumes within
+    0.6–1.7 of the mean.) The four square-corner nodes see a 180° angle; their cells keep a positive
+    volume. The discretised cross section is the inscribed polygon of N = 4·n_across sides, area
+    A_h = (N/2) R² sin(2π/N) (0.16 % below πR² for n_across = 16); rigs use the particle volumes
+    (Σ V_I / height) as the specimen's area.
+    """
+    from spgfem.model import box_mesh
+
+    if not (radius > 0 and height > 0):
+        raise UserError(f"cylinder mesh: radius = {radius!r} m and height = {height!r} m must be > 0")
+    n_across, n_z = int(n_across), int(n_z)
+    if n_across < 2 or n_z < 1:
+        raise UserError(f"cylinder mesh: n_across = {n_across} must be ≥ 2 and n_z = {n_z} ≥ 1")
+    X, cells, faces = box_mesh((2.0, 2.0, height), (n_across, n_across, n_z), origin=(-1.0, -1.0, z0))
+    u, v = X[:, 0].copy(), X[:, 1].copy()
+    rho = np.maximum(np.abs(u), np.abs(v))
+    L = np.hypot(u, v)
+    L[L == 0] = 1.0
+    w = np.clip((rho - 0.3) / 0.7, 0.0, 1.0)
+    X[:, 0] = radius * ((1.0 - w) * 0.75 * u + w * rho * u / L)
+    X[:, 1] = radius * ((1.0 - w) * 0.75 * v + w * rho * v / L)
+    on_side = (np.abs(np.abs(u) - 1.0) < 1e-12) | (np.abs(np.abs(v) - 1.0) < 1e-12)
+    side_quads = np.vstack([faces[k][1] for k in ("xmin", "xmax", "ymin", "ymax")])
+    # orient the side quads outward (box_mesh's face sets carry no orientation guarantee)
+    P = X[side_quads]
+    a = np.cross(P[:, 2] - P[:, 0], P[:, 3] - P[:, 1])
+    radial = P.mean(axis=1)
+    radial[:, 2] = 0.0
+    flip = np.einsum("ij,ij->i", a, radial) < 0
+    side_quads[flip] = side_quads[flip][:, ::-1]
+    sets = {"bottom": np.flatnonzero(np.abs(X[:, 2] - z0) < 1e-12 * max(height, 1.0)),
+            "top": np.flatnonzero(np.abs(X[:, 2] - (z0 + height)) < 1e-12 * max(height, 1.0)),
+            "side": np.flatnonzero(on_side)}
+    return np.ascontiguousarray(X), cells, sets, np.ascontiguousarray(side_quads)
+
+
+from spgfem.providers import Constraint, ForceProvider  # noqa: E402
+
+
+class RigidPlateZ(Constraint):
+    """A rigid loading plate/platen bonded to a node set and free to move along z.
+
+    After the velocity update, the nodes' z velocities are replaced by their mass-weighted mean
+
+        v_z,plate = Σ_i m_i v_z,i / Σ_i m_i,
+
+    which conserves the set's z momentum: the set moves as one rigid body under the net z force
+    of the soil and the load applied to it (e.g. :class:`PlateLoad`). With a constant load this is
+    force control with a perfect servo (constant normal stress, whatever the specimen's height
+    change). ``fixed_xy``: also hold the nodes' x and y velocities at zero (the plate is guided).
+    """
+
+    def __init__(self, node_ids, mass: np.ndarray | None = None, fixed_xy: bool = True, name: str = "plate"):
+        self.node_ids = np.ascontiguousarray(node_ids, dtype=np.int64)
+        if self.node_ids.size == 0:
+            raise UserError(f"{name}: the plate has no nodes")
+        self.fixed_xy = fixed_xy
+        self.name = name
+        self._m = None if mass is None else np.asarray(mass, float)[self.node_ids]
+
+    def apply(self, state, v, t_half):
+        if self._m is None:
+            self._m = state.mass[self.node_ids].copy()
+        vz = v[self.node_ids, 2]
+        v[self.node_ids, 2] = float(np.dot(self._m, vz) / self._m.sum())
+        if self.fixed_xy:
+            v[self.node_ids, 0] = 0.0
+            v[self.node_ids, 1] = 0.0
+
+
+class PlateLoad(ForceProvider):
+    """A vertical load F(t) = −σ_n(t)·A shared equally by the nodes of a rigid plate (N).
+
+    σ_n(t) = sigma · min(1, t / rise_time) (compression positive, Pa), A the plate area (m²).
+    ``sigma`` may be changed between phases. External work.
+    """
+
+    energy_kind = "external"
+
+    def __init__(self, node_ids, area: float, sigma: float, rise_time: float = 0.0, name: str = "plate_load"):
+        self.node_ids = np.ascontiguousarray(node_ids, dtype=np.int64)
+        self.area = float(area)
+        self.sigma = float(sigma)
+        self.rise_time = float(rise_time)
+        self.t0 = 0.0
+        self.name = name
+
+    def nodes(self):
+        return self.node_ids
+
+    def force(self, t: float) -> float:
+        r = 1.0 if self.rise_time <= 0 else min(1.0, max(0.0, t - self.t0) / self.rise_time)
+        return -self.sigma * self.area * r
+
+    def add_forces(self, state, f):
+        f[self.node_ids, 2] += self.force(state.t) / self.node_ids.size
+
+    def history(self):
+        return {}
+
+
+class FollowerPressure(ForceProvider):
+    """Uniform pressure p(t) (Pa, compression positive) on a quad face set, following the
+    deformed surface: each face adds f = −p a / 4 to each of its four nodes, a the current area
+    vector ½ (x₂ − x₀) × (x₃ − x₁) (outward by the node order). p(t) = pressure · min(1, t/rise_time).
+    Vectorised NumPy over the faces (np.add.at scatter). External work.
+    """
+
+    energy_kind = "external"
+
+    def __init__(self, quads, pressure: float, rise_time: float = 0.0, name: str = "pressure"):
+        self.quads = np.ascontiguousarray(quads, dtype=np.int64)
+        self.pressure = float(pressure)
+        self.rise_time = float(rise_time)
+        self.name = name
+        self._ids = np.unique(self.quads)
+        self._flat = self.quads.ravel()
+
+    def nodes(self):
+        return self._ids
+
+    def scale(self, t):
+        return 1.0 if self.rise_time <= 0 else min(1.0, t / self.rise_time)
+
+    def add_forces(self, state, f):
+        p = self.pressure * self.scale(state.t)
+        if p == 0.0:
+            return
+        x = state.X[self.quads] + state.u[self.quads]
+        a = 0.5 * np.cross(x[:, 2] - x[:, 0], x[:, 3] - x[:, 1])
+        fa = np.repeat(-0.25 * p * a, 4, axis=0)
+        for k in range(3):
+            np.add.at(f[:, k], self._flat, fa[:, k])
