@@ -104,3 +104,64 @@ def test_root_examples_tiny(script, tmp_path):
                        capture_output=True, text=True, env=env, cwd=ROOT, timeout=300)
     assert p.returncode == 0, p.stderr[-2000:]
     assert (tmp_path / "summary.json").is_file()
+
+
+# ------------------------------------------------------------------ pull-out
+def _tiny_pullout(**kw):
+    from spgfem.lab import pullout as po
+
+    base = dict(box_width=60e-3, box_depth=50e-3, embedded_length=20e-3, soil_size=20e-3, root_size_factor=1.0,
+                growth=1.0, stroke=0.3e-3, speed=0.05, samples=20, vtu_every=10)
+    base.update(kw)
+    return po.Config(**base)
+
+
+def test_pullout_tiny_runs_with_shared_interface(tmp_path):
+    from spgfem.lab import pullout as po
+
+    cfg = _tiny_pullout()
+    s = po.run(cfg, tmp_path, progress=False)
+    _outputs(tmp_path, "pullout")
+    assert (tmp_path / "fields.pvd").is_file()
+    r = s["results"]
+    assert s["counts"]["interface_nodes"] > 0 and s["counts"]["particles"] > 0
+    assert r["peak_pullout_force_N"] > 0 and r["peak_lateral_force_N"] > 0
+    # τ of the default Mohr–Coulomb soil at zero normal stress, ψ = 0: c cos φ (Davis 1968)
+    assert r["interface_strength_Pa"] == pytest.approx(68.5e3 * np.cos(0.435))
+    assert r["bond_reference_N"] == pytest.approx(np.pi * 4e-3 * 20e-3 * r["interface_strength_Pa"])
+
+
+def test_pullout_shared_nodes_mesh():
+    from spgfem.lab import pullout as po
+
+    b = po.build(_tiny_pullout())
+    soil_ids, root_ids = b.model.parts["soil"].node_ids, b.model.parts["root"].node_ids
+    shared = np.intersect1d(soil_ids, root_ids)
+    assert shared.size == b.lateral.size + b.tip.size > 0
+    assert np.all(b.model.X[b.grip, 2] > 0)            # the grip is the root end above the ground
+
+
+def test_pullout_interface_strength_given_and_tresca():
+    from spgfem.lab import pullout as po
+
+    assert po.Config(interface_strength=5e3).tau == 5e3
+    assert po.Config(card={"PHI": 0.0}).tau == pytest.approx(68.5e3)
+
+
+@pytest.mark.parametrize("kw,match", [
+    (dict(embedded_length=0.1), "longer than the box"), (dict(embedded_length=0.095), "longer than the box"),
+    (dict(speed=0.0), "speed"), (dict(speed=-0.1), "speed"), (dict(diameter=0.0), "diameter"),
+    (dict(diameter=-1e-3), "diameter"), (dict(soil_model="clay"), "soil_model"), (dict(card={"XX": 1}), "XX")])
+def test_pullout_refuses_bad_input(kw, match):
+    from spgfem.lab import pullout as po
+
+    with pytest.raises(UserError, match=match):
+        po.Config(**kw).validate()
+
+
+def test_pullout_example_tiny(tmp_path):
+    env = dict(os.environ, SPGFEM_EXAMPLE_TINY="1", NUMBA_NUM_THREADS="1")
+    p = subprocess.run([sys.executable, str(ROOT / "examples" / "lab_pullout.py"), "--out", str(tmp_path)],
+                       capture_output=True, text=True, env=env, cwd=ROOT, timeout=300)
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert (tmp_path / "summary.json").is_file()

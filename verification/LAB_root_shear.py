@@ -6,7 +6,7 @@ paper Table 4, erosion MXEPS = 0.5) clamped at both ends, cut at mid-span by a r
 
 Rows:
 * "root cut" — PASS/FAIL criterion: the cutter must cut the root within the stroke (2.5 d): the
-  force falls below 5 % of its peak after elements eroded.
+  eroded elements sever it (no chain of intact elements joins the two clamps).
 * breaking force vs the double-shear estimate 2 · τ_y · A, τ_y = SIGY/√3 (von Mises), A = π d²/4 —
   INFORMATIVE, not a pass/fail criterion: a ductile clamped root (ETAN ≪ SIGY) under a blunt
   cutter bends and stretches before it is cut, so its peak is not a pure double-shear value (the

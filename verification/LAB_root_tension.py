@@ -35,7 +35,7 @@ def run(ctx):
     rows = [compare("LAB_root_tension", "breaking force (max pull force) vs SIGY·A0", r["breaking_force_N"],
                     r["reference_strength_area_N"], 0.03, unit="N", source=rig.REFERENCE_SOURCE, note=note,
                     plots=plots)]
-    rows.append(compare("LAB_root_tension", "root broken (force < 5 % of peak after erosion): 1 = yes",
+    rows.append(compare("LAB_root_tension", "root broken (eroded elements sever it between the grips): 1 = yes",
                         1.0 if r["broken"] else 0.0, 1.0, 0.0, unit="", source="rig behaviour",
                         note="the erosion criterion MXEPS = 0.5 must break the root within the stroke"))
     return rows

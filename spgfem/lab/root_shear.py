@@ -19,7 +19,8 @@ grips), and the stroke must carry the edge past the root's top line (stroke > cl
 
 Measured: the cutter force F = reaction_y on the tool (N, the force the root exerts against the
 cutter motion) vs the cutter displacement δ; breaking force F_b = max F; the root counts as cut
-when, after the peak, F < ``break_fraction`` · F_b with elements eroded.
+when the eroded elements sever it (no chain of intact elements joins the two clamps,
+:class:`spgfem.lab.root_tension.Severance`); the run stops there.
 
 Reference line (INFORMATIVE, not a pass/fail criterion): the double-shear estimate
 F_ds = 2 · τ_y · A, τ_y = SIGY/√3 (von Mises: pure-shear yield stress), A = π d²/4 — a cutter at
@@ -42,7 +43,7 @@ import numpy as np
 from spgfem.errors import UserError
 
 from .common import apply_values, check, quasi_static_check, write_outputs
-from .root_tension import (Curve, broken, grip_displacement, root_card, root_mesh, root_model,
+from .root_tension import (Curve, Severance, grip_displacement, root_card, root_mesh, root_model,
                            young_modulus)
 
 NAME = "root_shear"
@@ -68,7 +69,7 @@ class Config:
     speed : simulated cutter speed, m/s (> 0); real_speed : the test's, m/s (reported only).
     friction : root–cutter Coulomb friction coefficient [0, 2].
     sdf_spacing : cutter SDF grid spacing, m (None: min(t/8, h/2)).
-    break_fraction, samples, vtu_every, vtu : as in root_tension.
+    samples, vtu_every, vtu : as in root_tension.
     """
 
     card_name: str = "maize_root_level_4"
@@ -90,7 +91,6 @@ class Config:
     sdf_spacing: float | None = None
     damping_ratio: float = 0.05
     tssfac: float = 0.9
-    break_fraction: float = 0.05
     samples: int = 300
     vtu_every: int = 10
     vtu: bool = True
@@ -115,7 +115,6 @@ class Config:
             check(NAME, "failure_strain", self.failure_strain, 0.0, 10.0)
         check(NAME, "damping_ratio", self.damping_ratio, 0.0, 1.0, lo_open=False, hi_open=True)
         check(NAME, "tssfac", self.tssfac, 0.0, 1.0)
-        check(NAME, "break_fraction", self.break_fraction, 0.0, 1.0, hi_open=True)
         check(NAME, "samples", self.samples, 9, 100000, lo_open=False)
         check(NAME, "vtu_every", self.vtu_every, 1, None, lo_open=False)
         if self.sdf_spacing is not None:
@@ -185,7 +184,9 @@ def run(cfg: Config, out_dir, progress: bool = True) -> dict:
     model, part = root_model(X, T, card)
     X = model.X
     tol = 1e-9 * L
-    ends = np.flatnonzero((X[:, 2] < tol) | (X[:, 2] > L - tol))
+    end_a = np.flatnonzero(X[:, 2] < tol)
+    end_b = np.flatnonzero(X[:, 2] > L - tol)
+    ends = np.concatenate([end_a, end_b])
     E, nu = young_modulus(card)
     rise = 5.0 * L / part.c_wave
     w1 = math.pi * math.sqrt(E / part.rho) / (2.0 * L)
@@ -195,6 +196,7 @@ def run(cfg: Config, out_dir, progress: bool = True) -> dict:
     cons = [FixedComponents(ends, (0, 1, 2), name="clamps")]
     sim = Simulation(state, [part, cutter], cons, tssfac=cfg.tssfac, damping=2.0 * cfg.damping_ratio * w1)
     curve = Curve()
+    severed = Severance(part, end_a, end_b)
 
     def measure(s):
         curve.time.append(s.state.t)
@@ -207,13 +209,13 @@ def run(cfg: Config, out_dir, progress: bool = True) -> dict:
         st = run_simulation(sim, end_time, out=out, measure=measure, interval=end_time / cfg.samples,
                             progress=progress, desc=NAME, vtu_every=cfg.vtu_every,
                             postfix=lambda s: f"F {curve.force[-1] if curve.force else 0:7.2f} N",
-                            stop=lambda s: broken(curve, cfg.break_fraction),
+                            stop=lambda s: severed(),
                             on_interrupt=lambda s: _finish(cfg, card, part, curve, sim, model, out_dir,
-                                                           "interrupted", t_wall, surf))
+                                                           "interrupted", t_wall, surf, severed()))
         status = "completed (root cut)" if st == "stopped" else st
     finally:
         out.history.close()
-    return _finish(cfg, card, part, curve, sim, model, out_dir, status, t_wall, surf)
+    return _finish(cfg, card, part, curve, sim, model, out_dir, status, t_wall, surf, severed())
 
 
 def double_shear_estimate(card: dict, diameter: float) -> float:
@@ -221,7 +223,7 @@ def double_shear_estimate(card: dict, diameter: float) -> float:
     return 2.0 * float(card["SIGY"]) / math.sqrt(3.0) * math.pi * diameter ** 2 / 4.0
 
 
-def _finish(cfg, card, part, curve, sim, model, out_dir, status, t_wall, surf):
+def _finish(cfg, card, part, curve, sim, model, out_dir, status, t_wall, surf, is_severed):
     from spgfem.quasistatic import loading_rate_scaling
 
     from .common import counts, peak_rss_bytes
@@ -230,7 +232,7 @@ def _finish(cfg, card, part, curve, sim, model, out_dir, status, t_wall, surf):
     k = int(np.argmax(a["force"])) if a["force"].size else 0
     Fb = float(a["force"][k]) if a["force"].size else math.nan
     Fds = double_shear_estimate(card, cfg.diameter) if "SIGY" in card else math.nan
-    cut = broken(curve, cfg.break_fraction)
+    cut = bool(is_severed)
     res = {"breaking_force_N": Fb,
            "displacement_at_peak_m": float(a["displacement"][k]) if a["force"].size else math.nan,
            "cut": bool(cut),

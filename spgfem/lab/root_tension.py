@@ -16,9 +16,10 @@ transit time L/c to avoid a shock. Light mass-proportional damping α = 2ζω₁
 
 Measured: the pull force F = −Σ_{i ∈ top} f_int,z(i) (the FEM part's internal force on the
 pulled nodes, N), the grip displacement δ = v·t (ramp included), the number of eroded elements.
-Breaking force F_b = max F over the test; the root counts as broken when, after the peak, the
-force has fallen below ``break_fraction`` × F_b with at least one element eroded — the run stops
-there (or at the stroke limit ``max_strain`` · L).
+Breaking force F_b = max F over the test; the root counts as broken when the eroded elements
+sever it: no chain of intact elements joins the two grips (:class:`Severance`). The run stops when
+it is severed and the force has fallen below ``break_fraction`` × F_b (or at the stroke limit
+``max_strain`` · L).
 
 Reference (``LAB_root_tension``; root-reinforced-soil PFC2D paper Table 1: tensile strength
 T = strength × area): F_b = SIGY · A₀ with A₀ = V₀/L the meshed cross-section (the polygonal
@@ -66,7 +67,7 @@ class Config:
     failure_strain : MXEPS of the erosion criterion (max principal strain at which an element
         erodes, > 0); None keeps the card's own erosion table (no failure if it has none).
     max_strain : stroke limit as a fraction of L (the run stops earlier when the root breaks).
-    break_fraction : the root is broken when F < break_fraction · F_max after the peak (0, 1).
+    break_fraction : the run stops once the root is severed and F < break_fraction · F_max (0, 1).
     damping_ratio : ζ of the mass-proportional damping on the first axial mode, [0, 1).
     tssfac : time-step scale factor (0, 1].
     samples : number of curve points over the stroke (CSV, plot).
@@ -189,6 +190,41 @@ def broken(curve: Curve, fraction: float) -> bool:
     return fmax > 0 and curve.force[-1] < fraction * fmax
 
 
+class Severance:
+    """Is the root cut in two? True when no chain of intact (active) elements connects the node set
+    ``a`` to the node set ``b`` (e.g. the two clamped ends): connected components of the node graph
+    of the active elements (scipy.sparse.csgraph), recomputed only when the eroded count changes."""
+
+    def __init__(self, part, a, b):
+        self.part = part
+        self.a = np.asarray(a, np.int64)
+        self.b = np.asarray(b, np.int64)
+        self._n_eroded = -1
+        self._cut = False
+
+    def __call__(self) -> bool:
+        from scipy.sparse import coo_matrix
+        from scipy.sparse.csgraph import connected_components
+
+        p = self.part
+        if p.n_eroded == self._n_eroded:
+            return self._cut
+        self._n_eroded = p.n_eroded
+        if p.n_eroded == 0:
+            self._cut = False
+            return False
+        c = p.cells_loc[p.active]
+        n = p.node_ids.size
+        rows = np.repeat(c[:, :1], c.shape[1] - 1, axis=1).ravel()
+        cols = c[:, 1:].ravel()
+        g = coo_matrix((np.ones(rows.size), (rows, cols)), shape=(n, n))
+        _, lab = connected_components(g, directed=False)
+        la = set(lab[np.searchsorted(p.node_ids, self.a)].tolist())
+        lb = set(lab[np.searchsorted(p.node_ids, self.b)].tolist())
+        self._cut = not (la & lb)
+        return self._cut
+
+
 # ---------------------------------------------------------------------------------------------
 def run(cfg: Config, out_dir, progress: bool = True) -> dict:
     """Run the tension test; write root_tension.csv/.png, summary.json, fields_*.vtu + fields.pvd,
@@ -223,6 +259,7 @@ def run(cfg: Config, out_dir, progress: bool = True) -> dict:
     sim = Simulation(state, [part], cons, tssfac=cfg.tssfac, damping=2.0 * cfg.damping_ratio * w1)
     fk = sim.f_k[0]
     curve = Curve()
+    severed = Severance(part, base, top)
 
     def measure(s):
         curve.time.append(s.state.t)
@@ -236,16 +273,16 @@ def run(cfg: Config, out_dir, progress: bool = True) -> dict:
         st = run_simulation(sim, end_time, out=out, measure=measure, interval=end_time / cfg.samples,
                             progress=progress, desc=NAME, vtu_every=cfg.vtu_every,
                             postfix=lambda s: f"F {curve.force[-1] if curve.force else 0:7.2f} N",
-                            stop=lambda s: broken(curve, cfg.break_fraction),
+                            stop=lambda s: severed() and broken(curve, cfg.break_fraction),
                             on_interrupt=lambda s: _finish(cfg, card, part, curve, sim, out_dir, "interrupted",
-                                                           t_wall, E, nu, model, rise))
+                                                           t_wall, E, nu, model, rise, severed()))
         status = "completed (root broken)" if st == "stopped" else st
     finally:
         out.history.close()
-    return _finish(cfg, card, part, curve, sim, out_dir, status, t_wall, E, nu, model, rise)
+    return _finish(cfg, card, part, curve, sim, out_dir, status, t_wall, E, nu, model, rise, severed())
 
 
-def _finish(cfg, card, part, curve, sim, out_dir, status, t_wall, E, nu, model, rise):
+def _finish(cfg, card, part, curve, sim, out_dir, status, t_wall, E, nu, model, rise, is_severed):
     from spgfem.quasistatic import loading_rate_scaling
 
     from .common import counts, peak_rss_bytes
@@ -257,7 +294,7 @@ def _finish(cfg, card, part, curve, sim, out_dir, status, t_wall, E, nu, model, 
     sigy = float(card.get("SIGY", math.nan))
     k = int(np.argmax(a["force"])) if a["force"].size else 0
     Fb = float(a["force"][k]) if a["force"].size else math.nan
-    is_broken = broken(curve, cfg.break_fraction)
+    is_broken = bool(is_severed)
     res = {
         "breaking_force_N": Fb,
         "displacement_at_peak_m": float(a["displacement"][k]) if a["force"].size else math.nan,
