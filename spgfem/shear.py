@@ -72,8 +72,12 @@ class ShearConfig:
     contact_sfs : LS-DYNA SFS, scale of the blade's penalty stiffness (default 1).
     contact_sst_factor : contact thickness of the soil particles against the blade, as a fraction of
         each particle's size: SST_i = factor · V_i^{1/3} (LS-DYNA SST; a particle touches the blade at
-        distance SST_i/2). 0 = point contact: a blade thinner than the particle spacing can then slip
-        between particles.
+        distance SST_i/2). 0 = point contact: a blade thinner than the particle spacing then slips
+        between particles and the force does not depend on the soil's strength (measured, soil
+        only, coarse: 43.8 N at COH 68.5 kPa, 44.6 N at 200 and at 400 kPa; 42 particles yield).
+        Default 0.5 (a numerical choice, measured — soil only, max force, 150 mm stroke): coarse
+        156.1 N, default 174.5 N (−12.8 % of the measured 200.1 N); factor 1.0 over-widens the cut
+        (coarse 349.7 N, default 396.0 N). The error is O(h): SST → 0 with the particle size.
     cut_band_size : soil mesh size in a ±10 mm band around the cutting plane, m (None: no band).
     soil : overrides of the inner-soil card ``maize_inner_soil`` (``fhwa_soil``), LS-DYNA field names
         and SI units, e.g. ``{"COH": 1.2e5, "PHIMAX": 0.5}`` — what a calibration study varies. Outer
@@ -101,7 +105,7 @@ class ShearConfig:
     friction_straw: float = FRICTION["straw"]
     root_erosion_strain: float = 0.5
     contact_sfs: float = 1.0
-    contact_sst_factor: float = 0.0
+    contact_sst_factor: float = 0.5
     cut_band_size: float | None = None
     damping: float = 0.0
     output_every: float = 5.0 * MM

@@ -116,7 +116,7 @@ def test_soil_card_overrides_reach_the_particles(mesh_cache):
 
 def test_soil_particles_with_contact_thickness_meet_the_blade_earlier(mesh_cache):
     """SST = V^{1/3}: the blade starts SST/2 higher and touches the particles at distance SST/2."""
-    a = build(tiny(mesh_cache, vtu=False))
+    a = build(tiny(mesh_cache, vtu=False, contact_sst_factor=0.0))
     b = build(tiny(mesh_cache, vtu=False, contact_sst_factor=1.0))
     vol = b.model.nodal_volume("inner_soil")[b.model.parts["inner_soil"].node_ids]
     assert b.edge_z0 - a.edge_z0 == pytest.approx(0.5 * np.cbrt(vol).max(), rel=1e-12)

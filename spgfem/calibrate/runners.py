@@ -14,9 +14,14 @@ and returns ``{response: value}``. Runners are small picklable objects, sent to 
   has an attribute ``parameters`` (the dotted names it accepts) or ``responses``, factor and
   response names are checked against them.
 * ``"case:PATH"`` — a simulation case file (:class:`CaseRunner`): factors are dotted paths into
-  the case (``materials.soil.CVAL``), responses dotted paths into the run's summary. The blade
-  shear case whose peak force item 6 of issue 8 calibrates is a later issue; the runner works for
-  any case :mod:`spgfem.run_case` can run today.
+  the case (``materials.soil.CVAL``), responses dotted paths into the run's summary; works for any
+  case :mod:`spgfem.run_case` can run.
+* ``"shear"`` — the in-situ blade shear test (:mod:`spgfem.shear`, :class:`ShearRunner`): the
+  ``[runner.shear]`` table holds :class:`spgfem.shear.ShearConfig` fields (``site``,
+  ``resolution``, ``speed`` …); factors are ``soil.<FIELD>`` (a field of the inner-soil card, e.g.
+  ``soil.COH``, ``soil.PHIMAX``) or ``shear.<field>`` (a numeric ShearConfig field, e.g.
+  ``shear.bond_fs``); responses are dotted paths into the run's ``summary.json`` (``quantity``,
+  default ``results.<response name>``, e.g. ``max_force_N``, ``mean_force_N``).
 """
 from __future__ import annotations
 
@@ -317,34 +322,121 @@ class CaseRunner:
         summary = run_case.run(c, out_dir=root / h, progress=False)
         if summary.get("status") != "completed":
             raise RuntimeError(f"case run ended with status {summary.get('status')!r} ({root / h})")
-        out = {}
-        for n, q in self.quantities.items():
-            node = summary
-            for key in q.split("."):
-                if isinstance(node, list):
-                    node = node[int(key)]
-                elif isinstance(node, dict) and key in node:
-                    node = node[key]
-                else:
-                    keys = list(node) if isinstance(node, dict) else []
-                    raise KeyError(f"response {n!r}: summary has no {q!r} (at {key!r}{_closest(key, keys)})")
-            out[n] = float(node)
-        return out
+        return {n: float(_dotted(summary, q, n)) for n, q in self.quantities.items()}
+
+
+class ShearRunner:
+    """``shear`` runner (module docstring). Each point runs in ``<study out>/cases/<point id>`` without
+    VTU output; the summary.json of every point stays there (mean force, quasi-static check …)."""
+
+    kind = "shear"
+
+    def __init__(self, table: dict | None, responses: dict[str, dict]):
+        import dataclasses
+
+        from spgfem.shear import ShearConfig
+
+        table = dict(table or {})
+        fields = {f.name for f in dataclasses.fields(ShearConfig)}
+        for k in table:
+            if k not in fields:
+                raise UserError(f"[runner.shear] {k!r} is not a shear-test field{_closest(k, fields)}; "
+                                f"fields: {', '.join(sorted(fields))}")
+        self.table = table
+        self.quantities = {}
+        for n, r in responses.items():
+            extra = [k for k in r if k != "quantity"]
+            if extra:
+                raise UserError(f"response {n!r}: {extra[0]!r} is not used by the shear runner (only 'quantity')")
+            self.quantities[n] = str(r.get("quantity", f"results.{n}"))
+        self.out_root = None
+
+    @property
+    def key(self) -> str:
+        return f"shear:{sorted((k, repr(v)) for k, v in self.table.items())}:{sorted(self.quantities.items())}"
+
+    def config(self, values: dict):
+        """The ShearConfig of one design point (validated)."""
+        import dataclasses
+
+        from spgfem.shear import ShearConfig
+
+        kw = dict(self.table)
+        kw.setdefault("vtu", False)
+        soil = dict(kw.pop("soil", {}) or {})
+        numeric = {f.name for f in dataclasses.fields(ShearConfig)
+                   if f.type in ("float", "int", "float | None", "int | None")}
+        for name, v in values.items():
+            head, _, fld = name.partition(".")
+            if head == "soil" and fld:
+                soil[fld] = float(v)
+            elif head == "shear" and fld:
+                if fld not in numeric:
+                    raise UserError(f"factor {name!r}: {fld!r} is not a numeric shear-test field"
+                                    f"{_closest(fld, numeric)}")
+                kw[fld] = float(v)
+            else:
+                raise UserError(f"factor {name!r}: runner shear takes 'soil.<FIELD>' (inner-soil card) or "
+                                "'shear.<field>' (ShearConfig) names")
+        kw["soil"] = soil
+        return ShearConfig(**kw).validate()
+
+    def validate(self, factors) -> None:
+        k = len(factors)
+        corners = itertools.product(*[(f.low, f.high) for f in factors]) if k <= 8 else \
+            [tuple(getattr(g, side) if g is f else g.centre for g in factors) for f in factors for side in ("low", "high")]
+        for corner in corners:
+            values = dict(zip([f.name for f in factors], corner))
+            try:
+                self.config(values)
+            except UserError as exc:
+                raise UserError(f"shear runner at factor corner {values}: {exc}") from None
+
+    def __call__(self, values: dict) -> dict:
+        import hashlib
+        import tempfile
+        from pathlib import Path
+
+        from spgfem.shear import run
+
+        cfg = self.config(values)
+        h = hashlib.sha1(repr(sorted((k, repr(float(v))) for k, v in values.items())).encode()).hexdigest()[:16]
+        root = Path(self.out_root) if self.out_root else Path(tempfile.gettempdir()) / "spgfem-calibrate-shear"
+        summary = run(cfg, root / h, progress=False)
+        if summary.get("status") != "completed":
+            raise RuntimeError(f"shear run ended with status {summary.get('status')!r} ({root / h})")
+        return {n: float(_dotted(summary, q, n)) for n, q in self.quantities.items()}
+
+
+def _dotted(summary: dict, path: str, response: str):
+    node = summary
+    for key in path.split("."):
+        if isinstance(node, list):
+            node = node[int(key)]
+        elif isinstance(node, dict) and key in node:
+            node = node[key]
+        else:
+            keys = list(node) if isinstance(node, dict) else []
+            raise KeyError(f"response {response!r}: summary has no {path!r} (at {key!r}{_closest(key, keys)})")
+    return node
 
 
 def make_runner(spec: str, responses: dict[str, dict], runner_table: dict | None = None, base_dir=None):
     """The runner named by a study's ``runner`` (module docstring)."""
     runner_table = runner_table or {}
     if not isinstance(spec, str) or not spec:
-        raise UserError(f"study.runner = {spec!r}: expected 'material_point', 'python:module:function' or 'case:PATH'")
+        raise UserError(f"study.runner = {spec!r}: expected 'material_point', 'shear', 'python:module:function' "
+                        "or 'case:PATH'")
     if spec == "material_point":
         return MaterialPointRunner(runner_table.get("card"), responses)
     if spec.startswith("python:"):
         return PythonRunner(spec, responses)
     if spec.startswith("case:"):
         return CaseRunner(spec, responses, base_dir)
-    raise UserError(f"study.runner = {spec!r} is unknown{_closest(spec, ['material_point'])}; "
-                    "expected 'material_point', 'python:module:function' or 'case:PATH'")
+    if spec == "shear":
+        return ShearRunner(runner_table.get("shear"), responses)
+    raise UserError(f"study.runner = {spec!r} is unknown{_closest(spec, ['material_point', 'shear'])}; "
+                    "expected 'material_point', 'shear', 'python:module:function' or 'case:PATH'")
 
 
 def finite_responses(out: dict, names) -> dict[str, float]:

@@ -4,13 +4,14 @@
 
     [study]
     name = "mc_c_phi"
-    runner = "material_point"          # | "python:module:function" | "case:PATH" (relative to the study file)
+    runner = "material_point"          # | "shear" | "python:module:function" | "case:PATH" (relative to the study file)
     stages = ["screen", "ascent", "rsm", "optimise", "verify"]   # any ordered subset
     seed = 1                           # design run order, optimiser starts
     replicates = "reuse"               # identical points simulated once ("rerun": each replicate)
     out = "results/calibrate/mc_c_phi" # default results/calibrate/<name> (relative to the cwd)
 
     [runner.card]                      # material_point: the base card, LS-DYNA field names, SI
+                                       # (runner "shear": [runner.shear] with ShearConfig fields)
     model = "mohr_coulomb"
     RO = 1800.0
     GMOD = 5.0e6
@@ -54,7 +55,7 @@ from .runners import make_runner
 STAGES = ("screen", "ascent", "rsm", "optimise", "verify")
 TABLES = {
     "study": {"name", "runner", "stages", "seed", "replicates", "out", "description"},
-    "runner": {"card"},
+    "runner": {"card", "shear"},
     "factors": None,
     "responses": None,
     "screen": {"design", "runs", "centre", "keep", "method"},

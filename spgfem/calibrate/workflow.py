@@ -96,7 +96,7 @@ def run_study(study, *, scheduler: str | None = None, workers: int | None = None
     out = Path(out) if out is not None else Path(study.out)
     out.mkdir(parents=True, exist_ok=True)
     table = ResultsTable(out / "points.jsonl")
-    if getattr(study.runner, "kind", "") == "case":
+    if getattr(study.runner, "kind", "") in ("case", "shear"):
         study.runner.out_root = str((out / "cases").resolve())  # one run directory per point
     scheduler = scheduler if scheduler is not None else (study.dask.get("scheduler") or None)
     workers = workers if workers is not None else (study.dask.get("workers") or None)

@@ -22,6 +22,9 @@ def register(sub) -> None:
                    help="outer soil across the 2 mm gap: rigid confining wall (default), SPG particles, none")
     p.add_argument("--bond-fs", type=float, default=None, help="SPG bond failure FS (effective plastic strain)")
     p.add_argument("--sfs", type=float, default=None, help="blade penalty scale SFS (LS-DYNA; default 1)")
+    p.add_argument("--sst-factor", type=float, default=None,
+                   help="contact thickness of the soil particles against the blade, SST = factor * V^(1/3) "
+                        "(0 = point contact)")
     p.add_argument("--cut-band-mm", type=float, default=None,
                    help="soil mesh size (mm) in a ±10 mm band around the cutting plane (default: none)")
     p.add_argument("--soil", action="append", default=[], metavar="FIELD=VALUE",
@@ -47,6 +50,8 @@ def config_from_args(args):
         kw["bond_fs"] = args.bond_fs
     if args.sfs is not None:
         kw["contact_sfs"] = args.sfs
+    if args.sst_factor is not None:
+        kw["contact_sst_factor"] = args.sst_factor
     if args.cut_band_mm is not None:
         kw["cut_band_size"] = args.cut_band_mm * 1e-3
     soil = {}
