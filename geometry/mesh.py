@@ -140,6 +140,7 @@ class CompositeParams:
     soil_size: float | None = None
     root_size_factor: float | None = None
     root_size_max: float | None = None
+    root_size_segments: int = 1               # size steps along each root (1: the level's thinnest radius throughout)
     growth: float | None = None
     stem_size: float | None = None
     min_size: float | None = None
@@ -188,6 +189,8 @@ class CompositeParams:
         f = self.size("root_size_factor")
         if not (0.05 <= f <= 1.0):
             bad("root_size_factor", f, "[0.05, 1] (the size on a root surface may not exceed its radius)")
+        if not (isinstance(self.root_size_segments, int) and 1 <= self.root_size_segments <= 12):
+            bad("root_size_segments", self.root_size_segments, "integers [1, 12]")
         g = self.size("growth")
         if not (0.01 <= g <= 2.0):
             bad("growth", g, "[0.01, 2]")
@@ -363,17 +366,33 @@ def _size_fields(gmsh, params: CompositeParams, stubble: Stubble | None, stem_su
     fields = []
     info = {}
     if stubble is not None:
-        curves_by_level: dict[int, list[int]] = {}
+        # one Distance/Threshold pair per (level, segment): each root's centreline is cut into
+        # n_seg pieces of equal sample count, each sized by the thinnest radius of its piece
+        n_seg = params.root_size_segments
+        curves_by_key: dict[tuple[int, int], list[int]] = {}
+        rad: dict[tuple[int, int], list[float]] = {}
+        length: dict[tuple[int, int], float] = {}
         for r in stubble.roots:
-            idx = np.unique(np.linspace(0, len(r.points) - 1, 25).astype(int))
-            pts = [occ.addPoint(*map(float, r.points[i])) for i in idx]
-            curves_by_level.setdefault(r.level, []).append(occ.addBSpline(pts, degree=3))
+            m = len(r.points)
+            edges = np.linspace(0, m - 1, n_seg + 1).round().astype(int)
+            for j in range(n_seg):
+                a, b = int(edges[j]), int(edges[j + 1])
+                if b <= a:
+                    continue
+                idx = np.unique(np.linspace(a, b, max(4, 25 // n_seg + 1)).round().astype(int))
+                pts = [occ.addPoint(*map(float, r.points[i])) for i in idx]
+                key = (r.level, j)
+                curves_by_key.setdefault(key, []).append(occ.addBSpline(pts, degree=min(3, len(pts) - 1)))
+                seg_r = r.radius[a:b + 1]
+                lo_hi = rad.setdefault(key, [math.inf, 0.0])
+                lo_hi[0] = min(lo_hi[0], float(seg_r.min()))
+                lo_hi[1] = max(lo_hi[1], float(seg_r.max()))
+                length[key] = max(length.get(key, 0.0), float(r.arclength[b] - r.arclength[a]))
         occ.synchronize()
-        for lev, curves in curves_by_level.items():
-            rs = [r for r in stubble.roots if r.level == lev]
-            rmin = min(float(r.radius.min()) for r in rs)
-            rmax = max(float(r.radius.max()) for r in rs)
-            L = max(r.length for r in rs)
+        for key, curves in curves_by_key.items():
+            lev = key[0]
+            rmin, rmax = rad[key]
+            L = length[key]
             hk = min(f * rmin, params.size("root_size_max"))
             dist = gmsh.model.mesh.field.add("Distance")
             gmsh.model.mesh.field.setNumbers(dist, "CurvesList", curves)
@@ -385,8 +404,9 @@ def _size_fields(gmsh, params: CompositeParams, stubble: Stubble | None, stem_su
             gmsh.model.mesh.field.setNumber(th, "DistMin", rmax)
             gmsh.model.mesh.field.setNumber(th, "DistMax", rmax + max(hs - hk, 0.0) / g)
             fields.append(th)
-            info[f"level_{lev}_surface_size_mm"] = hk / MM
-        info["free_curves"] = [c for cs in curves_by_level.values() for c in cs]
+            name = f"level_{lev}_surface_size_mm"
+            info[name] = hk / MM if n_seg == 1 else sorted(info.get(name, []) + [hk / MM])
+        info["free_curves"] = [c for cs in curves_by_key.values() for c in cs]
     if stem_surfaces:
         h_stem = params.size("stem_size")
         dist = gmsh.model.mesh.field.add("Distance")

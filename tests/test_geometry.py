@@ -398,3 +398,20 @@ def test_gmsh_crash_becomes_mesh_error(tmp_path, monkeypatch):
     monkeypatch.setattr(gm, "_mesh_with_gmsh", fail)
     with pytest.raises(gm.MeshError, match="Invalid boundary mesh"):
         gm.build(gm.CompositeParams(resolution="coarse", stubble=False), cache_dir=tmp_path)
+
+
+def test_segmented_root_sizes_mesh_fewer_nodes_and_stay_conformal(tmp_path):
+    """root_size_segments = 3: each third of a root is sized by its own thinnest radius instead of
+    the level's tip radius — fewer nodes, the same conformal interface."""
+    from geometry.mesh import CompositeParams, _boundary_faces, build
+
+    base = dict(resolution="coarse", levels=(3,), max_roots_per_level=2, outer=False)
+    one = build(CompositeParams(**base), cache_dir=tmp_path)
+    three = build(CompositeParams(**base, root_size_segments=3), cache_dir=tmp_path)
+    assert len(three.nodes) < 0.95 * len(one.nodes)  # measured 6 719 vs 7 692 (the stem and soil dominate here)
+    stub = np.vstack([three.parts[k][1] for k in three.parts if k == "stem" or k.startswith("root_level")])
+    bnodes = np.unique(_boundary_faces(stub, "tetra"))
+    below = bnodes[three.nodes[bnodes, 2] < -1e-9]
+    assert np.isin(below, three.node_sets["inner_soil"]).all()
+    with pytest.raises(Exception, match="root_size_segments"):
+        build(CompositeParams(**base, root_size_segments=0), cache_dir=tmp_path)
