@@ -185,7 +185,8 @@ def write_outputs(out_dir, name: str, columns: dict, summary: dict, *, x: str, y
         extra_plots(fig, ax)
     if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize=8)
-    fig.tight_layout()
+    if extra_plots is None:  # extra_plots may have placed its own axes
+        fig.tight_layout()
     png_path = out_dir / f"{name}.png"
     fig.savefig(png_path, dpi=110)
     plt.close(fig)
@@ -299,9 +300,9 @@ def cylinder_hex_mesh(radius: float, height: float, n_across: int, n_z: int, z0:
     elliptical squircle map x = Ru√(1 − v²/2) was tried first: its corner cells get edges of 0.22 h
     and cut the stable step 4-fold; this blend keeps every edge ≥ 0.52 h, cell volumes within
     0.6–1.7 of the mean.) The four square-corner nodes see a 180° angle; their cells keep a positive
-    volume. The discretised cross section is the inscribed polygon of N = 4·n_across sides, area
-    A_h = (N/2) R² sin(2π/N) (0.16 % below πR² for n_across = 16); rigs use the particle volumes
-    (Σ V_I / height) as the specimen's area.
+    volume. The discretised cross section is the inscribed polygon of the 4·n_across boundary
+    nodes (not equally spaced in angle), area ½R² Σ sin Δθ_i (0.18 % below πR² for n_across = 16);
+    rigs use the particle volumes (Σ V_I / height) as the specimen's area.
     """
     from spgfem.model import box_mesh
 

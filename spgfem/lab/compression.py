@@ -17,7 +17,7 @@ surface (:class:`spgfem.lab.common.FollowerPressure`, the current face area vect
 the same cell pressure on the top platen. Phase 1 (triaxial only): isotropic consolidation — the
 pressure ramps to σ₃ over ``consolidation_time`` and is held as long again, the top platen a rigid
 plate free in z (:class:`RigidPlateZ`) carrying σ₃·A (:class:`PlateLoad`); damping α_c. Phase 2:
-axial compression to ``axial_strain`` at speed V (reached after a ramp over 10 % of the stroke), damping α_c/5 (ζ = 0.1 of the first axial mode).
+axial compression to ``axial_strain`` at speed V (reached after a ramp over 10 % of the stroke), damping α_c/10 (ζ = 0.05 of the first axial mode).
 
 Measured: axial force F = ½(F_top + F_bottom), the forces the soil puts on the top and bottom platen
 particles (their mean cancels the column's inertia and damping force to first order); axial strain
@@ -65,18 +65,19 @@ class Config:
     confinements : cell pressures σ₃, Pa (compression positive), one run each; 0 = unconfined
         (default (0,): unconfined compression).
     axial_strain : final axial strain ε_a = δ/H (default 0.05).
-    speed : simulated platen speed V, m/s (default 0.05).
+    speed : simulated platen speed V, m/s (default 0.025).
     n_across, n_z : particle grid cells across the diameter and over the height.
     consolidation_time : pressure ramp time, s (None: 20 P-wave transits of H).
-    damping : α_c of the consolidation, 1/s (None: π c_p / (2H)); compression phase α_c / 5.
-    card : material card overrides on :data:`DEFAULT_CARD`.
+    damping : α_c of the consolidation, 1/s (None: π c_p / (2H)); compression phase α_c / 10.
+    card : material card overrides on :data:`DEFAULT_CARD` (a PHI given without PSI sets PSI = PHI:
+        the default card is associated).
     """
 
     diameter: float = 39.1 * MM
     height: float = 80.0 * MM
     confinements: tuple = (0.0,)
     axial_strain: float = 0.05
-    speed: float = 0.05
+    speed: float = 0.025
     n_across: int = 10
     n_z: int = 20
     consolidation_time: float | None = None
@@ -85,7 +86,8 @@ class Config:
     tssfac: float = 0.9
     dilation: float = 1.5
     stabilization_eta: float = 0.05
-    kernel_update: str = "updated"
+    kernel_update: str = "lagrangian"
+    update_interval: int = 15
     n_output: int = 100
     vtu_every: int = 20
     point_steps: int = 400
@@ -96,6 +98,8 @@ class Config:
         if "model" in self.card and self.card["model"] != DEFAULT_CARD["model"]:
             card = {"model": self.card["model"]}
         card.update(self.card)
+        if card.get("model") == DEFAULT_CARD["model"] and "PHI" in self.card and "PSI" not in self.card:
+            card["PSI"] = card["PHI"]  # the default card is associated: ψ follows a given φ
         return card
 
     def validate(self) -> "Config":
@@ -210,7 +214,7 @@ def run_one(cfg: Config, sigma3: float, out_dir: Path | None, progress: bool = T
     p = model.parts["soil"]
     spg = SPGPart(model.X, p.node_ids, p.cells, p.cell_type, p.material,
                   options=SPGOptions(dilation=cfg.dilation, stabilization_eta=cfg.stabilization_eta,
-                                     kernel_update=cfg.kernel_update), name="soil")
+                                     kernel_update=cfg.kernel_update, update_interval=cfg.update_interval), name="soil")
     X = model.X
     top, bottom, side = sets["top"], sets["bottom"], sets["side"]
     rxy = np.hypot(X[:, 0], X[:, 1])
@@ -220,7 +224,7 @@ def run_one(cfg: Config, sigma3: float, out_dir: Path | None, progress: bool = T
     A0 = float(spg.V_init.sum()) / H
     c_p = math.sqrt(spg.C / spg.rho)
     alpha_c = math.pi * c_p / (2 * H) if cfg.damping is None else float(cfg.damping)
-    alpha_s = alpha_c / 5.0
+    alpha_s = alpha_c / 10.0
     t_c = cfg.consolidation_time if cfg.consolidation_time is not None else 20.0 * H / c_p
     stroke = cfg.axial_strain * H
     rise = 0.1 * stroke / cfg.speed
@@ -362,7 +366,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("--diameter-mm", type=float, default=d.diameter / MM, help="diameter, mm (default 39.1)")
     parser.add_argument("--height-mm", type=float, default=d.height / MM, help="height, mm (default 80)")
     parser.add_argument("--axial-strain", type=float, default=d.axial_strain, help="final axial strain (default 0.05)")
-    parser.add_argument("--speed", type=float, default=d.speed, help="simulated platen speed, m/s (default 0.05)")
+    parser.add_argument("--speed", type=float, default=d.speed, help="simulated platen speed, m/s (default 0.025)")
     parser.add_argument("--n-across", type=int, default=d.n_across, help="particle cells across the diameter, even (default 10)")
     parser.add_argument("--n-z", type=int, default=d.n_z, help="particle cells over the height (default 20)")
     parser.add_argument("--cohesion-kpa", type=float, default=None, help="card CVAL in kPa (default 10)")

@@ -84,7 +84,8 @@ class Config:
     damping : mass-proportional damping α_c of the consolidation, 1/s (None: the first
         shear mode ω₁ = π c_s / (2H)); the shear phase uses α_c / 20.
     card : material card overrides on :data:`DEFAULT_CARD` (fields of the card's model; ``model``
-        may name another SPG model).
+        may name another SPG model). The default card is associated (ψ = φ): a PHI given without
+        PSI sets PSI = PHI too.
     n_output : number of curve points over the stroke; vtu_every : VTU every this many points.
     """
 
@@ -100,8 +101,9 @@ class Config:
     card: dict = field(default_factory=dict)
     tssfac: float = 0.9
     dilation: float = 1.5
-    stabilization_eta: float = 0.05
-    kernel_update: str = "updated"
+    stabilization_eta: float = 0.005
+    kernel_update: str = "lagrangian"
+    update_interval: int = 15
     n_output: int = 120
     vtu_every: int = 20
     vtu: bool = True
@@ -111,6 +113,8 @@ class Config:
         if "model" in self.card and self.card["model"] != DEFAULT_CARD["model"]:
             card = {"model": self.card["model"]}
         card.update(self.card)
+        if card.get("model") == DEFAULT_CARD["model"] and "PHI" in self.card and "PSI" not in self.card:
+            card["PSI"] = card["PHI"]  # the default card is associated: ψ follows a given φ
         return card
 
     def validate(self) -> "Config":
@@ -258,7 +262,7 @@ def build(cfg: Config, sigma_n: float) -> Specimen:
     model = Model.from_arrays(X, {"soil": dict(kind="spg", cell_type="hexahedron", cells=cells, material=card)})
     p = model.parts["soil"]
     opts = SPGOptions(dilation=cfg.dilation, stabilization_eta=cfg.stabilization_eta,
-                      kernel_update=cfg.kernel_update)
+                      kernel_update=cfg.kernel_update, update_interval=cfg.update_interval)
     spg = SPGPart(model.X, p.node_ids, p.cells, p.cell_type, p.material, options=opts, name="soil")
     z = model.X[:, 2]
     tol = 1e-9 * H
@@ -500,18 +504,30 @@ def config_from_args(args) -> Config:
 
 
 # ---------------------------------------------------------------------------------------------
-RESPONSE_BASE = Config(normal_stresses=(50 * KPA, 100 * KPA, 200 * KPA), vtu=False)
-"""The configuration a calibration design point starts from (values override it)."""
+RESPONSE_BASE = Config(normal_stresses=(50 * KPA, 100 * KPA, 200 * KPA), shear_displacement=3.0 * MM, vtu=False)
+"""The configuration a calibration design point starts from (values override it): the default
+resolution, three loads, 3 mm stroke (the curves reach their plateau by 1–2 mm)."""
+RESPONSE_TINY = dataclasses.replace(RESPONSE_BASE, n_across=8, n_z=5, shear_displacement=2.0 * MM)
+"""Used instead when the environment has SPGFEM_LAB_TINY=1 or SPGFEM_EXAMPLE_TINY=1 (tests, a
+quick try of a study): 8 × 5 cells, 2 mm."""
+
+
+def _tiny_env() -> bool:
+    import os
+
+    return os.environ.get("SPGFEM_LAB_TINY") == "1" or os.environ.get("SPGFEM_EXAMPLE_TINY") == "1"
 
 
 def response(values: dict) -> dict:
     """Calibration response: ``values`` {``card.CVAL``, ``card.PHI``, ... or a Config field:
     value} → ``peak_tau_<σ>kPa`` (Pa) for each normal stress of the base config (50, 100,
     200 kPa unless ``normal_stresses`` is given), and the fitted ``c`` (Pa) and ``phi`` (rad).
-    Runs without VTU, into a temporary directory."""
+    Runs without VTU, into a temporary directory; SPGFEM_LAB_TINY=1 in the environment uses
+    :data:`RESPONSE_TINY`."""
     import tempfile
 
-    cfg = common.apply_values(RESPONSE_BASE, values, NAME).validate()
+    base = RESPONSE_TINY if _tiny_env() else RESPONSE_BASE
+    cfg = common.apply_values(base, values, NAME).validate()
     with tempfile.TemporaryDirectory(prefix="spgfem_direct_shear_") as d:
         s = run(cfg, d, progress=False)
     out = {f"peak_tau_{sg / KPA:g}kPa": s["results"][f"peak_tau_{sg / KPA:g}kPa_Pa"] for sg in cfg.normal_stresses}
