@@ -20,9 +20,10 @@ e.g. the single pull-out root of :mod:`spgfem.lab.pullout`) the way :mod:`geomet
 maize stubble with its soil: ``occ.fragment`` of the box with the root cylinders makes the
 interface conformal, so the soil tetrahedra and the root tetrahedra SHARE the interface nodes
 (tested). A root may stick out of the box (the pulled end of a pull-out root): the part outside is
-meshed as root too. Mesh size (gmsh background fields): per root a Distance field to its lateral
-surface and a Threshold h = h_r on the surface rising with slope ``growth`` to ``soil_size``;
-h_r = min(root_size_factor · d/2, root_size_max).
+meshed as root too. Mesh size (gmsh background fields, as :mod:`geometry.mesh`): per root a
+Distance field to its axis (a free line) and a Threshold h = h_r within the root radius rising
+with slope ``growth`` to ``soil_size``; h_r = min(root_size_factor · d/2, root_size_max).
+(A Distance field to the root SURFACES was measured 1000× slower to evaluate: 595 s for 8 roots.)
 
 This module does not import spgfem (the geometry layer stays solver-free).
 """
@@ -272,20 +273,24 @@ def mesh_box_with_roots(lower, upper, roots, soil_size: float, root_size_factor:
         occ.synchronize()
         if not soil_vols:
             raise RootGenerationError("mesh_box_with_roots: the fragment left no soil volume")
-        # size fields: per root a Threshold on the distance to its surfaces
+        # size fields (as geometry.mesh does for the stubble): per root a Distance field to its axis, a
+        # free line (not part of any volume; its 1-D nodes are dropped below), and a Threshold
+        # h = h_r for distance ≤ r, rising to soil_size at r + (soil_size − h_r)/growth
         fields = []
-        for i, pieces in enumerate(root_pieces):
-            bnd = gmsh.model.getBoundary([(3, t) for t in pieces], combined=False, oriented=False)
-            surfs = sorted({abs(t) for _, t in bnd})
+        for i, r in enumerate(roots):
+            a = occ.addPoint(*map(float, r.start))
+            b = occ.addPoint(*map(float, r.end))
+            line = occ.addLine(a, b)
+            occ.synchronize()
             dist = gmsh.model.mesh.field.add("Distance")
-            gmsh.model.mesh.field.setNumbers(dist, "SurfacesList", surfs)
-            gmsh.model.mesh.field.setNumber(dist, "Sampling", int(min(400, max(40, roots[i].length / h_root[i]))))
+            gmsh.model.mesh.field.setNumbers(dist, "CurvesList", [line])
+            gmsh.model.mesh.field.setNumber(dist, "Sampling", int(min(2000, max(20, math.ceil(r.length / (0.5 * h_root[i]))))))
             th = gmsh.model.mesh.field.add("Threshold")
             gmsh.model.mesh.field.setNumber(th, "InField", dist)
             gmsh.model.mesh.field.setNumber(th, "SizeMin", h_root[i])
             gmsh.model.mesh.field.setNumber(th, "SizeMax", soil_size)
-            gmsh.model.mesh.field.setNumber(th, "DistMin", 0.0)
-            gmsh.model.mesh.field.setNumber(th, "DistMax", max(soil_size - h_root[i], 0.0) / growth)
+            gmsh.model.mesh.field.setNumber(th, "DistMin", r.radius)
+            gmsh.model.mesh.field.setNumber(th, "DistMax", r.radius + max(soil_size - h_root[i], 0.0) / growth)
             fields.append(th)
         const = gmsh.model.mesh.field.add("MathEval")
         gmsh.model.mesh.field.setString(const, "F", repr(float(soil_size)))

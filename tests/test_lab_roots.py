@@ -165,3 +165,63 @@ def test_pullout_example_tiny(tmp_path):
                        capture_output=True, text=True, env=env, cwd=ROOT, timeout=300)
     assert p.returncode == 0, p.stderr[-2000:]
     assert (tmp_path / "summary.json").is_file()
+
+
+# ------------------------------------------------------------------ composite box
+def _tiny_box(**kw):
+    from spgfem.lab import composite_box as cb
+
+    base = dict(root_count=2, soil_size=50e-3, stroke=8e-3, dt_target=6e-5, samples=10, vtu_every=5)
+    base.update(kw)
+    return cb.Config(**base)
+
+
+def test_composite_box_control_has_the_same_mesh():
+    from spgfem.lab import composite_box as cb
+
+    b1 = cb.build(_tiny_box())
+    b0 = cb.build(_tiny_box(roots="none"))
+    assert b1.model.n_nodes == b0.model.n_nodes
+    assert b0.model.parts["soil"].n_cells == b1.model.parts["soil"].n_cells + b1.model.parts["roots"].n_cells
+    assert "roots" not in b0.model.parts
+    # rooted model: the roots share nodes with the soil
+    shared = np.intersect1d(b1.model.parts["soil"].node_ids, b1.model.parts["roots"].node_ids)
+    assert shared.size > 0
+    assert [r.to_dict() for r in b1.roots] == [r.to_dict() for r in b0.roots]     # seeded: same roots
+
+
+def test_reinforcement_estimates_and_cut_roots():
+    from geometry.fibrous_roots import StraightRoot
+    from spgfem.lab import composite_box as cb
+
+    e = cb.reinforcement_estimates([10.0, 30.0, 20.0])
+    assert e["wu_waldron_N"] == pytest.approx(1.2 * 60.0)
+    assert e["fibre_bundle_N"] == pytest.approx(1.2 * max(30.0, 2 * 20.0, 3 * 10.0))
+    assert e["fibre_bundle_N"] <= e["wu_waldron_N"]
+    roots = [StraightRoot((0.0, -0.02, -0.01), (0.0, 1.0, 0.0), 0.04, 2e-3),     # crosses y = 0 at x = 0
+             StraightRoot((0.08, -0.02, -0.01), (0.0, 1.0, 0.0), 0.04, 2e-3),    # beside the blade (|x| > 50 mm)
+             StraightRoot((0.0, -0.02, -0.12), (0.0, 1.0, 0.0), 0.04, 2e-3),     # below the stroke
+             StraightRoot((0.0, 0.01, -0.01), (0.0, 1.0, 0.0), 0.04, 2e-3)]      # does not cross
+    assert cb.cut_roots(roots, 0.0, 0.1, 0.08) == [0]
+
+
+@pytest.mark.parametrize("kw,match", [
+    (dict(speed=0.0), "speed"), (dict(speed=-1.0), "speed"), (dict(root_diameter_median=0.0), "root_diameter_median"),
+    (dict(root_diameter_min=-1e-3), "root_diameter_min"), (dict(root_length_mean=0.3), "longer than the box"),
+    (dict(roots="maybe"), "roots"), (dict(stroke=0.3), "stroke"), (dict(offset=0.2), "outside the box")])
+def test_composite_box_refuses_bad_input(kw, match):
+    from spgfem.lab import composite_box as cb
+
+    with pytest.raises(UserError, match=match):
+        cb.Config(**kw).validate()
+
+
+def test_composite_box_example_tiny(tmp_path):
+    env = dict(os.environ, SPGFEM_EXAMPLE_TINY="1", NUMBA_NUM_THREADS="1")
+    p = subprocess.run([sys.executable, str(ROOT / "examples" / "lab_composite_box.py"), "--out", str(tmp_path)],
+                       capture_output=True, text=True, env=env, cwd=ROOT, timeout=300)
+    assert p.returncode == 0, p.stderr[-2000:]
+    s = _outputs(tmp_path, "composite_box")
+    assert s["results"]["max_force_N"] > 0
+    assert s["quasi_static"]["loading_rate"]["v_real"] == pytest.approx(0.002)
+    assert len(s["roots"]["roots"]) == 2

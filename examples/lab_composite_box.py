@@ -1,0 +1,37 @@
+"""The wheat root paper's 250 × 250 × 200 mm root–soil sample cut by a blade through the middle, as a user would run it.
+
+    python examples/lab_composite_box.py [--tiny] [--out DIR] [--seed N] [--count N]
+
+Same as ``spgfem lab composite_box``: a seeded random fibrous root system (FEM roots sharing nodes
+with the SPG soil). ``--tiny`` (or SPGFEM_EXAMPLE_TINY=1): two roots, very coarse soil, a short
+stroke (for the tests). Prints the maximum blade force and the root-reinforcement estimates.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+
+from spgfem.lab import composite_box
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--tiny", action="store_true", default=os.environ.get("SPGFEM_EXAMPLE_TINY") == "1")
+    ap.add_argument("--out", type=Path, default=Path("results/lab/example_composite_box"))
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--count", type=int, default=composite_box.Config.root_count)
+    args = ap.parse_args(argv)
+    cfg = composite_box.Config(seed=args.seed, root_count=args.count)
+    if args.tiny:
+        cfg = composite_box.Config(seed=args.seed, root_count=2, soil_size=50e-3, stroke=8e-3, dt_target=6e-5,
+                                   samples=10, vtu=False)
+    s = composite_box.run(cfg, args.out, progress=not args.tiny)
+    r = s["results"]
+    print(f"max blade force {r['max_force_N']:.1f} N; {r['root_n_cut_roots']} roots in the cut: Wu–Waldron "
+          f"{r['root_wu_waldron_N']:.1f} N, fibre bundle {r['root_fibre_bundle_N']:.1f} N; outputs in {args.out}")
+    return s
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,406 @@
+"""Root–soil composite in a box: the wheat root paper's iron-box sample sheared by a cutter through the middle.
+
+Sample (wheat-root-soil-DEM-calibration paper, "Sampling of Wheat Root-Soil Complex": an uncovered
+iron box of 250 mm × 250 mm × 200 mm driven into the field around the stubble; shear test on a
+universal testing machine, the cutter shearing the midpoint of the roots at 2 mm/s; resistance vs
+vertical displacement, depth range 30–100 mm): soil box x, y ∈ [−125, 125] mm, z ∈ [−200, 0] mm
+(ground z = 0, stubble centre on the z axis), the iron box as rigid smooth walls (sides held normal
+to themselves, bottom fixed, top free).
+
+Roots: a random fibrous system from :func:`geometry.fibrous_roots.generate` (count, length and
+diameter distributions, tilt band, seed; reproducible) — straight roots leaving the crown 10 mm
+below the surface. They are FEM tetrahedra SHARING the interface nodes with the SPG soil (the mesh
+is :func:`geometry.fibrous_roots.mesh_box_with_roots`: ``occ.fragment`` of the box with the roots,
+as :mod:`geometry.mesh` fragments the maize stubble with its soil). The references give no continuum
+card for wheat roots (the paper calibrates DEM bond parameters); the default root card is the
+thinnest maize level, ``maize_root_level_8`` (primary paper Table 4: SIGY = 14.3 MPa), with erosion
+MXEPS = 0.5 (as :mod:`spgfem.shear`). The coarse default (4 roots of d = 2.5–3.5 mm, soil spacing
+30 mm, blade at 1 m/s to 80 mm depth, mass scaling to a 40 µs step) stands in for the many thin
+wheat roots so that it runs in minutes on 2 cores (measured: see the summary's wall time).
+
+Soil: the Mohr–Coulomb card of :mod:`spgfem.lab.pullout` (maize inner soil constants, primary paper
+Table 3) or ``fhwa`` (``maize_inner_soil``). ``roots = "none"`` is the control: the SAME mesh with
+the root tetrahedra given to the soil (every node an SPG particle), so that the difference of the
+two runs is the roots' contribution and not a change of resolution.
+
+Cutter: the primary paper's blade (:mod:`geometry.blade`: 100 mm wide, 5 mm thick, 30° single bevel,
+arc edge; rigid), its width along x and its thickness along y, in the middle plane y = ``offset``,
+moving in −z at ``speed`` from ``clearance`` above the ground to ``stroke`` below it; friction
+soil–blade 0.313, roots–blade 0.6 (primary paper Table 2). Loading-rate scaling: the real test runs
+at 2 mm/s, the simulation at ``speed`` (default 1 m/s; :mod:`spgfem.shear` uses 0.5 m/s; no rate
+effects in the cards), with selective mass scaling (:func:`spgfem.shear._mass_scaling`) to
+``dt_target``; both are reported with the quasi-static energy check.
+
+Measured (as :mod:`spgfem.shear`): vertical blade force F vs blade displacement and cut depth d,
+shear stress τ = F/(w·d), the force shares of soil and roots, eroded root elements. Reference lines
+for the root contribution of the roots the blade cuts (those crossing the plane y = offset within
+|x| < w/2, above the final depth), with T_r = SIGY · A_r the tensile breaking force of root r (the
+root tension rig, LAB_root_tension):
+* Wu–Waldron: ΔF_WW = 1.2 Σ_r T_r (ΔS_WW = 1.2 Σ T_r A_r/A over the cut area A = w·d; all roots
+  break together, an upper estimate);
+* fibre bundle (equal load sharing, roots break one by one): ΔF_FBM = 1.2 max_k k T_(k) with
+  T_(1) ≥ T_(2) ≥ … (lower).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+
+from spgfem.errors import UserError
+
+from .common import apply_values, check, quasi_static_check, write_outputs
+from .pullout import soil_card
+from .root_tension import root_card
+
+NAME = "composite_box"
+TITLE = "Root–soil composite in the 250 × 250 × 200 mm iron box, sheared by a blade through the middle"
+MM = 1e-3
+REAL_SPEED = 2.0 * MM                     # wheat-root-soil-DEM-calibration paper: 2 mm/s
+FRICTION = {"soil": 0.313, "roots": 0.6}  # primary paper Table 2 (soil–blade, stubble–blade)
+WW_FACTOR = 1.2                           # Wu–Waldron root-orientation factor k' (issue #9)
+BOX = (250.0 * MM, 250.0 * MM, 200.0 * MM)
+
+
+@dataclass
+class Config:
+    """Composite box shear (SI units; angles in rad).
+
+    roots : "fibrous" (random system) or "none" (control: same mesh, roots given to the soil).
+    root_count, root_length_mean, root_length_sd, root_diameter_median, root_diameter_sigma,
+    root_diameter_min, root_diameter_max, root_tilt_min, root_tilt_max, crown_radius, seed :
+        the generator's parameters (:class:`geometry.fibrous_roots.FibrousRootParams`).
+    root_card_name, root_card : the root card and overrides; failure_strain : its erosion MXEPS.
+    soil_model, card : soil model ("mohr_coulomb" | "fhwa") and soil-card overrides.
+    soil_size : particle spacing away from the roots, m; root_size_factor : element size on a root
+        / its radius; growth : size increase per metre away from a root.
+    speed : simulated blade speed, m/s; stroke : final cut depth, m (≤ 0.15); clearance : start gap, m.
+    offset : the cutting plane y (m); friction_soil, friction_roots : blade friction coefficients.
+    bond_fs : SPG bond failure FS; dt_target : step after mass scaling, s (None: the median soil
+        particle step × TSSFAC — about 2.3e-5 s with roots, 2× slower); tau_min_depth : the peak τ
+        is taken over d ≥ this depth, m.
+    """
+
+    roots: str = "fibrous"
+    root_count: int = 4
+    root_length_mean: float = 100.0 * MM
+    root_length_sd: float = 25.0 * MM
+    root_diameter_median: float = 3.0 * MM
+    root_diameter_sigma: float = 0.2
+    root_diameter_min: float = 2.5 * MM
+    root_diameter_max: float = 3.5 * MM
+    root_tilt_min: float = math.radians(15.0)
+    root_tilt_max: float = math.radians(60.0)
+    crown_radius: float = 15.0 * MM
+    seed: int = 1
+    root_card_name: str = "maize_root_level_8"
+    root_card: dict = field(default_factory=dict)
+    failure_strain: float = 0.5
+    soil_model: str = "mohr_coulomb"
+    card: dict = field(default_factory=dict)
+    soil_size: float = 30.0 * MM
+    root_size_factor: float = 1.0
+    growth: float = 0.8
+    speed: float = 1.0
+    stroke: float = 80.0 * MM
+    clearance: float = 2.0 * MM
+    offset: float = 0.0
+    friction_soil: float = FRICTION["soil"]
+    friction_roots: float = FRICTION["roots"]
+    bond_fs: float = 0.3
+    dt_target: float | None = 4e-5
+    tssfac: float = 0.9
+    damping: float = 0.0
+    tau_min_depth: float = 10.0 * MM
+    samples: int = 100
+    vtu_every: int = 5
+    vtu: bool = True
+
+    def root_params(self):
+        from geometry.fibrous_roots import FibrousRootParams
+
+        return FibrousRootParams(count=int(self.root_count), length_mean=self.root_length_mean,
+                                 length_sd=self.root_length_sd, length_min=0.4 * self.root_length_mean,
+                                 length_max=1.6 * self.root_length_mean, diameter_median=self.root_diameter_median,
+                                 diameter_sigma=self.root_diameter_sigma, diameter_min=self.root_diameter_min,
+                                 diameter_max=self.root_diameter_max, tilt_min=self.root_tilt_min,
+                                 tilt_max=self.root_tilt_max, crown_radius=self.crown_radius, seed=int(self.seed),
+                                 box_lower=(-BOX[0] / 2, -BOX[1] / 2, -BOX[2]), box_upper=(BOX[0] / 2, BOX[1] / 2, 0.0))
+
+    def validate(self) -> "Config":
+        from geometry.fibrous_roots import RootGenerationError
+
+        if self.roots not in ("fibrous", "none"):
+            raise UserError(f"{NAME}: roots = {self.roots!r} is not one of fibrous, none")
+        check(NAME, "root_count", self.root_count, 1, 200, lo_open=False)
+        for name in ("root_length_mean", "root_diameter_median", "root_diameter_min", "root_diameter_max"):
+            check(NAME, name, getattr(self, name), 0.0, 0.5, unit="m")
+        if self.root_length_mean * 1.6 + 20 * MM > BOX[2] * 1.5:
+            raise UserError(f"{NAME}: the roots are longer than the box: root_length_mean = "
+                            f"{self.root_length_mean * 1e3:g} mm (up to 1.6× drawn) cannot fit the "
+                            f"{BOX[0] * 1e3:g} × {BOX[1] * 1e3:g} × {BOX[2] * 1e3:g} mm box")
+        check(NAME, "soil_size", self.soil_size, 0.0, 50 * MM, unit="m")
+        check(NAME, "root_size_factor", self.root_size_factor, 0.0, 1.0)
+        check(NAME, "growth", self.growth, 0.0, 10.0)
+        check(NAME, "speed", self.speed, 0.0, 5.0, unit="m/s")
+        check(NAME, "stroke", self.stroke, 0.0, 0.15, unit="m")
+        check(NAME, "clearance", self.clearance, 0.0, 0.05, unit="m")
+        if not (abs(self.offset) + 2.5 * MM < BOX[1] / 2):
+            raise UserError(f"{NAME}: offset = {self.offset * 1e3:g} mm puts the blade outside the box")
+        check(NAME, "friction_soil", self.friction_soil, 0.0, 2.0, lo_open=False)
+        check(NAME, "friction_roots", self.friction_roots, 0.0, 2.0, lo_open=False)
+        check(NAME, "failure_strain", self.failure_strain, 0.0, 10.0)
+        check(NAME, "bond_fs", self.bond_fs, 0.0, None)
+        check(NAME, "tssfac", self.tssfac, 0.0, 1.0)
+        check(NAME, "damping", self.damping, 0.0, None, lo_open=False)
+        check(NAME, "samples", self.samples, 9, 100000, lo_open=False)
+        check(NAME, "vtu_every", self.vtu_every, 1, None, lo_open=False)
+        if self.dt_target is not None:
+            check(NAME, "dt_target", self.dt_target, 0.0, 1e-2, unit="s")
+        try:
+            self.root_params().validate()
+        except RootGenerationError as exc:
+            raise UserError(f"{NAME}: {exc}") from None
+        soil_card(self.soil_model, self.card)
+        root_card(self.root_card_name, self.root_card, self.failure_strain)
+        return self
+
+
+# ---------------------------------------------------------------------------------------------
+def cut_roots(roots, offset: float, width: float, depth: float) -> list[int]:
+    """Indices of the roots the blade cuts: crossing the plane y = offset at |x| < w/2, z > −depth."""
+    out = []
+    for i, r in enumerate(roots):
+        s, e = np.asarray(r.start, float), r.end
+        a, b = s[1] - offset, e[1] - offset
+        if a * b >= 0:
+            continue
+        p = s + (e - s) * (a / (a - b))
+        if abs(p[0]) < width / 2 and p[2] > -depth:
+            out.append(i)
+    return out
+
+
+def reinforcement_estimates(strengths) -> dict:
+    """ΔF_WW = 1.2 Σ T_r and the fibre-bundle ΔF_FBM = 1.2 max_k k T_(k) (N) of breaking forces T_r."""
+    T = np.sort(np.asarray(strengths, float))[::-1]
+    fbm = float(WW_FACTOR * max((k + 1) * T[k] for k in range(T.size))) if T.size else 0.0
+    return {"wu_waldron_N": float(WW_FACTOR * T.sum()), "fibre_bundle_N": fbm, "n_cut_roots": int(T.size),
+            "sum_breaking_force_N": float(T.sum())}
+
+
+def build(cfg: Config):
+    """Roots, mesh, model, providers (soil, roots, blade), constraints, mass scaling."""
+    import materials
+
+    from geometry.blade import BladeParams, blade_surface
+    from geometry.fibrous_roots import generate, mesh_box_with_roots
+
+    from spgfem.contact import ContactGroup, RigidTool, sdf_from_triangles, surface_nodes
+    from spgfem.fem import FEMOptions, FEMPart
+    from spgfem.model import Model, renumber
+    from spgfem.providers import FixedComponents
+    from spgfem.shear import BLADE_SDF_BAND, BLADE_SDF_SPACING, BLADE_SURFACE_SIZE, _mass_scaling
+    from spgfem.spg import SPGOptions, SPGPart
+
+    cfg.validate()
+    t0 = time.perf_counter()
+    roots = generate(cfg.root_params())
+    lo = np.array([-BOX[0] / 2, -BOX[1] / 2, -BOX[2]])
+    hi = np.array([BOX[0] / 2, BOX[1] / 2, 0.0])
+    mesh = mesh_box_with_roots(lo, hi, roots, soil_size=cfg.soil_size, root_size_factor=cfg.root_size_factor,
+                               growth=cfg.growth)
+    t_mesh = time.perf_counter() - t0
+    scard = soil_card(cfg.soil_model, cfg.card)
+    rcard = root_card(cfg.root_card_name, cfg.root_card, cfg.failure_strain)
+    with_roots = cfg.roots == "fibrous"
+    if with_roots:
+        parts = {"soil": dict(kind="spg", cell_type="tetra", cells=mesh.soil, material=scard),
+                 "roots": dict(kind="fem", cell_type="tetra", cells=mesh.roots, material=rcard)}
+    else:  # control: the same mesh, the root tetrahedra are soil
+        parts = {"soil": dict(kind="spg", cell_type="tetra", cells=np.vstack([mesh.soil, mesh.roots]),
+                              material=scard)}
+    nodes, cellsets, sets, _, _ = renumber(mesh.nodes, {k: (v["cell_type"], v["cells"]) for k, v in parts.items()},
+                                           node_sets={k: v for k, v in mesh.node_sets.items()
+                                                      if k in ("x_min", "x_max", "y_min", "y_max", "z_min", "z_max")})
+    for k, (_, conn) in cellsets.items():
+        parts[k]["cells"] = conn
+    model = Model.from_arrays(nodes, parts)
+    X = model.X
+    ps = model.parts["soil"]
+    soil = SPGPart(X, ps.node_ids, ps.cells, ps.cell_type, ps.material, name="soil",
+                   options=SPGOptions(kernel_update="updated", update_interval=15, bond_failure=1, fs=cfg.bond_fs))
+    providers = [soil]
+    rootp = None
+    if with_roots:
+        pr = model.parts["roots"]
+        rootp = FEMPart(X, pr.cells, pr.cell_type, pr.material, name="roots", options=FEMOptions(on_inversion="erode"))
+        providers.append(rootp)
+    # blade (as spgfem.shear): edge centre `clearance` above the ground, in the plane y = offset
+    bp = BladeParams(mesh_size=BLADE_SURFACE_SIZE, height=cfg.stroke + 60.0 * MM)
+    surf = blade_surface(bp)
+    edge_z0 = cfg.clearance
+    grid = sdf_from_triangles(surf.vertices + np.array([0.0, cfg.offset, edge_z0]), surf.triangles,
+                              spacing=BLADE_SDF_SPACING, band=BLADE_SDF_BAND)
+    reach = (np.abs(X[:, 0]) <= bp.width / 2 + 10 * MM) & (np.abs(X[:, 1] - cfg.offset) <= bp.thickness / 2 + 10 * MM)
+    K_soil = materials.get(scard["model"]).bulk_modulus(scard)
+    groups = []
+    taken = np.zeros(model.n_nodes, bool)
+    if with_roots:
+        s_ids = surface_nodes(model.parts["roots"].cells, "tetra")
+        s_ids = s_ids[reach[s_ids]]
+        if s_ids.size:
+            vol = model.nodal_volume("roots")
+            groups.append(ContactGroup("roots", s_ids, materials.get(rcard["model"]).bulk_modulus(rcard), vol[s_ids],
+                                       fs=cfg.friction_roots))
+            taken[s_ids] = True
+    ids = ps.node_ids[reach[ps.node_ids] & ~taken[ps.node_ids]]
+    vol = model.nodal_volume("soil")
+    groups.append(ContactGroup("soil", ids, K_soil, vol[ids], fs=cfg.friction_soil))
+    blade = RigidTool(grid, groups, velocity=(0.0, 0.0, -cfg.speed), name="blade")
+    providers.append(blade)
+    cons = [FixedComponents(sets["z_min"], (0, 1, 2), name="box_bottom"),
+            FixedComponents(np.union1d(sets["x_min"], sets["x_max"]), (0,), name="box_walls_x"),
+            FixedComponents(np.union1d(sets["y_min"], sets["y_max"]), (1,), name="box_walls_y")]
+    ms = _mass_scaling(SimpleNamespace(dt_target=cfg.dt_target, tssfac=cfg.tssfac), model, providers,
+                       {"inner_soil": soil}, reach)
+    cut = cut_roots(roots, cfg.offset, bp.width, cfg.stroke)
+    T_r = [float(rcard["SIGY"]) * roots[i].area for i in cut]
+    info = {"mesh": mesh.quality, "mesh_seconds": t_mesh, "build_seconds": time.perf_counter() - t0,
+            "blade": dataclasses.asdict(bp), "blade_start_edge_z": edge_z0,
+            "contact_groups": {g.name: int(np.size(g.node_ids)) for g in groups}}
+    return SimpleNamespace(model=model, providers=providers, constraints=cons, soil=soil, roots_part=rootp,
+                           blade=blade, bp=bp, edge_z0=edge_z0, mass_scaling=ms, roots=roots, cut=cut,
+                           estimates=reinforcement_estimates(T_r), info=info, soil_card=scard, root_card=rcard,
+                           mesh=mesh)
+
+
+def run(cfg: Config, out_dir, progress: bool = True) -> dict:
+    """Run the composite box shear; writes composite_box.csv/.png, summary.json, history.csv, VTU/PVD."""
+    from spgfem.integrator import Simulation, new_state
+    from spgfem.output import RunOutput
+    from spgfem.shear import ShearRecord
+
+    from .common import run_simulation
+
+    cfg = cfg.validate()
+    t_wall = time.perf_counter()
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    b = build(cfg)
+    state = new_state(b.model.X)
+    sim = Simulation(state, b.providers, b.constraints, damping=cfg.damping, **b.mass_scaling.simulation_kwargs())
+    end_time = (b.edge_z0 + cfg.stroke) / cfg.speed
+    rec = ShearRecord()
+    share = {"soil_N": [], "roots_N": [], "eroded": []}
+    w = b.bp.width
+
+    def measure(s):
+        t = s.state.t
+        depth = max(0.0, -(b.edge_z0 - cfg.speed * t))
+        rec.add(t, cfg.speed * t, float(b.blade.reaction[2]), depth, w)
+        g = b.blade.group_reaction()
+        share["soil_N"].append(float(g["soil"][2]) if "soil" in g else 0.0)
+        share["roots_N"].append(float(g["roots"][2]) if "roots" in g else 0.0)
+        share["eroded"].append(b.roots_part.n_eroded if b.roots_part is not None else 0)
+
+    out = RunOutput(out_dir, b.model, b.providers, inputs={"config": dataclasses.asdict(cfg)}, vtu=cfg.vtu)
+    try:
+        status = run_simulation(sim, end_time, out=out, measure=measure, interval=end_time / cfg.samples,
+                                progress=progress, desc=NAME, vtu_every=cfg.vtu_every,
+                                postfix=lambda s: f"F {b.blade.reaction[2]:7.1f} N",
+                                on_interrupt=lambda s: _finish(cfg, b, rec, share, sim, out_dir, "interrupted", t_wall))
+    finally:
+        out.history.close()
+    return _finish(cfg, b, rec, share, sim, out_dir, status, t_wall)
+
+
+def _finish(cfg, b, rec, share, sim, out_dir, status, t_wall):
+    from geometry.fibrous_roots import describe
+
+    from spgfem.quasistatic import loading_rate_scaling
+    from spgfem.shear import analyse
+
+    from .common import counts, peak_rss_bytes
+
+    a = rec.arrays()
+    res = analyse(rec, cfg.tau_min_depth)
+    res.update({f"root_{k}": v for k, v in b.estimates.items()})
+    res["eroded_root_elements"] = int(b.roots_part.n_eroded) if b.roots_part is not None else 0
+    res["max_root_force_share_N"] = float(np.max(share["roots_N"])) if share["roots_N"] else 0.0
+    cols = {"time_s": a["time"], "blade_displacement_m": a["displacement"], "vertical_force_N": a["force"],
+            "cut_depth_m": a["depth"], "shear_stress_Pa": a["shear_stress"],
+            "soil_force_N": np.asarray(share["soil_N"]), "root_force_N": np.asarray(share["roots_N"]),
+            "eroded_root_elements": np.asarray(share["eroded"], float)}
+    roots_desc = describe(b.roots)
+    roots_desc["cut_by_blade"] = list(map(int, b.cut))
+    summary = {
+        "status": status, "results": res, "config": dataclasses.asdict(cfg), "soil_card": b.soil_card,
+        "root_card": b.root_card, "roots": roots_desc, "counts": counts(b.model), "steps": int(sim.state.step),
+        "time": float(sim.state.t), "dt": float(sim.dt), "mass_scaling": b.mass_scaling.summary(), "build": b.info,
+        "quasi_static": {"energy_ratio": quasi_static_check(Path(out_dir) / "history.csv"),
+                         "loading_rate": loading_rate_scaling(REAL_SPEED, cfg.speed)},
+        "reference": {"wu_waldron_N": b.estimates["wu_waldron_N"], "fibre_bundle_N": b.estimates["fibre_bundle_N"],
+                      "formula": "ΔF_WW = 1.2 Σ T_r, ΔF_FBM = 1.2 max_k k T_(k), T_r = SIGY·A_r of the cut roots",
+                      "measured_ultimate_force_N": 445.0,
+                      "measured_source": "wheat-root-soil-DEM-calibration paper: mean ultimate shear force of "
+                                         "8 WRSC samples (real wheat roots; not this coarse stand-in)"},
+        "peak_rss_bytes": peak_rss_bytes(),
+        "outputs": ["history.csv"] + (["fields.pvd"] if cfg.vtu else []),
+    }
+    refs = []
+    if b.estimates["n_cut_roots"]:
+        refs = [(b.estimates["wu_waldron_N"], "root gain ΔF Wu–Waldron 1.2 ΣT_r"),
+                (b.estimates["fibre_bundle_N"], "root gain ΔF fibre bundle")]
+    return write_outputs(out_dir, NAME, cols, summary, x="blade_displacement_m",
+                         y=["vertical_force_N", "soil_force_N", "root_force_N"], xlabel="blade displacement (mm)",
+                         ylabel="vertical blade force (N)", scale=(1e3, 1.0),
+                         labels={"vertical_force_N": "blade force", "soil_force_N": "on soil",
+                                 "root_force_N": "on roots"},
+                         title=f"composite box, roots = {cfg.roots} ({len(b.roots)} generated, {len(b.cut)} cut)",
+                         reference_lines=refs, wall_time=time.perf_counter() - t_wall)
+
+
+# ---------------------------------------------------------------------------------------------
+def add_arguments(parser) -> None:
+    g = parser.add_argument_group("composite box")
+    g.add_argument("--roots", default=Config.roots, choices=("fibrous", "none"),
+                   help="random fibrous roots, or none (control: same mesh, all soil)")
+    g.add_argument("--count", type=int, default=Config.root_count, help="number of roots")
+    g.add_argument("--diameter-mm", type=float, default=Config.root_diameter_median / MM, help="median root diameter, mm")
+    g.add_argument("--length-mm", type=float, default=Config.root_length_mean / MM, help="mean root length, mm")
+    g.add_argument("--seed", type=int, default=Config.seed, help="seed of the root generator")
+    g.add_argument("--soil", dest="soil_model", default=Config.soil_model, choices=("mohr_coulomb", "fhwa"))
+    g.add_argument("--soil-size-mm", type=float, default=Config.soil_size / MM, help="soil particle spacing, mm")
+    g.add_argument("--speed", type=float, default=Config.speed, help="simulated blade speed, m/s (real: 0.002)")
+    g.add_argument("--stroke-mm", type=float, default=Config.stroke / MM, help="final cut depth, mm")
+
+
+def config_from_args(args) -> Config:
+    d = args.diameter_mm * MM
+    return Config(roots=args.roots, root_count=args.count, root_diameter_median=d,
+                  root_diameter_min=min(Config.root_diameter_min, d), root_diameter_max=max(Config.root_diameter_max, d),
+                  root_length_mean=args.length_mm * MM, seed=args.seed, soil_model=args.soil_model,
+                  soil_size=args.soil_size_mm * MM, speed=args.speed, stroke=args.stroke_mm * MM)
+
+
+def response(values: dict) -> dict:
+    """Calibration response: {config field / ``card.FIELD`` (soil card): value} → maximum blade force (N),
+    peak shear stress (Pa)."""
+    import tempfile
+
+    cfg = apply_values(Config(vtu=False), values, NAME).validate()
+    with tempfile.TemporaryDirectory(prefix="spgfem-lab-") as tmp:
+        s = run(cfg, tmp, progress=False)
+    r = s["results"]
+    return {"max_force_N": r["max_force_N"], "peak_shear_stress_Pa": r["peak_shear_stress_Pa"]}
+
+
+response.parameters = ["root_count", "root_diameter_median", "seed", "speed", "soil_size", "friction_soil",
+                       "friction_roots", "bond_fs", "card.CVAL", "card.PHI", "card.GMOD"]
+response.responses = ["max_force_N", "peak_shear_stress_Pa"]
