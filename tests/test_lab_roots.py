@@ -225,3 +225,32 @@ def test_composite_box_example_tiny(tmp_path):
     assert s["results"]["max_force_N"] > 0
     assert s["quasi_static"]["loading_rate"]["v_real"] == pytest.approx(0.002)
     assert len(s["roots"]["roots"]) == 2
+
+
+# ------------------------------------------------------------------ calibration responses, CLI refusals
+def test_root_tension_response_for_calibrate():
+    from spgfem.lab import root_tension as rt
+
+    out = rt.response({"length": 12e-3, "mesh_size": 1.5e-3, "card.SIGY": 10e6})
+    assert set(out) == set(rt.response.responses)
+    A = np.pi * 4e-3 ** 2 / 4
+    assert 0.9 * 10e6 * A < out["breaking_force_N"] < 1.0 * 10e6 * A     # meshed section < π d²/4
+    for rig in ("root_tension", "root_shear", "pullout", "composite_box"):
+        from spgfem import lab
+
+        mod = lab.load(rig)
+        assert mod.response.parameters and mod.response.responses
+        with pytest.raises(UserError, match="unknown parameter"):
+            mod.response({"no_such_field": 1.0})
+
+
+@pytest.mark.parametrize("args,match", [
+    (["pullout", "--length-mm", "120"], "longer than the box"),
+    (["pullout", "--speed", "0"], "speed"),
+    (["root_tension", "--diameter-mm", "0"], "diameter"),
+    (["composite_box", "--speed", "-1"], "speed")])
+def test_cli_refuses_bad_input_before_any_work(args, match, tmp_path):
+    p = subprocess.run([sys.executable, "-m", "spgfem.cli", "lab", *args, "--out", str(tmp_path)],
+                       capture_output=True, text=True, env=dict(os.environ, NUMBA_NUM_THREADS="1"), cwd=ROOT)
+    assert p.returncode != 0 and match in (p.stdout + p.stderr)
+    assert not (tmp_path / "summary.json").exists()
