@@ -126,7 +126,7 @@ def test_direct_shear_tiny_run(tmp_path):
     assert all(p["quasi_static"]["passed"] for p in s["per_load"])
     assert s["counts"]["particles"] == 7 * 7 * 4
     cols = np.loadtxt(tmp_path / "direct_shear.csv", delimiter=",", skiprows=1)
-    assert cols.shape[1] == 5 and cols[-1, 0] == pytest.approx(1.5e-3, rel=1e-6)
+    assert cols.shape[1] == 7 and cols[-1, 0] == pytest.approx(1.5e-3, rel=1e-6)
 
 
 def test_compression_tiny_unconfined_vs_point(tmp_path):

@@ -34,8 +34,11 @@ def run(ctx):
     c, phi = float(card["CVAL"]), math.degrees(float(card["PHI"]))
     r = s["results"]
     plots = [str(out / "direct_shear.png")]
-    note = (f"{s['counts']['particles']} particles, {s['steps']} steps, {s['wall_time_s']:.0f} s; fit r² = "
-            f"{r['fit_r2']:.4f}; SE c = {r['c_se_Pa'] / 1e3:.2f} kPa, SE φ = {r['phi_se_deg']:.2f}°")
+    bd = s["band_diagnostic"]["fit"]
+    note = (f"{s['counts']['particles']} particles, {s['steps']} steps, {s['wall_time_s']:.0f} s; box-force fit r² = "
+            f"{r['fit_r2']:.4f}, SE c = {r['c_se_Pa'] / 1e3:.2f} kPa, SE φ = {r['phi_se_deg']:.2f}°; diagnostic, not "
+            f"the measured box force: the band particle stress gives c = {bd['c_Pa'] / 1e3:.2f} kPa, "
+            f"φ = {bd['phi_deg']:.2f}° (the box force under-reads τ as σn grows, see spgfem.lab.direct_shear)")
     rows = [compare("LAB_direct_shear", "fitted cohesion c vs card CVAL", r["c_Pa"], c, 0.05, unit="Pa",
                     source=SOURCE, note=note, plots=plots),
             compare("LAB_direct_shear", "fitted friction angle φ vs card PHI", r["phi_deg"], phi, 0.05, unit="deg",

@@ -25,6 +25,12 @@ particles (their mean cancels the column's inertia and damping force to first or
 A₀ = Σ V_I / H₀), reported with the standard's constant-volume area A₀/(1 − ε_a) (GB/T 50123,
 ASTM D2166) for comparison; deviator q = F/A − σ₃ (compression positive, true stress), peak q.
 
+SPG options: the Lagrangian kernel (measured: the updated kernel, reset every 15 steps, let the
+triaxial specimen at σ₃ = 100 kPa collapse — q fell from 179 to 81 kPa at 1.8 % strain, peak 17 %
+low; Lagrangian: peak 0.6 % low, monotonic); η = 0.05 (the SPG default). Speed 25 mm/s: at 50 mm/s
+the unconfined peak overshoots the plateau by 2.9 % at the yield point (dynamic: 20 mm/s gives
+1.8 %), at 25 mm/s by 2.1 %.
+
 Reference: the material-point driver on the same card (:func:`materials.point_driver.unconfined`,
 :func:`~materials.point_driver.triaxial`, the peak of q over the same axial strain), and for
 ``mohr_coulomb`` the closed form q_f = σ₃(N_φ − 1) + 2c√N_φ, N_φ = (1 + sinφ)/(1 − sinφ)

@@ -41,6 +41,23 @@ plasticity and the failure of soil masses", in Lee (ed.) Soil Mechanics: Selecte
 i.e. an apparent tanφ* = sinφ cosψ/(1 − sinφ sinψ) and c* = c cotφ tanφ*; ψ = φ gives c* = c and
 φ* = φ (the default card), ψ = 0 gives τ_f = c cosφ + σ_n sinφ.
 
+SPG options (measured on this rig, 16 × 5 cells, σ_n = 300 kPa unless said): the *Lagrangian*
+kernel (operators on the initial configuration). The updated kernel (reference reset every 15
+steps) collapsed at 200–300 kPa (τ fell from 148 to 82 kPa at 1.5 mm; with a reset every step τ
+peaked 6 % low at 10× the run time). Stabilisation η = 0.005 instead of the SPG default 0.05: with
+0.05 the displacement-smoothing penalty of the one-cell shear band at the rim adds a spurious linear
+hardening (+1.2 kPa per mm of shear at 50 kPa: τ = 45.6 kPa at 6 mm for 38.9 expected); with 0.005
+the post-peak curve is flat (39.0 → 39.5 kPa over 2–6 mm).
+
+Known bias (measured, not hidden): the box force under-reads the strength as σ_n grows (peak τ
++1.6, −0.4, −1.9, −3.3 % of c + σ_n tanφ at 50, 100, 200, 300 kPa; the same −3.6 % at 300 kPa on a
+24 × 7 grid, −3.8/−2.6 % with kernel dilation 1.2/1.8), while the mean particle stress of the
+layers next to the split plane reaches c + σ_n tanφ to within 0.1 % at 300 kPa (the interior at
+0.99 of the Mohr–Coulomb line, the rim ring r > 0.85 R at 0.94–0.97). The box force is the
+nodal-force sum of one half, which weighs the rim particles of the one-cell rim band more than
+their volume; the fitted c carries the slope error amplified (see LAB_direct_shear). The summary's
+``band_diagnostic`` gives the fit on the band stress next to the box fit.
+
 Loading rate: the real test shears at 1 mm/min (root-reinforced-soil-PFC2D, §2.2.1); the rig's
 default V = 50 mm/s is loading-rate scaling (the card has no rate dependence), checked by the
 quasi-static criterion of :mod:`spgfem.quasistatic` (max E_kin/E_int ≤ 0.05 over the loading phase)
@@ -311,7 +328,13 @@ def run_one(cfg: Config, sigma_n: float, out_dir: Path | None, progress: bool = 
     upper = sp.upper_ids
     f_spg = sim.f_k[0]
     top = sp.plate.node_ids
-    rec = {"shear_displacement": [], "shear_stress": [], "plate_dz": [], "time": []}
+    rec = {"shear_displacement": [], "shear_stress": [], "plate_dz": [], "time": [], "band_shear_stress": [],
+           "band_normal_stress": []}
+    # diagnostic: volume-weighted mean particle stress of the layer(s) next to the split plane
+    zl = sp.spg.X0[:, 2]
+    hz = H / cfg.n_z
+    band = np.flatnonzero(np.abs(zl - 0.5 * H) <= 0.5 * hz + 1e-9 * H)
+    wb = sp.spg.V_init[band] / sp.spg.V_init[band].sum()
 
     gap_ids = sp.gap.ids if sp.gap is not None else np.empty(0, np.int64)
 
@@ -325,6 +348,8 @@ def run_one(cfg: Config, sigma_n: float, out_dir: Path | None, progress: bool = 
         rec["shear_displacement"].append(sp.lower.displacement(t))
         rec["shear_stress"].append(shear_force() / sp.area)
         rec["plate_dz"].append(float(s.state.u[top, 2].mean()))
+        rec["band_shear_stress"].append(-float(wb @ sp.spg.stress[band, 5]))
+        rec["band_normal_stress"].append(-float(wb @ sp.spg.stress[band, 2]))
 
     out = None
     if out_dir is not None:
@@ -353,7 +378,10 @@ def run_one(cfg: Config, sigma_n: float, out_dir: Path | None, progress: bool = 
         qs = common.quasi_static_check(Path(out_dir) / "history.csv")
     arr = {k: np.asarray(v) for k, v in rec.items()}
     k = int(np.argmax(arr["shear_stress"]))
+    kb = int(np.argmax(arr["band_shear_stress"]))
     return {"normal_stress_Pa": sigma_n, "curve": arr, "peak_shear_stress_Pa": float(arr["shear_stress"][k]),
+            "band_peak_shear_stress_Pa": float(arr["band_shear_stress"][kb]),
+            "band_normal_stress_at_peak_Pa": float(arr["band_normal_stress"][kb]),
             "peak_displacement_m": float(arr["shear_displacement"][k]),
             "final_shear_stress_Pa": float(arr["shear_stress"][-1]),
             "consolidation_settlement_m": settle, "final_plate_dz_m": float(arr["plate_dz"][-1]),
@@ -404,10 +432,13 @@ def _write(cfg: Config, out_dir: Path, runs: list, status: str, wall: float) -> 
         labels[key] = f"σn = {r['normal_stress_Pa'] / KPA:g} kPa"
     for r in runs:
         cols[f"plate_dz_{r['normal_stress_Pa'] / KPA:g}kPa_m"] = r["curve"]["plate_dz"]
+    for r in runs:
+        cols[f"band_tau_{r['normal_stress_Pa'] / KPA:g}kPa_Pa"] = r["curve"]["band_shear_stress"]
     del n
     sig = np.array([r["normal_stress_Pa"] for r in runs])
     peaks = np.array([r["peak_shear_stress_Pa"] for r in runs])
     fit = fit_mohr_coulomb(sig, peaks)
+    band_fit = fit_mohr_coulomb(sig, np.array([r["band_peak_shear_stress_Pa"] for r in runs]))
     card = cfg.material()
     exp = expected_strength(card)
     ref_lines = []
@@ -439,6 +470,8 @@ def _write(cfg: Config, out_dir: Path, runs: list, status: str, wall: float) -> 
     qs_ok = all(bool(r["quasi_static"].get("passed", False)) for r in runs) if all(r["quasi_static"] for r in runs) else None
     summary = {
         "status": status, "results": results, "fit": fit, "expected": exp, "per_load": per_load,
+        "band_diagnostic": {"fit": band_fit, "what": "the same fit on the peak of the volume-weighted mean particle "
+                            "stress −σ_zx of the particle layer(s) next to the split plane (not the box force)"},
         "config": dataclasses.asdict(cfg), "card": card,
         "counts": runs[0]["counts"], "steps": int(sum(r["steps"] for r in runs)),
         "quasi_static": {"verdict": qs_ok, "criterion": "max E_kin/E_int ≤ 0.05 over the loading phase "
