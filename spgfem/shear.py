@@ -21,7 +21,8 @@ Setup (CONTACT_AND_BOUNDARIES.md, "The in-situ shear test"; ground surface z = 0
   ground), straw–blade 0.3 (the stem above ground). The rolling-friction coefficients of Table 2 are
   DEM parameters with no meaning for a continuum and are not used.
 
-Measured (the paper's evaluation): vertical blade force F_z vs blade displacement; cut depth
+Measured (the paper's evaluation): vertical blade force F_z (averaged over each output interval
+of ``output_every`` = 5 mm of travel) vs blade displacement; cut depth
 d = max(0, −z_edge) of the edge centre; shear stress τ = F_z / (w · d) (w = blade width) vs depth;
 maximum and mean force; depth of the peak shear stress (taken over d ≥ ``tau_min_depth`` so that
 the first millimetres, where τ = F/(w·d) divides by d → 0, do not count).
@@ -490,7 +491,10 @@ def _confining_wall_sdf(radius: float, height: float, spacing: float = 2.0 * MM)
 # ---------------------------------------------------------------------------------------------
 @dataclass
 class ShearRecord:
-    """Blade measurements at the output steps."""
+    """Blade measurements at the output steps. ``force`` is the vertical blade force averaged over
+    the output interval (:meth:`RigidTool.mean_reaction`, a box filter over ``output_every`` of
+    travel — the per-step contact force of an explicit run is noisy, and the maximum of a few
+    instantaneous samples of it is a lottery); depth and shear stress τ = F/(w·d) at the sample."""
 
     time: list = field(default_factory=list)
     displacement: list = field(default_factory=list)
@@ -632,12 +636,22 @@ def run(cfg: ShearConfig, out_dir: Path | str | None, resume: Path | str | None 
     out = RunOutput(out_dir, model, sm.providers, inputs={"config": cfg.echo(), "blade_start_edge_z": sm.edge_z0},
                     vtu=cfg.vtu, history_name=hist_name, resume_until=keep_until)
 
+    def _next_sample(t):  # the integrator's callback schedule k·interval
+        return (math.floor(t / interval * (1 + 1e-12)) + 1) * interval
+
+    next_sample = [_next_sample(state.t)]
+
     def measure(s):
         t = s.state.t
         disp = cfg.speed * t
         z_edge = sm.edge_z0 - disp
         depth = max(0.0, -z_edge)
-        fz = float(blade.reaction[2])
+        # the interval mean restarts only at scheduled samples: the extra sample of an interrupted
+        # run leaves the average running, so that a resumed run continues it (identical results)
+        on_schedule = t >= next_sample[0] * (1 - 1e-12)
+        fz = float(blade.mean_reaction(reset=on_schedule)[2])
+        if on_schedule:
+            next_sample[0] = _next_sample(t)
         rec.add(t, disp, fz, depth, width)
 
     next_ck = [state.t + cfg.checkpoint_every / cfg.speed]

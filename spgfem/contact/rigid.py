@@ -338,6 +338,8 @@ class RigidTool(ForceProvider):
         self._centre_gap = np.zeros(n)
         self._nb = np.zeros((n, 3))
         self.reaction = np.zeros(6)
+        self.impulse = np.zeros(6)        # Σ reaction·Δt since the last mean_reaction(reset=True)
+        self.impulse_time = 0.0           # Σ Δt over the same steps
         self.friction_work = 0.0
         self.dt_k = 0.0
         self._R = np.eye(3)
@@ -402,6 +404,8 @@ class RigidTool(ForceProvider):
                             s.origin, s.spacing, s.values, s.grad, self.half_sst, self.k, self.cdamp, self.fs,
                             self.fd, self.dc, dt, self.ft, self.fc, self.gap, self.diss, self._nb)
         scatter_reaction(self.ids, state.X, state.u, c, self.fc, f, self.reaction)
+        self.impulse += self.reaction * dt
+        self.impulse_time += dt
         self.friction_work += float(self.diss.sum())
         # the pass-through guard looks at the node centre (the gap without SST/2)
         np.add(self.gap, self.half_sst, out=self._centre_gap)
@@ -428,6 +432,16 @@ class RigidTool(ForceProvider):
                "max_penetration": float(-pen.min()) if pen.size else 0.0}
         return {k: float(v) for k, v in out.items()}
 
+    def mean_reaction(self, reset: bool = True) -> np.ndarray:
+        """Time average of the reaction (R, M) over the steps since the last reset, (6,) N and N·m:
+        a box filter over the output interval (the step-to-step contact force of an explicit run is
+        noisy; a load cell averages it). The current reaction when no step was taken since."""
+        out = self.impulse / self.impulse_time if self.impulse_time > 0 else self.reaction.copy()
+        if reset:
+            self.impulse[:] = 0.0
+            self.impulse_time = 0.0
+        return out
+
     def group_reaction(self) -> dict[str, np.ndarray]:
         """Reaction force on the tool per contact group (N) — e.g. soil vs stubble share."""
         out = {}
@@ -446,12 +460,16 @@ class RigidTool(ForceProvider):
 
     def state_dict(self):
         return {"ft": self.ft.copy(), "k": self.k.copy(), "dt_k": np.array([self.dt_k]),
-                "friction_work": np.array([self.friction_work])}
+                "friction_work": np.array([self.friction_work]), "impulse": self.impulse.copy(),
+                "impulse_time": np.array([self.impulse_time])}
 
     def load_state_dict(self, data):
         self.ft[:] = data["ft"]
         self.k[:] = data["k"]
         self.dt_k = float(np.asarray(data["dt_k"])[0])
         self.friction_work = float(np.asarray(data["friction_work"])[0])
+        if "impulse" in data:
+            self.impulse[:] = data["impulse"]
+            self.impulse_time = float(np.asarray(data["impulse_time"])[0])
         if self.dt_k > 0:
             self.cdamp[:] = self.vdc / 100.0 * 2.0 * np.sqrt(self.k * self.m) if self.m.any() else 0.0
