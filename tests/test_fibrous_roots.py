@@ -87,8 +87,6 @@ def test_box_mesh_shares_interface_nodes():
     on_tip = np.abs(X[:, 2] + 0.02) < 1e-6
     assert np.all(on_side | on_tip)
     assert "root_0_outside" in m.node_sets and np.all(m.nodes[m.node_sets["root_0_outside"], 2] > 0)
-    from geometry.mesh import tet_quality  # noqa: F401  (the shared quality helper is importable alongside)
-
     assert m.quality["min_soil_tet_volume"] > 0 and m.quality["min_root_tet_volume"] > 0
     # the soil box volume is recovered by soil + embedded root
     vs = fr._tet_volume(m.nodes, m.soil).sum()

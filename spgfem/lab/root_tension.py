@@ -232,9 +232,8 @@ def run(cfg: Config, out_dir, progress: bool = True) -> dict:
     from spgfem.integrator import Simulation, new_state
     from spgfem.output import RunOutput
     from spgfem.providers import FixedComponents, PrescribedVelocity
-    from spgfem.quasistatic import loading_rate_scaling
 
-    from .common import counts, peak_rss_bytes, run_simulation
+    from .common import run_simulation
 
     cfg = cfg.validate()
     t_wall = time.perf_counter()
