@@ -30,6 +30,7 @@ TINY_CM = dict(n_across=4, n_z=8, axial_strain=0.01, n_output=30, vtu_every=10)
     (dict(card={"FRICTION": 0.5}), "unknown card field 'FRICTION'"),
     (dict(card={"PHI": 2.0}), "PHI = 2"),
     (dict(n_z=1), "n_z = 1"),
+    (dict(walls="sticky"), "walls = 'sticky' is not one of rough, smooth"),
 ])
 def test_direct_shear_bad_input(kw, match):
     with pytest.raises(UserError, match=match):
@@ -127,6 +128,13 @@ def test_direct_shear_tiny_run(tmp_path):
     assert s["counts"]["particles"] == 7 * 7 * 4
     cols = np.loadtxt(tmp_path / "direct_shear.csv", delimiter=",", skiprows=1)
     assert cols.shape[1] == 7 and cols[-1, 0] == pytest.approx(1.5e-3, rel=1e-6)
+
+
+def test_direct_shear_smooth_walls_and_even_grid(tmp_path):
+    cfg = ds.Config(normal_stresses=(100e3,), walls="smooth", vtu=False, **dict(TINY_DS, n_z=4))
+    s = ds.run(cfg, tmp_path, progress=False)
+    assert s["per_load"][0]["specimen"]["gap_nodes"] == 4 * 6
+    assert s["results"]["peak_tau_100kPa_Pa"] == pytest.approx(10e3 + 100e3 * math.tan(math.radians(30)), rel=0.15)
 
 
 def test_compression_tiny_unconfined_vs_point(tmp_path):
