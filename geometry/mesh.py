@@ -567,6 +567,10 @@ def _mesh_with_gmsh(params: CompositeParams, stubble: Stubble | None) -> MeshArr
         gmsh.option.setNumber("General.Terminal", 1 if params.verbose else 0)
         gmsh.option.setNumber("General.Verbosity", 5 if params.verbose else 1)
         gmsh.model.add("composite")
+        # multi-threaded OCC booleans with threads > 1 (the fuse of the stem and 73 lofted roots is
+        # the slowest step of the default composite: measured 150.5 s with, 220 s without, loaded machine)
+        gmsh.option.setNumber("General.NumThreads", params.threads)
+        gmsh.option.setNumber("Geometry.OCCParallel", 1 if params.threads > 1 else 0)
         occ = gmsh.model.occ
         soil = occ.addCylinder(0, 0, -H, 0, 0, H, Rs)
         stub_tags = []

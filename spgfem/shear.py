@@ -70,7 +70,11 @@ class ShearConfig:
         fine soil around the roots, the root elements and stiff nodes in contact with the blade).
     bond_fs : SPG bond failure FS (IDAM 1): mean effective plastic strain of a bond's two particles
         at which it breaks. Not given in the paper; 0.3 is our default (calibration parameter).
-    contact_sfs : LS-DYNA SFS, scale of the blade's penalty stiffness (default 1).
+    contact_sfs : LS-DYNA SFS, scale of the blade's penalty stiffness k = 0.1·SFS·K·V^{1/3}. Default
+        10: under the edge the soil bears about 9c, and the penetration is then
+        g/h = 9c/(0.1·SFS·K) — 0.77 of the particle size with SFS = 1 (the force follows the penalty,
+        not the soil: coarse, SST 0.5, 152–164 N for COH 60–160 kPa), 0.08 with SFS = 10 (189.5 N at
+        COH 68.5 kPa, 274.0 N at 137 kPa).
     contact_sst_factor : contact thickness of the soil particles against the blade, as a fraction of
         each particle's size: SST_i = factor · V_i^{1/3} (LS-DYNA SST; a particle touches the blade at
         distance SST_i/2). 0 = point contact: a blade thinner than the particle spacing then slips
@@ -105,7 +109,7 @@ class ShearConfig:
     friction_stubble: float = FRICTION["stubble"]
     friction_straw: float = FRICTION["straw"]
     root_erosion_strain: float = 0.5
-    contact_sfs: float = 1.0
+    contact_sfs: float = 10.0
     contact_sst_factor: float = 0.5
     cut_band_size: float | None = None
     damping: float = 0.0
