@@ -49,14 +49,19 @@ peaked 6 % low at 10× the run time). Stabilisation η = 0.005 instead of the SP
 hardening (+1.2 kPa per mm of shear at 50 kPa: τ = 45.6 kPa at 6 mm for 38.9 expected); with 0.005
 the post-peak curve is flat (39.0 → 39.5 kPa over 2–6 mm).
 
-Known bias (measured, not hidden): the box force under-reads the strength as σ_n grows (peak τ
-+1.6, −0.4, −1.9, −3.3 % of c + σ_n tanφ at 50, 100, 200, 300 kPa; the same −3.6 % at 300 kPa on a
-24 × 7 grid, −3.8/−2.6 % with kernel dilation 1.2/1.8), while the mean particle stress of the
-layers next to the split plane reaches c + σ_n tanφ to within 0.1 % at 300 kPa (the interior at
-0.99 of the Mohr–Coulomb line, the rim ring r > 0.85 R at 0.94–0.97). The box force is the
-nodal-force sum of one half, which weighs the rim particles of the one-cell rim band more than
-their volume; the fitted c carries the slope error amplified (see LAB_direct_shear). The summary's
-``band_diagnostic`` gives the fit on the band stress next to the box fit.
+Known biases (measured, not hidden; 16 × 5 cells, 4 loads):
+
+* a deficit that grows with σ_n/G: with the default card (G = 5 MPa) the peaks are +1.6, −0.4,
+  −1.9, −3.3 % of c + σ_n tanφ at 50, 100, 200, 300 kPa (24 × 7 cells: −3.6 % at 300 kPa; smooth
+  walls −3.3 %; kernel dilation 1.2/1.8: −3.8/−2.6 %), with G = 50 MPa +0.6 … −0.1 %. The fitted
+  slope comes out low (φ = 28.9°) and the intercept high (c = 12.3 kPa); with G = 50 MPa and η = 0:
+  c = 10.33 kPa, φ = 29.93°. Meanwhile the mean particle stress of the layers next to the split
+  plane sits on the Mohr–Coulomb line (its fit: c = 10.34 kPa, φ = 30.06° for the default card):
+  the material fails correctly, the box force (the nodal-force sum of one half) reads low under
+  finite elastic strain. The summary's ``band_diagnostic`` gives that fit next to the box fit;
+* an offset ∝ η·G from the displacement-smoothing stabilisation: +2.5 kPa on every peak at
+  η = 0.005, G = 50 MPa; +0.4 kPa at η = 0.0005; none at η = 0 (+0.25 kPa expected at the default
+  η = 0.005, G = 5 MPa).
 
 Loading rate: the real test shears at 1 mm/min (root-reinforced-soil-PFC2D, §2.2.1); the rig's
 default V = 50 mm/s is loading-rate scaling (the card has no rate dependence), checked by the
