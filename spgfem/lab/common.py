@@ -21,7 +21,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import time
 from pathlib import Path
 from typing import Callable, Iterable
 
@@ -257,7 +256,6 @@ def run_simulation(sim, end_time: float, *, out=None, measure: Callable | None =
             return True
         return False
 
-    t_start = sim.state.t
     try:
         sim.run(end_time=end_time, n_steps=n_steps, callback=cb, callback_interval=interval,
                 callback_every=None if interval else 1, progress=tick, stop=stop_fn)
@@ -279,7 +277,6 @@ def run_simulation(sim, end_time: float, *, out=None, measure: Callable | None =
     finally:
         if bar is not None:
             bar.close()
-    del t_start
     return status
 
 

@@ -442,7 +442,6 @@ def run(cfg: Config, out_dir, progress: bool = True) -> dict:
     out_dir.mkdir(parents=True, exist_ok=True)
     t_wall = time.perf_counter()
     runs = []
-    partial = {"runs": runs}
 
     def write(status):
         return _write(cfg, out_dir, runs, status, time.perf_counter() - t_wall)
@@ -455,13 +454,11 @@ def run(cfg: Config, out_dir, progress: bool = True) -> dict:
         if runs:
             write("interrupted")
         raise
-    del partial
     return write("completed" if all(r["status"] == "completed" for r in runs) else "stopped")
 
 
 def _write(cfg: Config, out_dir: Path, runs: list, status: str, wall: float) -> dict:
     cols = {}
-    n = max(r["curve"]["shear_displacement"].size for r in runs)
     ref = max(runs, key=lambda r: r["curve"]["shear_displacement"].size)
     cols["shear_displacement_m"] = ref["curve"]["shear_displacement"]
     ys, labels = [], {}
@@ -474,7 +471,6 @@ def _write(cfg: Config, out_dir: Path, runs: list, status: str, wall: float) -> 
         cols[f"plate_dz_{r['normal_stress_Pa'] / KPA:g}kPa_m"] = r["curve"]["plate_dz"]
     for r in runs:
         cols[f"band_tau_{r['normal_stress_Pa'] / KPA:g}kPa_Pa"] = r["curve"]["band_shear_stress"]
-    del n
     sig = np.array([r["normal_stress_Pa"] for r in runs])
     peaks = np.array([r["peak_shear_stress_Pa"] for r in runs])
     fit = fit_mohr_coulomb(sig, peaks)
