@@ -18,7 +18,7 @@ from __future__ import annotations
 from verification.harness import compare, not_run
 
 TITLE = "lab composite box: root gain of the blade force between fibre-bundle and Wu–Waldron estimates"
-QUICK = True
+QUICK = False  # two runs (roots + control): quick variant 450 s measured on 2 shared cores
 SOURCE = ("Wu–Waldron ΔS = 1.2 ΣT_r A_r/A and the fibre-bundle model (issue #9); sample: "
           "wheat-root-soil-DEM-calibration paper (250 × 250 × 200 mm iron box, 2 mm/s)")
 

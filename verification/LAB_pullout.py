@@ -22,7 +22,7 @@ from __future__ import annotations
 from verification.harness import compare
 
 TITLE = "lab pull-out: soil force on the root's lateral surface vs π d L τ (Tresca soil, τ = c)"
-QUICK = True
+QUICK = False  # minutes, not seconds: quick variant 170–510 s, full 245–360 s measured on 2 shared cores
 SOURCE = "rigid-plastic bond F = π d L τ (issue #9); soil constants: primary paper Table 3"
 
 
