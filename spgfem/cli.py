@@ -45,7 +45,7 @@ def _register_broken(sub, name: str, exc: Exception) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from .errors import UserError
+    from .errors import SimulationError, UserError
 
     try:
         from materials.registry import MaterialCardError
@@ -63,6 +63,9 @@ def main(argv: list[str] | None = None) -> int:
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         print(f"spgfem {args.command}: error: {msg}", file=sys.stderr)
         return 2
+    except SimulationError as exc:
+        print(f"spgfem {args.command}: run failed: {exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print(f"spgfem {args.command}: interrupted", file=sys.stderr)
         return 130

@@ -228,7 +228,16 @@ class Simulation:
         for k, p in enumerate(self.providers):
             fk = self.f_k[k]
             fk.fill(0.0)
-            p.add_forces(st, fk)
+            try:
+                p.add_forces(st, fk)
+            except SimulationError as exc:  # a provider's own check (e.g. a node through a tool)
+                if exc.saved is not None or self.on_failure is None:
+                    raise
+                try:  # the state is still the last good one: nothing of this step was applied
+                    saved = self.on_failure(self)
+                except Exception as err:  # pragma: no cover - saving must not hide the failure
+                    saved = f"(saving failed: {err})"
+                raise SimulationError(str(exc), saved=saved) from None
             np.add(ff, fk.ravel(), out=ff)
         if st.step % self.check_interval == 0:
             bad = first_nonfinite(f)

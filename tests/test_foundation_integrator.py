@@ -118,3 +118,30 @@ def test_run_callback_interval_and_interrupt_writes_partial_output():
         sim.run(n_steps=1000, callback=lambda s: calls.append(s.state.step), callback_interval=10.0,
                 progress=progress)
     assert calls[-1] == 150
+
+
+def test_a_provider_failure_saves_the_last_good_state_first():
+    """A provider's own check (e.g. a node pushed through a tool) stops the run like a non-finite
+    state: on_failure sees the state before the failing step, and the message says where it went."""
+
+    class Tripwire(ForceProvider):
+        name = "tripwire"
+
+        def add_forces(self, state, f):
+            if state.step == 7:
+                raise SimulationError("node went through the tool", step=state.step, entity="node", index=3,
+                                      quantity="penetration")
+
+    st, p = chain()
+    st.v[-1, 0] = 1.0
+    sim = Simulation(st, [p, Tripwire()])
+    seen = []
+
+    def save(s):
+        seen.append((s.state.step, s.state.u.copy()))
+        return "/tmp/last_good.npz"
+
+    sim.on_failure = save
+    with pytest.raises(SimulationError, match=r"step 7; node 3; quantity penetration; last good state saved to /tmp/last_good.npz"):
+        sim.run(n_steps=20)
+    assert seen and seen[0][0] == 7
