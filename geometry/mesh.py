@@ -36,21 +36,27 @@ Measured cost (gmsh 4.15.2, a 2-core machine shared with other jobs; full Table-
 root surfaces alone need about Σ 14.6·L/(f²ρ) nodes (L root length, ρ radius) — ≈ 1.3·10⁵ for the
 73 roots at f = 1 — and they are soil nodes too (shared), so no preset of the full stubble has a
 few thousand soil nodes; reduced stubbles (``levels``, ``max_roots_per_level``) are the way to
-small models.
+small models. ``root_size_segments`` = n sizes each n-th of a root by its own thinnest radius
+(tapering roots: fewer nodes than the level's tip radius throughout).
 
-========== ========== ========= =========== ============ ======== ==========================
+========== ========== ========= =========== ============ ======== ===============================
 preset     roots      nodes     inner soil  cells        wall     3D mesher
-========== ========== ========= =========== ============ ======== ==========================
+========== ========== ========= =========== ============ ======== ===============================
 coarse     69 (d≥2mm) 154 072*  130 839     835 587*     568 s    Delaunay, 2 threads
-default    73         226 860   191 415     1 221 777    254 s    Delaunay, 2 threads
+default    73         136 962   108 419     661 620      113 s    HXT, 1 thread, 3 size segments
 fine       73         459 927   386 314     2 555 374    224 s    HXT, 1 thread
 soil-only  —          6 592 / 30 073 / 66 434 (coarse / default / fine), 0.5 / 1.3 / 5.8 s
-========== ========== ========= =========== ============ ======== ==========================
+========== ========== ========= =========== ============ ======== ===============================
 
 (* coarse ran while the machine was loaded 3× and before the outer box kept its own size: its
 outer soil then had 7 170 hexahedra instead of 2 140. Fine with Delaunay stalled in point insertion
-for more than 10 min, hence HXT for "fine", which also gave the best minimum dihedral angle, 4.4°;
-HXT on one thread crashed gmsh ("double free") on the default composite, see ``_mesh_isolated``.)
+for more than 10 min, hence HXT for "fine", which also gave the best minimum dihedral angle, 4.4°.)
+Default, measured on a quiet machine (load ≈ 1), outer soil included: Delaunay with one size over
+each root 162 s (226 709 nodes, min dihedral 1.1°), with 3 size segments 119 s (176 167 nodes,
+1.3°), HXT with 3 segments 113 s with 1 thread / 98 s with 2 (136 962 / 136 901 nodes, inner soil
+min dihedral 3.2°, roots ≥ 3.3°); 27 s of it is the OCC fuse of the stem and the roots (multi-threaded;
+51 s on one thread, and 150–220 s when the machine was loaded 7×). HXT on one thread once crashed
+gmsh ("double free") on the earlier default sizes, hence ``_mesh_isolated``.
 
 Parts (cell type, meshio names): ``inner_soil`` (tetra), ``outer_soil`` (hexahedron), ``stem``
 (tetra), ``root_level_<k>`` (tetra) for every level k in the traits table. Each stubble tetrahedron
@@ -89,7 +95,7 @@ import numpy as np
 from .stubble import Stubble, StubbleParams, build_stubble, check_in_soil, root_stations
 from .traits import MM, Traits, TraitsError, load_traits, perturbed
 
-CACHE_FORMAT = 7
+CACHE_FORMAT = 8
 
 
 class MeshError(ValueError):
@@ -100,16 +106,16 @@ class MeshError(ValueError):
 PRESETS = {
     "coarse": dict(soil_size=12.0 * MM, root_size_factor=1.0, root_size_max=4.0 * MM, growth=0.8,
                    stem_size=7.0 * MM, min_size=0.25 * MM, outer_size=20.0 * MM, min_root_diameter=2.0 * MM,
-                   algorithm3d=1),
+                   algorithm3d=1, root_size_segments=1),
     "default": dict(soil_size=8.0 * MM, root_size_factor=1.0, root_size_max=3.0 * MM, growth=0.6,
                     stem_size=5.0 * MM, min_size=0.2 * MM, outer_size=10.0 * MM, min_root_diameter=0.3 * MM,
-                    algorithm3d=1),
+                    algorithm3d=10, root_size_segments=3),
     "fine": dict(soil_size=5.0 * MM, root_size_factor=0.7, root_size_max=1.8 * MM, growth=0.4,
                  stem_size=3.0 * MM, min_size=0.15 * MM, outer_size=10.0 * MM, min_root_diameter=0.3 * MM,
-                 algorithm3d=10),
+                 algorithm3d=10, root_size_segments=1),
 }
 _PRESET_FIELDS = ("soil_size", "root_size_factor", "root_size_max", "growth", "stem_size", "min_size",
-                  "outer_size", "min_root_diameter", "algorithm3d")
+                  "outer_size", "min_root_diameter", "algorithm3d", "root_size_segments")
 SITES = {"I": 0.0, "II": 40.0 * MM, "soil_only": 0.0}
 
 
@@ -140,7 +146,7 @@ class CompositeParams:
     soil_size: float | None = None
     root_size_factor: float | None = None
     root_size_max: float | None = None
-    root_size_segments: int = 1               # size steps along each root (1: the level's thinnest radius throughout)
+    root_size_segments: int | None = None     # size steps along each root (1: the level's thinnest radius throughout); preset
     growth: float | None = None
     stem_size: float | None = None
     min_size: float | None = None
@@ -189,8 +195,9 @@ class CompositeParams:
         f = self.size("root_size_factor")
         if not (0.05 <= f <= 1.0):
             bad("root_size_factor", f, "[0.05, 1] (the size on a root surface may not exceed its radius)")
-        if not (isinstance(self.root_size_segments, int) and 1 <= self.root_size_segments <= 12):
-            bad("root_size_segments", self.root_size_segments, "integers [1, 12]")
+        nseg = self.size("root_size_segments")
+        if isinstance(nseg, bool) or not (isinstance(nseg, int) and 1 <= nseg <= 12):
+            bad("root_size_segments", nseg, "integers [1, 12]")
         g = self.size("growth")
         if not (0.01 <= g <= 2.0):
             bad("growth", g, "[0.01, 2]")
@@ -368,7 +375,7 @@ def _size_fields(gmsh, params: CompositeParams, stubble: Stubble | None, stem_su
     if stubble is not None:
         # one Distance/Threshold pair per (level, segment): each root's centreline is cut into
         # n_seg pieces of equal sample count, each sized by the thinnest radius of its piece
-        n_seg = params.root_size_segments
+        n_seg = params.size("root_size_segments")
         curves_by_key: dict[tuple[int, int], list[int]] = {}
         rad: dict[tuple[int, int], list[float]] = {}
         length: dict[tuple[int, int], float] = {}
@@ -567,10 +574,11 @@ def _mesh_with_gmsh(params: CompositeParams, stubble: Stubble | None) -> MeshArr
         gmsh.option.setNumber("General.Terminal", 1 if params.verbose else 0)
         gmsh.option.setNumber("General.Verbosity", 5 if params.verbose else 1)
         gmsh.model.add("composite")
-        # multi-threaded OCC booleans with threads > 1 (the fuse of the stem and 73 lofted roots is
-        # the slowest step of the default composite: measured 150.5 s with, 220 s without, loaded machine)
-        gmsh.option.setNumber("General.NumThreads", params.threads)
-        gmsh.option.setNumber("Geometry.OCCParallel", 1 if params.threads > 1 else 0)
+        # multi-threaded OCC booleans (the fuse of the stem and 73 lofted roots: 26.5 s with, 51.2 s
+        # without on 2 cores); the boolean result does not depend on the thread count (the
+        # reproducibility test runs with it), unlike the mesher's, which follows ``threads``
+        gmsh.option.setNumber("General.NumThreads", max(2, params.threads))
+        gmsh.option.setNumber("Geometry.OCCParallel", 1)
         occ = gmsh.model.occ
         soil = occ.addCylinder(0, 0, -H, 0, 0, H, Rs)
         stub_tags = []
