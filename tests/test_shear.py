@@ -134,7 +134,7 @@ def test_soil_work_stays_positive_while_the_blade_cuts(tmp_path, mesh_cache):
     s = run(tiny(mesh_cache, vtu=False, contact_sst_factor=1.0, stroke=0.06), tmp_path, progress=False)
     assert s["status"] == "completed"
     h = read_history(tmp_path / "energies.csv")
-    ie, ke = h["internal_energy"], h["kinetic_energy"]
+    ie = h["internal_energy"]
     assert ie[-1] > 0 and ie.min() >= -1e-6 * ie.max()
     assert s["energies"]["balance_error"] < 1e-6
     assert s["results"]["max_force_N"] > 0
