@@ -85,6 +85,19 @@ def apply_values(cfg, values: dict, rig: str, card_field: str = "card"):
     return dataclasses.replace(cfg, **kw)
 
 
+def soil_card(default: dict, overrides: dict) -> dict:
+    """``default`` with ``overrides`` applied; another ``model`` starts from that model alone. For
+    an associated default card (PSI = PHI) a PHI given without PSI moves PSI with it."""
+    card = dict(default)
+    if "model" in overrides and overrides["model"] != default["model"]:
+        card = {"model": overrides["model"]}
+    card.update(overrides)
+    if (card.get("model") == default["model"] and default.get("PSI") == default.get("PHI")
+            and "PHI" in overrides and "PSI" not in overrides):
+        card["PSI"] = card["PHI"]
+    return card
+
+
 def counts(model) -> dict:
     """Particle / element / node counts of a :class:`spgfem.model.Model`."""
     return {"particles": int(sum(p.node_ids.size for p in model.parts.values() if p.kind == "spg")),

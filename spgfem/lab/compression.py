@@ -100,13 +100,7 @@ class Config:
     vtu: bool = True
 
     def material(self) -> dict:
-        card = dict(DEFAULT_CARD)
-        if "model" in self.card and self.card["model"] != DEFAULT_CARD["model"]:
-            card = {"model": self.card["model"]}
-        card.update(self.card)
-        if card.get("model") == DEFAULT_CARD["model"] and "PHI" in self.card and "PSI" not in self.card:
-            card["PSI"] = card["PHI"]  # the default card is associated: ψ follows a given φ
-        return card
+        return common.soil_card(DEFAULT_CARD, self.card)  # associated default: ψ follows a given φ
 
     def validate(self) -> "Config":
         import materials
