@@ -21,7 +21,7 @@ def register(sub) -> None:
     p.add_argument("--outer-soil", default="rigid", choices=["rigid", "particles", "none"],
                    help="outer soil across the 2 mm gap: rigid confining wall (default), SPG particles, none")
     p.add_argument("--bond-fs", type=float, default=None, help="SPG bond failure FS (effective plastic strain)")
-    p.add_argument("--sfs", type=float, default=None, help="blade penalty scale SFS (LS-DYNA; default 1)")
+    p.add_argument("--sfs", type=float, default=None, help="blade penalty scale SFS (LS-DYNA; default 10)")
     p.add_argument("--sst-factor", type=float, default=None,
                    help="contact thickness of the soil particles against the blade, SST = factor * V^(1/3) "
                         "(0 = point contact)")
