@@ -45,7 +45,7 @@ preset     roots      nodes     inner soil  cells        wall     3D mesher
 coarse     69 (d≥2mm) 154 072*  130 839     835 587*     568 s    Delaunay, 2 threads
 default    73         136 962   108 419     661 620      113 s    HXT, 1 thread, 3 size segments
 fine       73         459 927   386 314     2 555 374    224 s    HXT, 1 thread
-soil-only  —          6 592 / 30 073 / 66 434 (coarse / default / fine), 0.5 / 1.3 / 5.8 s
+soil-only  —          6 592 / 29 125 / 66 434 (coarse / default / fine; default HXT), 0.5 / 1.3 / 5.8 s
 ========== ========== ========= =========== ============ ======== ===============================
 
 (* coarse ran while the machine was loaded 3× and before the outer box kept its own size: its
