@@ -83,6 +83,11 @@ class ShearConfig:
         Default 0.5 (a numerical choice, measured — soil only, max force, 150 mm stroke): coarse
         156.1 N, default 174.5 N (−12.8 % of the measured 200.1 N); factor 1.0 over-widens the cut
         (coarse 349.7 N, default 396.0 N). The error is O(h): SST → 0 with the particle size.
+    contact_vdc : LS-DYNA VDC, viscous damping of the blade contact, % of critical [0, 100] (default 0).
+        Measured (soil only, default, bond_fs = 0.1): particles freed by bond failure inside the
+        contact zone are shot out by the penalty spring — KE/IE 26.8, internal energy −1.2 J at
+        40–60 mm; with VDC = 20 KE/IE 0.137 and the internal energy stays positive (max force
+        181.0 N vs 176.3 N). With the default bond_fs = 0.3 almost no bond breaks and VDC = 0.
     cut_band_size : soil mesh size in a ±10 mm band around the cutting plane, m (None: no band).
     soil : overrides of the inner-soil card ``maize_inner_soil`` (``fhwa_soil``), LS-DYNA field names
         and SI units, e.g. ``{"COH": 1.2e5, "PHIMAX": 0.5}`` — what a calibration study varies. Outer
@@ -111,6 +116,7 @@ class ShearConfig:
     root_erosion_strain: float = 0.5
     contact_sfs: float = 10.0
     contact_sst_factor: float = 0.5
+    contact_vdc: float = 0.0
     cut_band_size: float | None = None
     damping: float = 0.0
     output_every: float = 5.0 * MM
@@ -155,6 +161,8 @@ class ShearConfig:
                 bad(name, getattr(self, name), "[0, 2]")
         if not (0 < self.contact_sfs <= 1e4):
             bad("contact_sfs", self.contact_sfs, "(0, 1e4]")
+        if not (0 <= self.contact_vdc <= 100):
+            bad("contact_vdc", self.contact_vdc, "[0, 100] % of critical")
         if not (0 <= self.contact_sst_factor <= 2):
             bad("contact_sst_factor", self.contact_sst_factor, "[0, 2]")
         if not (self.root_erosion_strain > 0):
@@ -346,7 +354,7 @@ def build(cfg: ShearConfig) -> ShearModel:
         ids = ids[reach[ids]]
         taken[ids] = True
         groups.append(ContactGroup("soil", ids, K_soil, vol[ids], fs=cfg.friction_soil, sfs=cfg.contact_sfs,
-                                   sst=0.0 if sst_soil is None else sst_soil[ids]))
+                                   vdc=cfg.contact_vdc, sst=0.0 if sst_soil is None else sst_soil[ids]))
     stubble_names = [n for n, p in model.parts.items() if p.kind == "fem"]
     if stubble_names:
         vol = np.zeros(model.n_nodes)

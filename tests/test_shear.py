@@ -77,6 +77,7 @@ def test_resume_from_another_case_is_refused(tmp_path, mesh_cache):
     (dict(soil={"COH": -5.0}), r"COH = -5 is outside the allowed range"),
     (dict(soil={"model": "elastic"}), "cannot be overridden"),
     (dict(contact_sst_factor=3.0), r"contact_sst_factor = 3.0 is outside the allowed range \[0, 2\]"),
+    (dict(contact_vdc=150.0), r"contact_vdc = 150.0 is outside the allowed range \[0, 100\]"),
 ])
 def test_bad_input_is_refused_before_any_work(kw, match):
     with pytest.raises(UserError, match=match):
