@@ -22,6 +22,8 @@ def register(sub) -> None:
                    help="outer soil across the 2 mm gap: rigid confining wall (default), SPG particles, none")
     p.add_argument("--bond-fs", type=float, default=None, help="SPG bond failure FS (effective plastic strain)")
     p.add_argument("--sfs", type=float, default=None, help="blade penalty scale SFS (LS-DYNA; default 10)")
+    p.add_argument("--vdc", type=float, default=None,
+                   help="viscous damping of the blade contact, %% of critical (LS-DYNA VDC; default 0)")
     p.add_argument("--sst-factor", type=float, default=None,
                    help="contact thickness of the soil particles against the blade, SST = factor * V^(1/3) "
                         "(0 = point contact)")
@@ -50,6 +52,8 @@ def config_from_args(args):
         kw["bond_fs"] = args.bond_fs
     if args.sfs is not None:
         kw["contact_sfs"] = args.sfs
+    if args.vdc is not None:
+        kw["contact_vdc"] = args.vdc
     if args.sst_factor is not None:
         kw["contact_sst_factor"] = args.sst_factor
     if args.cut_band_mm is not None:
