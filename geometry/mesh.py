@@ -574,9 +574,9 @@ def _mesh_with_gmsh(params: CompositeParams, stubble: Stubble | None) -> MeshArr
         gmsh.option.setNumber("General.Terminal", 1 if params.verbose else 0)
         gmsh.option.setNumber("General.Verbosity", 5 if params.verbose else 1)
         gmsh.model.add("composite")
-        # multi-threaded OCC booleans (the fuse of the stem and 73 lofted roots: 26.5 s with, 51.2 s
-        # without on 2 cores); the boolean result does not depend on the thread count (the
-        # reproducibility test runs with it), unlike the mesher's, which follows ``threads``
+        # multi-threaded OCC booleans (the fuse of the stem and 73 lofted roots: 26.9 s with, 51.2 s
+        # without on 2 cores; the default composite then meshed to the same 136 962 nodes, and the
+        # reproducibility test builds with it); the mesher's threads follow ``threads``
         gmsh.option.setNumber("General.NumThreads", max(2, params.threads))
         gmsh.option.setNumber("Geometry.OCCParallel", 1)
         occ = gmsh.model.occ

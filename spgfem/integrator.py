@@ -48,6 +48,11 @@ def first_nonfinite(a):
     return -1
 
 
+def next_scheduled_time(t: float, interval: float) -> float:
+    """The first k·interval after t (s): the fixed callback schedule, which a resumed run continues."""
+    return (math.floor(t / interval * (1 + 1e-12)) + 1) * interval
+
+
 @njit(cache=True)
 def velocity_update(v, f, inv_mass, dt_avg, alpha, active):
     """In-place central-difference velocity update with mass-proportional damping.
@@ -327,7 +332,7 @@ class Simulation:
         # callbacks on the fixed schedule k·interval (a resumed run continues the same schedule)
         next_cb = None
         if callback_interval:
-            next_cb = (math.floor(st.t / callback_interval * (1 + 1e-12)) + 1) * callback_interval
+            next_cb = next_scheduled_time(st.t, callback_interval)
         self._t_end = t_end
         t0 = time.perf_counter()
         if callback is not None and st.step == 0:

@@ -80,9 +80,10 @@ class ShearConfig:
         distance SST_i/2). 0 = point contact: a blade thinner than the particle spacing then slips
         between particles and the force does not depend on the soil's strength (measured, soil
         only, coarse: 43.8 N at COH 68.5 kPa, 44.6 N at 200 and at 400 kPa; 42 particles yield).
-        Default 0.5 (a numerical choice, measured — soil only, max force, 150 mm stroke): coarse
-        156.1 N, default 174.5 N (−12.8 % of the measured 200.1 N); factor 1.0 over-widens the cut
-        (coarse 349.7 N, default 396.0 N). The error is O(h): SST → 0 with the particle size.
+        Default 0.5 (a numerical choice, measured — soil only, max force, 150 mm stroke, with the
+        earlier SFS = 1, instantaneous force samples and the Delaunay default mesh): coarse 156.1 N,
+        default 174.5 N; factor 1.0 over-widens the cut (coarse 349.7 N, default 396.0 N). The
+        error is O(h): SST → 0 with the particle size.
     contact_vdc : LS-DYNA VDC, viscous damping of the blade contact, % of critical [0, 100] (default 0).
         Measured (soil only, default, bond_fs = 0.1): particles freed by bond failure inside the
         contact zone are shot out by the penalty spring — KE/IE 26.8, internal energy −1.2 J at
@@ -596,7 +597,7 @@ def run(cfg: ShearConfig, out_dir: Path | str | None, resume: Path | str | None 
     summary.json, fields_*.vtu + fields.pvd, checkpoint.npz (periodic; also on Ctrl-C and on failure).
     """
     from . import checkpoint
-    from .integrator import Simulation, new_state
+    from .integrator import Simulation, new_state, next_scheduled_time
     from .output import RunOutput
 
     cfg.validate()
@@ -648,10 +649,7 @@ def run(cfg: ShearConfig, out_dir: Path | str | None, resume: Path | str | None 
     out = RunOutput(out_dir, model, sm.providers, inputs={"config": cfg.echo(), "blade_start_edge_z": sm.edge_z0},
                     vtu=cfg.vtu, history_name=hist_name, resume_until=keep_until)
 
-    def _next_sample(t):  # the integrator's callback schedule k·interval
-        return (math.floor(t / interval * (1 + 1e-12)) + 1) * interval
-
-    next_sample = [_next_sample(state.t)]
+    next_sample = [next_scheduled_time(state.t, interval)]
 
     def measure(s):
         t = s.state.t
@@ -663,7 +661,7 @@ def run(cfg: ShearConfig, out_dir: Path | str | None, resume: Path | str | None 
         on_schedule = t >= next_sample[0] * (1 - 1e-12)
         fz = float(blade.mean_reaction(reset=on_schedule)[2])
         if on_schedule:
-            next_sample[0] = _next_sample(t)
+            next_sample[0] = next_scheduled_time(t, interval)
         rec.add(t, disp, fz, depth, width)
 
     next_ck = [state.t + cfg.checkpoint_every / cfg.speed]

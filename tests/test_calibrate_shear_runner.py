@@ -19,11 +19,11 @@ def study(factors, shear=None, responses=None, stages=("rsm",)):
 def test_shear_runner_refuses_bad_names_before_any_run():
     with pytest.raises(UserError, match=r"soil.COHX is not a field of the inner-soil card .*did you mean 'COH'"):
         study({"soil.COHX": {"low": 5e4, "high": 1e5}})
-    with pytest.raises(UserError, match=r"COH = -1e\+04 is outside the allowed range|COH = -10000"):
+    with pytest.raises(UserError, match=r"fhwa_soil.COH = -10000 is outside the allowed range \(0, inf\)"):
         study({"soil.COH": {"low": -1e4, "high": 1e5}})
     with pytest.raises(UserError, match=r"'spead' is not a shear-test field \(did you mean 'speed'\?\)"):
         study({"soil.COH": {"low": 5e4, "high": 1e5}}, shear={"spead": 1.0})
-    with pytest.raises(UserError, match=r"'sitee' is not a numeric shear-test field|not a numeric shear-test field"):
+    with pytest.raises(UserError, match=r"'sitee' is not a numeric shear-test field"):
         study({"shear.sitee": {"low": 0.0, "high": 1.0}})
     with pytest.raises(UserError, match=r"takes 'soil.<FIELD>'"):
         study({"card.COH": {"low": 5e4, "high": 1e5}})

@@ -36,6 +36,26 @@ from spgfem.errors import UserError
 POINT_TESTS_DEFAULT = {"axial_strain": 0.02, "n_steps": 200}
 
 
+def _corners(factors):
+    """The points a runner checks before any run: every corner of the factor box (fields can
+    depend on each other), or for more than 8 factors each factor at low/high with the others centred."""
+    if len(factors) <= 8:
+        return itertools.product(*[(f.low, f.high) for f in factors])
+    return [tuple(getattr(g, side) if g is f else g.centre for g in factors) for f in factors for side in ("low", "high")]
+
+
+def _point_dir(out_root, default_name: str, values: dict):
+    """Run directory of one design point: ``<out_root>/<hash of the values>`` (a temporary root when
+    the study did not set one)."""
+    import hashlib
+    import tempfile
+    from pathlib import Path
+
+    h = hashlib.sha1(repr(sorted((k, repr(float(v))) for k, v in values.items())).encode()).hexdigest()[:16]
+    root = Path(out_root) if out_root else Path(tempfile.gettempdir()) / default_name
+    return root / h
+
+
 def _closest(name, valid) -> str:
     c = difflib.get_close_matches(name, list(valid), n=1)
     return f" (did you mean {c[0]!r}?)" if c else ""
@@ -155,10 +175,7 @@ class MaterialPointRunner:
                 raise UserError(f"factor {f.name!r}: runner material_point takes 'card.<FIELD>' names "
                                 f"(fields of the {model.name} card)")
         # the card must be valid at every corner of the factor box (fields can depend on each other)
-        k = len(factors)
-        corners = itertools.product(*[(f.low, f.high) for f in factors]) if k <= 8 else \
-            [tuple(getattr(g, side) if g is f else g.centre for g in factors) for f in factors for side in ("low", "high")]
-        for corner in corners:
+        for corner in _corners(factors):
             card = self._card_with({f.name: v for f, v in zip(factors, corner)})
             try:
                 model.validate({kk: vv for kk, vv in card.items()})
@@ -299,10 +316,7 @@ class CaseRunner:
 
         for f in factors:
             self._set(self.data, f.name, f.low, check_only=True)
-        k = len(factors)
-        corners = itertools.product(*[(f.low, f.high) for f in factors]) if k <= 8 else \
-            [tuple(getattr(g, side) if g is f else g.centre for g in factors) for f in factors for side in ("low", "high")]
-        for corner in corners:
+        for corner in _corners(factors):
             try:
                 self._case(dict(zip([f.name for f in factors], corner)))
             except _UE as exc:
@@ -310,18 +324,13 @@ class CaseRunner:
                                 f"{exc}") from None
 
     def __call__(self, values: dict) -> dict:
-        import hashlib
-        import tempfile
-        from pathlib import Path
-
         from spgfem import run_case
 
         c = self._case(values)
-        h = hashlib.sha1(repr(sorted((k, repr(float(v))) for k, v in values.items())).encode()).hexdigest()[:16]
-        root = Path(self.out_root) if self.out_root else Path(tempfile.gettempdir()) / "spgfem-calibrate-cases"
-        summary = run_case.run(c, out_dir=root / h, progress=False)
+        where = _point_dir(self.out_root, "spgfem-calibrate-cases", values)
+        summary = run_case.run(c, out_dir=where, progress=False)
         if summary.get("status") != "completed":
-            raise RuntimeError(f"case run ended with status {summary.get('status')!r} ({root / h})")
+            raise RuntimeError(f"case run ended with status {summary.get('status')!r} ({where})")
         return {n: float(_dotted(summary, q, n)) for n, q in self.quantities.items()}
 
 
@@ -382,10 +391,7 @@ class ShearRunner:
         return ShearConfig(**kw).validate()
 
     def validate(self, factors) -> None:
-        k = len(factors)
-        corners = itertools.product(*[(f.low, f.high) for f in factors]) if k <= 8 else \
-            [tuple(getattr(g, side) if g is f else g.centre for g in factors) for f in factors for side in ("low", "high")]
-        for corner in corners:
+        for corner in _corners(factors):
             values = dict(zip([f.name for f in factors], corner))
             try:
                 self.config(values)
@@ -393,18 +399,13 @@ class ShearRunner:
                 raise UserError(f"shear runner at factor corner {values}: {exc}") from None
 
     def __call__(self, values: dict) -> dict:
-        import hashlib
-        import tempfile
-        from pathlib import Path
-
         from spgfem.shear import run
 
         cfg = self.config(values)
-        h = hashlib.sha1(repr(sorted((k, repr(float(v))) for k, v in values.items())).encode()).hexdigest()[:16]
-        root = Path(self.out_root) if self.out_root else Path(tempfile.gettempdir()) / "spgfem-calibrate-shear"
-        summary = run(cfg, root / h, progress=False)
+        where = _point_dir(self.out_root, "spgfem-calibrate-shear", values)
+        summary = run(cfg, where, progress=False)
         if summary.get("status") != "completed":
-            raise RuntimeError(f"shear run ended with status {summary.get('status')!r} ({root / h})")
+            raise RuntimeError(f"shear run ended with status {summary.get('status')!r} ({where})")
         return {n: float(_dotted(summary, q, n)) for n, q in self.quantities.items()}
 
 

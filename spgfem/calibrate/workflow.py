@@ -96,8 +96,8 @@ def run_study(study, *, scheduler: str | None = None, workers: int | None = None
     out = Path(out) if out is not None else Path(study.out)
     out.mkdir(parents=True, exist_ok=True)
     table = ResultsTable(out / "points.jsonl")
-    if getattr(study.runner, "kind", "") in ("case", "shear"):
-        study.runner.out_root = str((out / "cases").resolve())  # one run directory per point
+    if hasattr(study.runner, "out_root"):  # runners that write a run directory per point
+        study.runner.out_root = str((out / "cases").resolve())
     scheduler = scheduler if scheduler is not None else (study.dask.get("scheduler") or None)
     workers = workers if workers is not None else (study.dask.get("workers") or None)
     serial = scheduler == "serial"
@@ -219,7 +219,6 @@ def _stages(study, ev) -> dict:
         active = new
     # --- rsm / optimise / verify rounds -----------------------------------------------------
     if "rsm" in study.stages:
-        r = study.rsm
         rounds = int(study.verify.get("rounds", 3)) if "verify" in study.stages else 1
         summary["rounds"] = []
         for rnd in range(1, rounds + 1):

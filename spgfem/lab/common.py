@@ -98,6 +98,20 @@ def soil_card(default: dict, overrides: dict) -> dict:
     return card
 
 
+def check_spg_card(rig: str, card: dict) -> None:
+    """UserError naming the rig when ``card`` is not a valid card of a model SPG particles can use."""
+    import materials
+    from materials.registry import MaterialCardError
+
+    try:
+        model = materials.get(card["model"])
+        model.validate(card)
+    except (MaterialCardError, KeyError) as exc:
+        raise UserError(f"{rig}: card: {exc}") from None
+    if not model.spg_ok:
+        raise UserError(f"{rig}: card model {card['model']!r} cannot be used by SPG particles")
+
+
 def counts(model) -> dict:
     """Particle / element / node counts of a :class:`spgfem.model.Model`."""
     return {"particles": int(sum(p.node_ids.size for p in model.parts.values() if p.kind == "spg")),

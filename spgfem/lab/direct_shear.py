@@ -140,9 +140,6 @@ class Config:
         return common.soil_card(DEFAULT_CARD, self.card)  # associated default: ψ follows a given φ
 
     def validate(self) -> "Config":
-        import materials
-        from materials.registry import MaterialCardError
-
         chk = common.check
         chk(NAME, "diameter", self.diameter, 0, 1.0, unit="m")
         chk(NAME, "height", self.height, 0, 1.0, unit="m")
@@ -172,14 +169,7 @@ class Config:
         chk(NAME, "vtu_every", self.vtu_every, 1, 1e6, lo_open=False)
         if not isinstance(self.card, dict):
             raise UserError(f"{NAME}: card must be a dict of card fields, got {type(self.card).__name__}")
-        card = self.material()
-        try:
-            model = materials.get(card["model"])
-            model.validate(card)
-        except (MaterialCardError, KeyError) as exc:
-            raise UserError(f"{NAME}: card: {exc}") from None
-        if not model.spg_ok:
-            raise UserError(f"{NAME}: card model {card['model']!r} cannot be used by SPG particles")
+        common.check_spg_card(NAME, self.material())
         return self
 
 

@@ -43,8 +43,7 @@ import numpy as np
 from spgfem.errors import UserError
 
 from .common import apply_values, check, quasi_static_check, write_outputs
-from .root_tension import (Curve, Severance, grip_displacement, root_card, root_mesh, root_model,
-                           young_modulus)
+from .root_tension import Curve, Severance, clamped_root, grip_displacement, root_card
 
 NAME = "root_shear"
 TITLE = "Root shear: a clamped root cut at mid-span by a rigid cutter; force–displacement, breaking force"
@@ -178,18 +177,11 @@ def run(cfg: Config, out_dir, progress: bool = True) -> dict:
     t_wall = time.perf_counter()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    card = root_card(cfg.card_name, cfg.card, cfg.failure_strain)
-    L, d = cfg.length, cfg.diameter
-    X, T = root_mesh(d, L, cfg.mesh_size)
-    model, part = root_model(X, T, card)
+    spec = clamped_root(cfg)
+    card, model, part, end_a, end_b = spec.card, spec.model, spec.part, spec.base, spec.top
+    rise, w1 = spec.rise, spec.w1
     X = model.X
-    tol = 1e-9 * L
-    end_a = np.flatnonzero(X[:, 2] < tol)
-    end_b = np.flatnonzero(X[:, 2] > L - tol)
     ends = np.concatenate([end_a, end_b])
-    E, nu = young_modulus(card)
-    rise = 5.0 * L / part.c_wave
-    w1 = math.pi * math.sqrt(E / part.rho) / (2.0 * L)
     cutter, surf = build_cutter(cfg, model, rise)
     end_time = cfg.stroke_length / cfg.speed + 0.5 * rise
     state = new_state(X)

@@ -165,6 +165,38 @@ def root_model(X, T, card, name: str = "root"):
 
 
 @dataclass
+class ClampedRoot:
+    """A root specimen along z ∈ [0, L] ready for a rig: card, model, FEM part, the node sets of
+    its two end faces (``base`` z = 0, ``top`` z = L), E and ν, the ramp time ``rise`` = 5 L / c
+    and the first axial mode ω₁ = π √(E/ρ) / (2 L) (rad/s, the damping reference)."""
+
+    card: dict
+    model: object
+    part: object
+    base: np.ndarray
+    top: np.ndarray
+    E: float
+    nu: float
+    rise: float
+    w1: float
+
+
+def clamped_root(cfg) -> ClampedRoot:
+    """:class:`ClampedRoot` of a rig config with ``card_name``, ``card``, ``failure_strain``,
+    ``length``, ``diameter`` and ``mesh_size`` (root tension and root shear)."""
+    card = root_card(cfg.card_name, cfg.card, cfg.failure_strain)
+    L = cfg.length
+    X, T = root_mesh(cfg.diameter, L, cfg.mesh_size)
+    model, part = root_model(X, T, card)
+    tol = 1e-9 * L
+    base = np.flatnonzero(model.X[:, 2] < tol)
+    top = np.flatnonzero(model.X[:, 2] > L - tol)
+    E, nu = young_modulus(card)
+    return ClampedRoot(card, model, part, base, top, E, nu, rise=5.0 * L / part.c_wave,
+                       w1=math.pi * math.sqrt(E / part.rho) / (2.0 * L))
+
+
+@dataclass
 class Curve:
     """Measured points of a rig (lists of floats, SI)."""
 
@@ -239,17 +271,10 @@ def run(cfg: Config, out_dir, progress: bool = True) -> dict:
     t_wall = time.perf_counter()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    card = root_card(cfg.card_name, cfg.card, cfg.failure_strain)
-    L, d = cfg.length, cfg.diameter
-    X, T = root_mesh(d, L, cfg.mesh_size)
-    model, part = root_model(X, T, card)
-    X = model.X
-    tol = 1e-9 * L
-    top = np.flatnonzero(X[:, 2] > L - tol)
-    base = np.flatnonzero(X[:, 2] < tol)
-    E, nu = young_modulus(card)
-    rise = 5.0 * L / part.c_wave
-    w1 = math.pi * math.sqrt(E / part.rho) / (2.0 * L)
+    spec = clamped_root(cfg)
+    card, model, part, base, top = spec.card, spec.model, spec.part, spec.base, spec.top
+    E, nu, rise, w1 = spec.E, spec.nu, spec.rise, spec.w1
+    X, L = model.X, cfg.length
     stroke = cfg.max_strain * L
     end_time = stroke / cfg.speed + 0.5 * rise
     state = new_state(X)
