@@ -233,64 +233,54 @@ def _tet_volume(X, T):
     return np.einsum("ij,ij->i", a, np.cross(b, c)) / 6.0
 
 
-def mesh_box_with_roots(lower, upper, roots, soil_size: float, root_size_factor: float = 1.0,
-                        root_size_max: float = 3.0 * MM, growth: float = 0.5, min_size: float | None = None,
-                        seed: int = 1, threads: int = 1, algorithm3d: int = 1, verbose: bool = False) -> BoxRootMesh:
-    """Mesh the box [lower, upper] (m) with the straight ``roots`` (module docstring).
+def _check_sizes(where, soil_size, growth, root_size_factor, root_size_max):
+    if not (soil_size > 0 and growth > 0 and root_size_factor > 0 and root_size_max > 0):
+        raise RootGenerationError(f"{where}: soil_size, growth, root_size_factor, root_size_max must be > 0")
 
-    soil_size : size away from the roots (m); root size on root i: min(root_size_factor·r_i,
-    root_size_max); growth : size increase per metre away from a root surface; min_size (default
-    0.4 × the smallest root size). gmsh runs with ``threads`` (1: reproducible).
+
+def _mesh_fragment(name, make_geometry, axes, radii, soil_size, root_size_factor, root_size_max, growth,
+                   min_size, seed, threads, algorithm3d, verbose):
+    """The gmsh part shared by :func:`mesh_box_with_roots` and :func:`mesh_cylinder_with_roots`.
+
+    ``make_geometry(occ)`` builds the OCC solids and returns (soil volume tags, [root i's volume
+    tags]) after ``occ.fragment`` (conformal interfaces). ``axes``: per root the segment (a, b) of
+    its axis that carries the size field; ``radii``: the root radii. Size fields (as
+    geometry.mesh does for the stubble): per root a Distance field to its axis (a free line, not
+    part of any volume; its 1-D nodes are dropped), and a Threshold h = h_r for distance ≤ r,
+    rising to soil_size at r + (soil_size − h_r)/growth. Returns (X, soil tets, [root i's tets],
+    h_root, mesh seconds), only the nodes of 3-D cells kept, every tetrahedron of positive volume.
     """
     import gmsh
 
-    lo, hi = np.asarray(lower, float).reshape(3), np.asarray(upper, float).reshape(3)
-    if not np.all(hi > lo):
-        raise RootGenerationError(f"mesh_box_with_roots: upper {hi.tolist()} must exceed lower {lo.tolist()}")
-    if not (soil_size > 0 and growth > 0 and root_size_factor > 0 and root_size_max > 0):
-        raise RootGenerationError("mesh_box_with_roots: soil_size, growth, root_size_factor, root_size_max must be > 0")
-    roots = list(roots)
-    h_root = [min(root_size_factor * r.radius, root_size_max) for r in roots]
-    hmin = float(min_size) if min_size is not None else (0.4 * min(h_root) if roots else 0.4 * soil_size)
-    t0 = time.perf_counter()
+    h_root = [min(root_size_factor * r, root_size_max) for r in radii]
+    hmin = float(min_size) if min_size is not None else (0.4 * min(h_root) if h_root else 0.4 * soil_size)
     init = not gmsh.isInitialized()
     if init:
         gmsh.initialize(interruptible=False)
     try:
         gmsh.option.setNumber("General.Terminal", 1 if verbose else 0)
-        gmsh.model.add("box_roots")
+        gmsh.model.add(name)
         occ = gmsh.model.occ
-        box = occ.addBox(*lo.tolist(), *(hi - lo).tolist())
-        cyl = [occ.addCylinder(*map(float, r.start), *(float(v) * r.length for v in r.direction), r.radius)
-               for r in roots]
-        if cyl:
-            out, out_map = occ.fragment([(3, box)], [(3, c) for c in cyl])
-            root_pieces = [sorted({t for _, t in m}) for m in out_map[1:]]
-            all_root = {t for p in root_pieces for t in p}
-            soil_vols = sorted({t for _, t in out_map[0]} - all_root)
-        else:
-            root_pieces, soil_vols = [], [box]
+        soil_vols, root_pieces = make_geometry(occ)
         occ.synchronize()
         if not soil_vols:
-            raise RootGenerationError("mesh_box_with_roots: the fragment left no soil volume")
-        # size fields (as geometry.mesh does for the stubble): per root a Distance field to its axis, a
-        # free line (not part of any volume; its 1-D nodes are dropped below), and a Threshold
-        # h = h_r for distance ≤ r, rising to soil_size at r + (soil_size − h_r)/growth
+            raise RootGenerationError(f"{name}: the fragment left no soil volume")
         fields = []
-        for i, r in enumerate(roots):
-            a = occ.addPoint(*map(float, r.start))
-            b = occ.addPoint(*map(float, r.end))
-            line = occ.addLine(a, b)
+        for i, ((a, b), r) in enumerate(zip(axes, radii)):
+            pa = occ.addPoint(*map(float, a))
+            pb = occ.addPoint(*map(float, b))
+            line = occ.addLine(pa, pb)
             occ.synchronize()
+            length = float(np.linalg.norm(np.asarray(b, float) - np.asarray(a, float)))
             dist = gmsh.model.mesh.field.add("Distance")
             gmsh.model.mesh.field.setNumbers(dist, "CurvesList", [line])
-            gmsh.model.mesh.field.setNumber(dist, "Sampling", int(min(2000, max(20, math.ceil(r.length / (0.5 * h_root[i]))))))
+            gmsh.model.mesh.field.setNumber(dist, "Sampling", int(min(2000, max(20, math.ceil(length / (0.5 * h_root[i]))))))
             th = gmsh.model.mesh.field.add("Threshold")
             gmsh.model.mesh.field.setNumber(th, "InField", dist)
             gmsh.model.mesh.field.setNumber(th, "SizeMin", h_root[i])
             gmsh.model.mesh.field.setNumber(th, "SizeMax", soil_size)
-            gmsh.model.mesh.field.setNumber(th, "DistMin", r.radius)
-            gmsh.model.mesh.field.setNumber(th, "DistMax", r.radius + max(soil_size - h_root[i], 0.0) / growth)
+            gmsh.model.mesh.field.setNumber(th, "DistMin", r)
+            gmsh.model.mesh.field.setNumber(th, "DistMax", r + max(soil_size - h_root[i], 0.0) / growth)
             fields.append(th)
         const = gmsh.model.mesh.field.add("MathEval")
         gmsh.model.mesh.field.setString(const, "F", repr(float(soil_size)))
@@ -310,7 +300,7 @@ def mesh_box_with_roots(lower, upper, roots, soil_size: float, root_size_factor:
         try:
             gmsh.model.mesh.generate(3)
         except Exception as exc:
-            raise RootGenerationError(f"gmsh 3D meshing of the root box failed ({exc}); soil_size "
+            raise RootGenerationError(f"gmsh 3D meshing of {name} failed ({exc}); soil_size "
                                       f"{soil_size / MM:g} mm, root sizes {min(h_root, default=0) / MM:g}–"
                                       f"{max(h_root, default=0) / MM:g} mm") from None
         t_mesh = time.perf_counter() - t1
@@ -343,34 +333,158 @@ def mesh_box_with_roots(lower, upper, roots, soil_size: float, root_size_factor:
     X = np.ascontiguousarray(coords[node_of[used]], dtype=np.float64)
     soil = tag2[soil_raw]
     rts = [tag2[r] for r in root_raw]
-    roots_T = np.vstack(rts) if rts else np.zeros((0, 4), np.int64)
-    root_of = np.concatenate([np.full(len(r), i, np.int64) for i, r in enumerate(rts)]) if rts else np.zeros(0, np.int64)
-    # orientation: positive volumes
-    for T in (soil, roots_T):
+    for T in [soil] + rts:  # orientation: positive volumes
         if len(T):
             neg = _tet_volume(X, T) < 0
             T[neg] = T[neg][:, [0, 2, 1, 3]]
-    tol = 1e-7 * float(np.max(hi - lo))
-    soil_nodes = np.unique(soil)
-    sets = {"soil": soil_nodes, "roots": np.unique(roots_T) if len(roots_T) else np.zeros(0, np.int64)}
+    return X, soil, rts, h_root, t_mesh
+
+
+def _root_sets(X, soil, rts):
+    """roots (n_r, 4), root_of_cell, and the node sets soil, roots, interface, root_<i>."""
+    roots_T = np.vstack(rts) if rts else np.zeros((0, 4), np.int64)
+    root_of = np.concatenate([np.full(len(r), i, np.int64) for i, r in enumerate(rts)]) if rts else np.zeros(0, np.int64)
+    sets = {"soil": np.unique(soil), "roots": np.unique(roots_T) if len(roots_T) else np.zeros(0, np.int64)}
     sets["interface"] = np.intersect1d(sets["soil"], sets["roots"])
+    for i, T in enumerate(rts):
+        sets[f"root_{i}"] = np.unique(T)
+    return roots_T, root_of, sets
+
+
+def _quality(X, soil, roots_T, sets, h_root, soil_size, t_mesh, t0, n_roots) -> dict:
+    return {"n_nodes": int(len(X)), "n_soil_nodes": int(sets["soil"].size), "n_soil_tets": int(len(soil)),
+            "n_root_tets": int(len(roots_T)), "n_interface_nodes": int(sets["interface"].size),
+            "root_surface_size_mm": [h / MM for h in h_root], "soil_size_mm": soil_size / MM,
+            "min_soil_tet_volume": float(_tet_volume(X, soil).min()) if len(soil) else None,
+            "min_root_tet_volume": float(_tet_volume(X, roots_T).min()) if len(roots_T) else None,
+            "mesh_s": t_mesh, "total_s": time.perf_counter() - t0, "n_roots": n_roots}
+
+
+def mesh_box_with_roots(lower, upper, roots, soil_size: float, root_size_factor: float = 1.0,
+                        root_size_max: float = 3.0 * MM, growth: float = 0.5, min_size: float | None = None,
+                        seed: int = 1, threads: int = 1, algorithm3d: int = 1, verbose: bool = False) -> BoxRootMesh:
+    """Mesh the box [lower, upper] (m) with the straight ``roots`` (module docstring).
+
+    soil_size : size away from the roots (m); root size on root i: min(root_size_factor·r_i,
+    root_size_max); growth : size increase per metre away from a root surface; min_size (default
+    0.4 × the smallest root size). gmsh runs with ``threads`` (1: reproducible).
+    """
+    lo, hi = np.asarray(lower, float).reshape(3), np.asarray(upper, float).reshape(3)
+    if not np.all(hi > lo):
+        raise RootGenerationError(f"mesh_box_with_roots: upper {hi.tolist()} must exceed lower {lo.tolist()}")
+    _check_sizes("mesh_box_with_roots", soil_size, growth, root_size_factor, root_size_max)
+    roots = list(roots)
+    t0 = time.perf_counter()
+
+    def geometry(occ):
+        box = occ.addBox(*lo.tolist(), *(hi - lo).tolist())
+        cyl = [occ.addCylinder(*map(float, r.start), *(float(v) * r.length for v in r.direction), r.radius)
+               for r in roots]
+        if not cyl:
+            return [box], []
+        _, out_map = occ.fragment([(3, box)], [(3, c) for c in cyl])
+        root_pieces = [sorted({t for _, t in m}) for m in out_map[1:]]
+        all_root = {t for p in root_pieces for t in p}
+        return sorted({t for _, t in out_map[0]} - all_root), root_pieces
+
+    X, soil, rts, h_root, t_mesh = _mesh_fragment(
+        "box_roots", geometry, [(r.start, r.end) for r in roots], [r.radius for r in roots], soil_size,
+        root_size_factor, root_size_max, growth, min_size, seed, threads, algorithm3d, verbose)
+    roots_T, root_of, sets = _root_sets(X, soil, rts)
+    tol = 1e-7 * float(np.max(hi - lo))
+    soil_nodes = sets["soil"]
     Xs = X[soil_nodes]
     for k, ax in enumerate("xyz"):
         sets[f"{ax}_min"] = soil_nodes[np.abs(Xs[:, k] - lo[k]) < tol]
         sets[f"{ax}_max"] = soil_nodes[np.abs(Xs[:, k] - hi[k]) < tol]
     inside = np.all((X >= lo - tol) & (X <= hi + tol), axis=1)
-    for i, T in enumerate(rts):
-        ids = np.unique(T)
-        sets[f"root_{i}"] = ids
+    for i in range(len(rts)):
+        ids = sets[f"root_{i}"]
         outside = ids[~inside[ids]]
         if outside.size:
             sets[f"root_{i}_outside"] = outside
-    q = {"n_nodes": int(len(X)), "n_soil_nodes": int(soil_nodes.size), "n_soil_tets": int(len(soil)),
-         "n_root_tets": int(len(roots_T)), "n_interface_nodes": int(sets["interface"].size),
-         "root_surface_size_mm": [h / MM for h in h_root], "soil_size_mm": soil_size / MM,
-         "min_soil_tet_volume": float(_tet_volume(X, soil).min()) if len(soil) else None,
-         "min_root_tet_volume": float(_tet_volume(X, roots_T).min()) if len(roots_T) else None,
-         "mesh_s": t_mesh, "total_s": time.perf_counter() - t0, "n_roots": len(roots)}
+    q = _quality(X, soil, roots_T, sets, h_root, soil_size, t_mesh, t0, len(roots))
+    return BoxRootMesh(nodes=X, soil=soil, roots=roots_T, root_of_cell=root_of, node_sets=sets, quality=q)
+
+
+def clip_to_slab(root: StraightRoot, z0: float, z1: float) -> tuple[np.ndarray, np.ndarray]:
+    """The points where the axis of ``root`` (extended both ways) crosses z = z0 and z = z1."""
+    a, s = np.asarray(root.direction, float), np.asarray(root.start, float)
+    if abs(a[2]) < 1e-12:
+        raise RootGenerationError(f"root {root.to_dict()} is horizontal: it does not cross z = {z0:g} … {z1:g} m")
+    return s + a * ((z0 - s[2]) / a[2]), s + a * ((z1 - s[2]) / a[2])
+
+
+def cylinder_exit_radius(root: StraightRoot, z0: float, z1: float) -> float:
+    """Largest distance from the z axis reached by the surface of ``root`` clipped to z ∈ [z0, z1] (m):
+    the end faces are ellipses with the semi-axis r/cos θ along the tilt (θ the angle to z)."""
+    a = np.asarray(root.direction, float)
+    p0, p1 = clip_to_slab(root, z0, z1)
+    cos_t = abs(a[2]) / float(np.linalg.norm(a))
+    return float(max(np.hypot(p0[0], p0[1]), np.hypot(p1[0], p1[1])) + root.radius / cos_t)
+
+
+def mesh_cylinder_with_roots(radius: float, height: float, roots, soil_size: float, root_size_factor: float = 1.0,
+                             root_size_max: float = 3.0 * MM, growth: float = 0.5, min_size: float | None = None,
+                             seed: int = 1, threads: int = 1, algorithm3d: int = 1,
+                             verbose: bool = False) -> BoxRootMesh:
+    """Mesh the cylinder r ≤ ``radius``, z ∈ [0, ``height``] (m, axis z) with straight ``roots`` that
+    cross it from the bottom face to the top face (the direct shear specimen).
+
+    Each root cylinder is first made long enough to pass through both faces, then intersected with
+    the specimen cylinder (``occ.intersect``), so that its end faces lie on z = 0 and z = H; the
+    clipped roots are fragmented with the specimen (conformal: soil and roots share the interface
+    nodes). A root that would leave through the side (:func:`cylinder_exit_radius` ≥ radius) is
+    refused with :class:`RootGenerationError`. Sizes as :func:`mesh_box_with_roots` (the shared
+    :func:`_mesh_fragment`). Node sets: ``side`` (r = R), ``top`` (z = H), ``bottom`` (z = 0) — all
+    nodes on those faces, root nodes included —, ``soil``, ``roots``, ``interface``, ``root_<i>``.
+    """
+    R, H = float(radius), float(height)
+    if not (R > 0 and H > 0):
+        raise RootGenerationError(f"mesh_cylinder_with_roots: radius = {radius!r} and height = {height!r} m must be > 0")
+    _check_sizes("mesh_cylinder_with_roots", soil_size, growth, root_size_factor, root_size_max)
+    roots = list(roots)
+    axes = []
+    for i, r in enumerate(roots):
+        rmax = cylinder_exit_radius(r, 0.0, H)
+        if rmax >= R:
+            raise RootGenerationError(f"mesh_cylinder_with_roots: root {i} leaves the specimen through the side "
+                                      f"(it reaches r = {rmax / MM:.3g} mm ≥ R = {R / MM:g} mm)")
+        axes.append(clip_to_slab(r, 0.0, H))
+    t0 = time.perf_counter()
+
+    def geometry(occ):
+        spec = occ.addCylinder(0.0, 0.0, 0.0, 0.0, 0.0, H, R)
+        clipped = []
+        for (p0, p1), r in zip(axes, roots):
+            d = p1 - p0
+            e = d / np.linalg.norm(d)
+            over = 2.0 * r.radius + 0.1 * H  # overshoot beyond both faces, cut back by the intersection
+            a = p0 - over * e
+            cyl = occ.addCylinder(*map(float, a), *map(float, d + 2.0 * over * e), r.radius)
+            tool = occ.copy([(3, spec)])
+            out, _ = occ.intersect([(3, cyl)], tool, removeObject=True, removeTool=True)
+            clipped.append([t for dim, t in out if dim == 3])
+        if not clipped:
+            return [spec], []
+        _, out_map = occ.fragment([(3, spec)], [(3, t) for c in clipped for t in c])
+        pieces, k = [], 1
+        for c in clipped:
+            pieces.append(sorted({t for m in out_map[k:k + len(c)] for _, t in m}))
+            k += len(c)
+        all_root = {t for p in pieces for t in p}
+        return sorted({t for _, t in out_map[0]} - all_root), pieces
+
+    X, soil, rts, h_root, t_mesh = _mesh_fragment(
+        "cylinder_roots", geometry, axes, [r.radius for r in roots], soil_size, root_size_factor, root_size_max,
+        growth, min_size, seed, threads, algorithm3d, verbose)
+    roots_T, root_of, sets = _root_sets(X, soil, rts)
+    tol = 1e-7 * max(R, H)
+    rr = np.hypot(X[:, 0], X[:, 1])
+    sets["side"] = np.flatnonzero(np.abs(rr - R) < 1e-6 * R)
+    sets["top"] = np.flatnonzero(np.abs(X[:, 2] - H) < tol)
+    sets["bottom"] = np.flatnonzero(np.abs(X[:, 2]) < tol)
+    q = _quality(X, soil, roots_T, sets, h_root, soil_size, t_mesh, t0, len(roots))
     return BoxRootMesh(nodes=X, soil=soil, roots=roots_T, root_of_cell=root_of, node_sets=sets, quality=q)
 
 
