@@ -67,6 +67,84 @@ Loading rate: the real test shears at 1 mm/min (root-reinforced-soil-PFC2D, §2.
 default V = 50 mm/s is loading-rate scaling (the card has no rate dependence), checked by the
 quasi-static criterion of :mod:`spgfem.quasistatic` (max E_kin/E_int ≤ 0.05 over the loading phase)
 and V/c_s (c_s the shear wave speed) in the summary.
+
+Embedded roots (``roots`` ≥ 1; issue #9 item 1: "optional embedded roots (count, diameter,
+orientation, material) crossing the shear plane"). ``roots = 0`` is the rig above, unchanged (same
+structured hex mesh, same numbers). With roots:
+
+* geometry: straight cylindrical roots (:class:`geometry.fibrous_roots.StraightRoot`) through the
+  points ``root_positions`` of the split plane (default: evenly on the circle r = R/2, the first at
+  +x), inclined by ``root_inclination`` from the vertical in the x–z plane, direction
+  (−sin θ, 0, cos θ): θ > 0 puts the top end towards −x, the orientation the shear (lower box
+  to +x) stretches. Every root spans the FULL height: its end faces lie on the top face (held by
+  the loading plate) and the bottom face (moved with the lower box). This represents roots much
+  longer than the specimen that cannot pull out — the Wu–Waldron assumption — and is what the
+  references below assume; the real test has roots anchored by the soil beyond the box instead;
+* refused (UserError naming the field, the value and the allowed range): a root that would leave
+  the specimen through the side — too inclined, too close to the rim, i.e. longer than the box
+  allows (its elliptical end faces must keep :data:`RIM_CLEARANCE` from the ring; the message gives
+  the largest admissible inclination for its position), roots closer than :data:`ROOT_GAP`, a
+  diameter ≤ 0 or > R/2, a count that does not match the diameters/inclinations/positions;
+* mesh: :func:`geometry.fibrous_roots.mesh_cylinder_with_roots` (gmsh, the roots clipped to the
+  specimen and fragmented with it, conformal: soil and roots SHARE the interface nodes), soil
+  spacing ``soil_size`` (4 mm, about the hex rig's 3.9 mm), root element size ``root_size_factor``
+  × radius (1: about one element across a root; the meshed section is the inscribed polygon,
+  12–13 % below πd²/4, reported as ``root_meshed_area_m2``). The soil tetrahedra's nodes are SPG
+  particles with the hex rig's SPG options; the roots are FEM tetrahedra (card ``root_card_name``,
+  default ``maize_root_level_8``: isotropic plastic, SIGY = 14.3 MPa, E ≈ 580 MPa; erosion at
+  MXEPS = ``failure_strain``, as :mod:`spgfem.lab.composite_box`). The box halves, the plate and
+  the load act on the same node sets as above (the root end faces belong to the top and bottom
+  sets); the shear force adds the roots' x force on the upper box to the soil's;
+* time step: selective mass scaling (:func:`spgfem.shear._mass_scaling`) to ``dt_target`` (default
+  the median soil particle step, 1.32e-5 s after TSSFAC at the defaults); the small stiff root
+  tetrahedra get the added mass (+156 % of the model's mass at the defaults, 98 % of it on the root
+  nodes — 180× their own mass —, +2.6 % on the soil-only particles); the quasi-static check stays
+  far below its limit (KE/IE ≤ 0.005 measured);
+* control (``control = True``): the same mesh, the same node numbering and mass scaling, the root
+  tetrahedra given to the soil, so that the gain is the roots' and not a change of resolution.
+  :func:`run` runs each load with roots and then as control (``run_control``); its median particle
+  step differs by < 1 % (11 738 vs 11 845 steps at the defaults);
+* measured per load: peak τ with roots and of the control, the gain Δτ = τ_roots − τ_control and
+  the references Δτ_WW = 1.2 ΣT_r/A (all roots break together) and the fibre bundle
+  Δτ_FBM = 1.2 max_k k T_(k)/A (T_(1) ≥ T_(2) ≥ …; :func:`spgfem.lab.composite_box.reinforcement_estimates`),
+  T_r = SIGY·A_r with the nominal section; the force each root carries across the split plane
+  (volume-weighted traction σ·e_z of its elements crossing z = H/2 times its meshed horizontal
+  section; |F|/T_r is the mobilisation), the roots' direct share of τ (their x force on the upper
+  box), the share of the plate load they carry (> 0: compressed, holding the plate up; < 0: in
+  tension, pulling it down onto the soil), eroded root elements, the added mass. The CLI defaults
+  to 100 and 200 kPa with roots (:data:`ROOT_NORMAL_STRESSES`: four runs, 416 s measured).
+
+Measured with roots (defaults: 4 vertical roots d = 1.0/1.5/2.0/2.5 mm on r = R/2, 3206 particles,
+2121 root tetrahedra, 11 738 steps a run; ΣT_r = 151.6 N, Δτ_FBM = 36.13 kPa, Δτ_WW = 60.96 kPa):
+
+====== ============ ============ ========== ============ ================================
+σ_n    τ_peak roots τ_peak ctrl  gain Δτ    Δτ/Δτ_WW     roots at the peak
+====== ============ ============ ========== ============ ================================
+100    99.76 kPa    70.51 kPa    29.25 kPa  0.48         |F|/T_r 1.10/0.71/0.87/0.90, −0.39 σ_n·A
+200    151.22 kPa   121.96 kPa   29.25 kPa  0.48         |F|/T_r 1.06/0.73/0.87/0.90, −0.19 σ_n·A
+====== ============ ============ ========== ============ ================================
+
+The gain falls BELOW the fibre-bundle estimate (0.81 Δτ_FBM), at both loads, by the same amount.
+Why (measured, not tuned): (1) the roots reach yield, |F| ≈ SIGY × their meshed section (the
+mobilisation 0.87–0.90 of the nominal T_r is the meshed/nominal area ratio 0.87–0.88), all
+together — there is no one-by-one breaking before the peak (ductile roots; elements erode only
+after the peak, 55–59 by 6 mm, when τ falls back to the control); (2) the roots are pulled along
+their length rather than rotated across the shear zone: the dilatant soil (ψ = 30°) lifts the plate
+by 2.7 mm (14 % of H) and the roots, tied to the plate and the base, act as vertical ties — the
+force across the split plane is 130 N vertical and 26 N horizontal (β = atan(F_x/F_z) ≈ 11°), so
+the Wu–Waldron orientation factor sin β + cos β tan φ ≈ 0.76, not the 1.2 both references
+assume. The gain splits accordingly into the roots' direct share of τ (7.7 kPa at 100 kPa) and
+the friction of the extra normal stress they put on the soil (the plate load share −0.386 → +38.6
+kPa on the soil, × tan 30° = 22.3 kPa): 30.0 kPa for the 29.25 measured. Δτ ≈ 0.58 ΣT_r/A
+whatever σ_n, since the roots' tension is capped by yield. (3) During consolidation the stiff roots
+(E ≈ 580 MPa vs 13 MPa) carry 12 % of the plate load in compression (they do not buckle: the soil
+holds them), which lowers the soil's normal stress until the shear reverses it.
+
+The orientation check (measured, 100 kPa, 4 mm stroke): the same roots inclined by 30° in the
+direction the shear stretches (``root_inclination = 30°``; 3460 particles, 2400 root tetrahedra)
+carry their force across the plane at β ≈ 33° (F_x/F_z = 70/106 N), |F|/T_r = 0.82–0.85, the
+direct root share of τ rises to 23.2 kPa, and the gain is 38.97 kPa = 1.08 Δτ_FBM = 0.64 Δτ_WW:
+inside the bracket. The vertical-root default is the unfavourable case for the 1.2 factor.
 """
 from __future__ import annotations
 
@@ -90,6 +168,14 @@ REAL_SPEED = 1.0 * MM / 60.0   # 1 mm/min, root-reinforced-soil-PFC2D §2.2.1
 DEFAULT_CARD = {"model": "mohr_coulomb", "RO": 2000.0, "GMOD": 5.0e6, "RNU": 0.3,
                 "PHI": math.radians(30.0), "CVAL": 10.0e3, "PSI": math.radians(30.0)}
 """Example card of VERIFICATION.md B3 (c = 10 kPa, φ = ψ = 30°); not a measured soil."""
+DEFAULT_ROOT_DIAMETERS = (1.0 * MM, 1.5 * MM, 2.0 * MM, 2.5 * MM)
+"""Distinct diameters, so that the fibre-bundle estimate lies below Wu–Waldron."""
+ROOT_NORMAL_STRESSES = (100 * KPA, 200 * KPA)
+"""The CLI's normal loads when roots are given and --normal-kpa is not (each load runs twice)."""
+RIM_CLEARANCE = 0.5 * MM
+"""The least gap between a root's surface (its elliptical end faces) and the ring wall."""
+ROOT_GAP = 0.5 * MM
+"""The least surface-to-surface gap between two roots."""
 
 
 @dataclass
@@ -114,6 +200,20 @@ class Config:
         may name another SPG model). The default card is associated (ψ = φ): a PHI given without
         PSI sets PSI = PHI too.
     n_output : number of curve points over the stroke; vtu_every : VTU every this many points.
+    roots : number of embedded roots (0: no roots, the structured hex rig above, unchanged).
+    root_diameters : one diameter per root, m (one value: all roots); default 1.0, 1.5, 2.0, 2.5 mm.
+    root_inclination : angle from the vertical in the x–z plane, rad, one for all roots or one per
+        root; positive: the top end lies towards −x, so that the shear (lower box to +x) stretches it.
+    root_positions : ((x, y), ...) where each root axis crosses the split plane, m (None: evenly on
+        the circle of radius R/2, the first at +x).
+    root_card_name, root_card, failure_strain : the roots' library card, overrides and erosion MXEPS.
+    soil_size, root_size_factor, growth : tetrahedral mesh sizes with roots (soil spacing, m; root
+        element size / root radius; size increase per metre away from a root); n_across and n_z are
+        not used with roots, and the band diagnostic takes the particles within ±soil_size/2 of the
+        split plane.
+    dt_target : time step after selective mass scaling, s (None: the median soil particle step).
+    control : the rooted mesh with the root tetrahedra given to the soil (no roots; the reference
+        of the root gain). run_control : :func:`run` runs the control after each rooted load.
     """
 
     diameter: float = 61.8 * MM
@@ -135,6 +235,19 @@ class Config:
     n_output: int = 120
     vtu_every: int = 20
     vtu: bool = True
+    roots: int = 0
+    root_diameters: tuple = DEFAULT_ROOT_DIAMETERS
+    root_inclination: float | tuple = 0.0
+    root_positions: tuple | None = None
+    root_card_name: str = "maize_root_level_8"
+    root_card: dict = field(default_factory=dict)
+    failure_strain: float = 0.5
+    soil_size: float = 4.0 * MM
+    root_size_factor: float = 1.0
+    growth: float = 0.5
+    dt_target: float | None = None
+    control: bool = False
+    run_control: bool = True
 
     def material(self) -> dict:
         return common.soil_card(DEFAULT_CARD, self.card)  # associated default: ψ follows a given φ
@@ -170,7 +283,76 @@ class Config:
         if not isinstance(self.card, dict):
             raise UserError(f"{NAME}: card must be a dict of card fields, got {type(self.card).__name__}")
         common.check_spg_card(NAME, self.material())
+        self._validate_roots()
         return self
+
+    def _per_root(self, name: str, value) -> tuple:
+        vals = tuple(float(v) for v in np.atleast_1d(np.asarray(value, dtype=float)))
+        if len(vals) == 1:
+            vals = vals * int(self.roots)
+        if len(vals) != self.roots:
+            raise UserError(f"{NAME}: {name} has {len(vals)} values for roots = {self.roots} "
+                            f"(give one per root, or one for all)")
+        return vals
+
+    def _validate_roots(self) -> None:
+        from geometry.fibrous_roots import _segment_distance, cylinder_exit_radius
+
+        if int(self.roots) != self.roots or not 0 <= self.roots <= 50:
+            raise UserError(f"{NAME}: roots = {self.roots!r} is outside the allowed range [0, 50] (integer)")
+        self.roots = int(self.roots)
+        if self.roots == 0:
+            if self.control:
+                raise UserError(f"{NAME}: control = True needs roots ≥ 1 (the control is the rooted mesh without roots)")
+            return
+        R, H = 0.5 * self.diameter, self.height
+        chk = common.check
+        self.root_diameters = self._per_root("root_diameters", self.root_diameters)
+        for d in self.root_diameters:
+            chk(NAME, "root_diameters", d, 0, 0.5 * R, unit="m", why="a root diameter must be > 0 and ≤ R/2")
+        self.root_inclination = self._per_root("root_inclination", self.root_inclination)
+        for a in self.root_inclination:
+            chk(NAME, "root_inclination", a, -0.5 * math.pi, 0.5 * math.pi, unit="rad",
+                why="from the vertical; the root must cross the split plane")
+        if self.root_positions is not None:
+            pos = np.asarray(self.root_positions, dtype=float)
+            if pos.shape != (self.roots, 2):
+                raise UserError(f"{NAME}: root_positions has shape {pos.shape} for roots = {self.roots} "
+                                f"(give one (x, y) pair per root, m)")
+            self.root_positions = tuple((float(x), float(y)) for x, y in pos)
+        chk(NAME, "soil_size", self.soil_size, 0, self.height, unit="m", why="at most the specimen height")
+        chk(NAME, "root_size_factor", self.root_size_factor, 0, 2.0)
+        chk(NAME, "growth", self.growth, 0, 10.0)
+        chk(NAME, "failure_strain", self.failure_strain, 0, 10.0)
+        if self.dt_target is not None:
+            chk(NAME, "dt_target", self.dt_target, 0, 1e-2, unit="s")
+        from .root_tension import root_card
+
+        root_card(self.root_card_name, self.root_card, self.failure_strain)
+        roots = root_geometry(self)
+        lim = R - RIM_CLEARANCE
+        for i, r in enumerate(roots):
+            reach = cylinder_exit_radius(r, 0.0, H)
+            if reach > lim:
+                th = self.root_inclination[i]
+                p = root_crossing_points(self)[i]
+                tmax = _max_inclination(p, r.diameter, H, lim, th)
+                raise UserError(
+                    f"{NAME}: root {i} (d = {r.diameter / MM:g} mm through ({p[0] / MM:.4g}, {p[1] / MM:.4g}) mm on the "
+                    f"split plane) is longer than the box allows: root_inclination = {math.degrees(th):.4g}° makes it "
+                    f"L = H/cos θ = {r.length / MM:.4g} mm long and it reaches r = {reach / MM:.4g} mm, beyond the ring "
+                    f"(R − {RIM_CLEARANCE / MM:g} mm = {lim / MM:.4g} mm); allowed for this position and diameter: "
+                    + (f"|root_inclination| ≤ {math.degrees(tmax):.3g}° (roots span the full height H = {H / MM:g} mm "
+                       "and end on the top and bottom faces)" if tmax is not None else
+                       "none: move it towards the axis (root_positions) or make it thinner (root_diameters)"))
+        for i in range(len(roots)):
+            for j in range(i):
+                a, b = roots[i], roots[j]
+                dist = _segment_distance(np.asarray(a.start), a.end, np.asarray(b.start), b.end)
+                if dist < a.radius + b.radius + ROOT_GAP:
+                    raise UserError(f"{NAME}: roots {j} and {i} are {1e3 * (dist - a.radius - b.radius):.3g} mm apart "
+                                    f"(surface to surface); allowed: ≥ {ROOT_GAP / MM:g} mm (root_positions, "
+                                    "root_inclination, root_diameters)")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -209,6 +391,48 @@ def fit_mohr_coulomb(sigma, tau) -> dict:
     return {"c_Pa": float(coef[0]), "tan_phi": b, "phi_deg": math.degrees(math.atan(b)),
             "c_se_Pa": se_c, "phi_se_deg": math.degrees(se_b / (1.0 + b * b)),
             "r2": 1.0 - float(r @ r) / ss if ss > 0 else math.nan, "n": int(n)}
+
+
+def root_crossing_points(cfg: Config) -> list[tuple[float, float]]:
+    """(x, y) where each root axis crosses the split plane z = H/2 (m)."""
+    if cfg.root_positions is not None:
+        return [tuple(p) for p in cfg.root_positions]
+    rho = 0.25 * cfg.diameter
+    return [(rho * math.cos(2 * math.pi * k / cfg.roots), rho * math.sin(2 * math.pi * k / cfg.roots))
+            for k in range(cfg.roots)]
+
+
+def root_geometry(cfg: Config) -> list:
+    """The straight roots (:class:`geometry.fibrous_roots.StraightRoot`) spanning the specimen from
+    z = 0 to z = H, through the crossing points, direction (−sin θ, 0, cos θ)."""
+    from geometry.fibrous_roots import StraightRoot
+
+    H = cfg.height
+    out = []
+    for (x, y), d, th in zip(root_crossing_points(cfg), cfg.root_diameters, cfg.root_inclination):
+        a = np.array([-math.sin(th), 0.0, math.cos(th)])
+        start = np.array([x, y, 0.5 * H]) - a * (0.5 * H / math.cos(th))
+        out.append(StraightRoot(tuple(start.tolist()), tuple(a.tolist()), H / math.cos(th), float(d)))
+    return out
+
+
+def _max_inclination(p, d, H, lim, th) -> float | None:
+    """The largest |θ| (same sign as ``th``) for which a root through ``p`` stays within r ≤ ``lim``."""
+    from geometry.fibrous_roots import StraightRoot, cylinder_exit_radius
+
+    def reach(t):
+        a = np.array([-math.sin(t), 0.0, math.cos(t)])
+        s = np.array([p[0], p[1], 0.5 * H]) - a * (0.5 * H / math.cos(t))
+        return cylinder_exit_radius(StraightRoot(tuple(s), tuple(a), H / math.cos(t), d), 0.0, H)
+
+    sgn = 1.0 if th >= 0 else -1.0
+    if reach(0.0) > lim:
+        return None
+    lo, hi = 0.0, abs(th)
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if reach(sgn * mid) <= lim else (lo, mid)
+    return lo
 
 
 class BoxHalf:
@@ -283,6 +507,69 @@ class Specimen:
     area: float
     info: dict
     gap: BoxHalf | None = None
+    root_part: object = None
+    root_sections: list = field(default_factory=list)
+    mass_scaling: object = None
+    band_width: float | None = None
+
+
+def _rooted_model(cfg: Config, card: dict):
+    """Tetrahedral specimen with the roots (or, for ``cfg.control``, the same mesh all soil):
+    (model, node sets side/top/bottom, root part cells per root, mesh quality)."""
+    from geometry.fibrous_roots import mesh_cylinder_with_roots
+
+    from spgfem.model import Model, locality_permutation, renumber
+
+    from .root_tension import root_card
+
+    t0 = time.perf_counter()
+    mesh = mesh_cylinder_with_roots(0.5 * cfg.diameter, cfg.height, root_geometry(cfg), soil_size=cfg.soil_size,
+                                    root_size_factor=cfg.root_size_factor, growth=cfg.growth)
+    t_mesh = time.perf_counter() - t0
+    if cfg.control:  # the root tetrahedra are soil: the same nodes, no roots
+        parts = {"soil": dict(kind="spg", cell_type="tetra", cells=np.vstack([mesh.soil, mesh.roots]), material=card)}
+    else:
+        parts = {"soil": dict(kind="spg", cell_type="tetra", cells=mesh.soil, material=card),
+                 "roots": dict(kind="fem", cell_type="tetra", cells=mesh.roots,
+                               material=root_card(cfg.root_card_name, cfg.root_card, cfg.failure_strain))}
+    # one node numbering for the rooted run and its control (from all cells)
+    perm = locality_permutation(len(mesh.nodes), [np.vstack([mesh.soil, mesh.roots])])
+    nodes, cellsets, sets, _, _ = renumber(mesh.nodes, {k: (v["cell_type"], v["cells"]) for k, v in parts.items()},
+                                           node_sets={k: mesh.node_sets[k] for k in ("side", "top", "bottom")},
+                                           perm=perm)
+    for k, (_, conn) in cellsets.items():
+        parts[k]["cells"] = conn
+    model = Model.from_arrays(nodes, parts)
+    info = {"mesh": mesh.quality, "mesh_seconds": t_mesh}
+    return model, sets, mesh.root_of_cell, info
+
+
+def _root_sections(cfg: Config, rootp, root_of) -> list:
+    """Per root: the elements crossing the split plane z = H/2, their reference volumes and the
+    root's horizontal section area (its meshed volume / H), for :func:`root_plane_forces`."""
+    X0 = rootp.X
+    zc = X0[rootp.cells][:, :, 2]
+    h = 0.5 * cfg.height
+    cross = (zc.min(axis=1) < h) & (zc.max(axis=1) > h)
+    V0 = np.asarray(rootp.V0, float)
+    out = []
+    for i in range(cfg.roots):
+        mine = root_of == i
+        e = np.flatnonzero(mine & cross)
+        out.append({"elements": e, "weights": V0[e] / V0[e].sum(), "section_m2": float(V0[mine].sum()) / cfg.height,
+                    "meshed_area_m2": float(V0[mine].sum()) / cfg.height * math.cos(cfg.root_inclination[i])})
+    return out
+
+
+def root_plane_forces(rootp, sections) -> np.ndarray:
+    """(n_roots, 3) force each root carries across the split plane, N: the volume-weighted mean
+    traction σ·e_z of its elements crossing the plane times its horizontal section (z: tension > 0)."""
+    st = rootp.element_stress()
+    out = np.zeros((len(sections), 3))
+    for i, sec in enumerate(sections):
+        t = st[sec["elements"]][:, [5, 4, 2]]
+        out[i] = sec["section_m2"] * (sec["weights"] @ t)
+    return out
 
 
 def build(cfg: Config, sigma_n: float) -> Specimen:
@@ -292,9 +579,13 @@ def build(cfg: Config, sigma_n: float) -> Specimen:
     from spgfem.spg import SPGOptions, SPGPart
 
     R, H = 0.5 * cfg.diameter, cfg.height
-    X, cells, sets, _ = common.cylinder_hex_mesh(R, H, cfg.n_across, cfg.n_z)
     card = cfg.material()
-    model = Model.from_arrays(X, {"soil": dict(kind="spg", cell_type="hexahedron", cells=cells, material=card)})
+    rooted = cfg.roots > 0
+    if rooted:
+        model, sets, root_of, mesh_info = _rooted_model(cfg, card)
+    else:
+        X, cells, sets, _ = common.cylinder_hex_mesh(R, H, cfg.n_across, cfg.n_z)
+        model = Model.from_arrays(X, {"soil": dict(kind="spg", cell_type="hexahedron", cells=cells, material=card)})
     p = model.parts["soil"]
     opts = SPGOptions(dilation=cfg.dilation, stabilization_eta=cfg.stabilization_eta,
                       kernel_update=cfg.kernel_update, update_interval=cfg.update_interval)
@@ -326,8 +617,46 @@ def build(cfg: Config, sigma_n: float) -> Specimen:
     info = {"particles": int(p.node_ids.size), "area_m2": area, "nominal_area_m2": math.pi * R * R,
             "lower_box_nodes": int(lower_ids.size), "upper_box_nodes": int(upper_side.size + top.size),
             "gap_nodes": int(side.size - lower_side.size - upper_side.size - np.intersect1d(side, top).size)}
-    return Specimen(model, spg, [spg, load], cons, lower, np.union1d(upper_side, top), plate, load, area, info,
-                    gap_half)
+    sp = Specimen(model, spg, [spg, load], cons, lower, np.union1d(upper_side, top), plate, load, area, info,
+                  gap_half)
+    if rooted:
+        _add_roots(cfg, sp, root_of, mesh_info)
+    return sp
+
+
+def _add_roots(cfg: Config, sp: Specimen, root_of, mesh_info) -> None:
+    """FEM root part (unless control), selective mass scaling, the root counts and references."""
+    from types import SimpleNamespace
+
+    from spgfem.fem import FEMOptions, FEMPart
+    from spgfem.shear import _mass_scaling
+
+    from .composite_box import reinforcement_estimates
+    from .root_tension import root_card
+
+    model = sp.model
+    if "roots" in model.parts:
+        pr = model.parts["roots"]
+        sp.root_part = FEMPart(model.X, pr.cells, pr.cell_type, pr.material, name="roots",
+                               options=FEMOptions(on_inversion="erode"))
+        sp.providers.append(sp.root_part)
+        sp.root_sections = _root_sections(cfg, sp.root_part, root_of)
+    mech = [q for q in sp.providers if q is not sp.load]
+    sp.mass_scaling = _mass_scaling(SimpleNamespace(dt_target=cfg.dt_target, tssfac=cfg.tssfac), model, mech,
+                                    {"inner_soil": sp.spg}, np.zeros(model.n_nodes, bool))
+    sp.band_width = cfg.soil_size
+    roots = root_geometry(cfg)
+    sigy = float(root_card(cfg.root_card_name, cfg.root_card, cfg.failure_strain)["SIGY"])
+    T_r = [sigy * r.area for r in roots]
+    est = reinforcement_estimates(T_r)
+    sp.info.update({"control": bool(cfg.control), "roots": [r.to_dict() for r in roots],
+                    "root_breaking_forces_N": T_r, "root_SIGY_Pa": sigy,
+                    "root_tets": int(len(root_of)), "root_elements_in_model": int(sp.root_part.n_el) if sp.root_part else 0,
+                    "root_meshed_area_m2": [sec["meshed_area_m2"] for sec in sp.root_sections],
+                    "root_nominal_area_m2": [r.area for r in roots],
+                    "reference_gain_wu_waldron_Pa": est["wu_waldron_N"] / sp.area,
+                    "reference_gain_fibre_bundle_Pa": est["fibre_bundle_N"] / sp.area,
+                    "reference_estimates_N": est, "mass_scaling": sp.mass_scaling.summary(), **mesh_info})
 
 
 def _wave_speeds(spg) -> tuple[float, float]:
@@ -348,23 +677,30 @@ def run_one(cfg: Config, sigma_n: float, out_dir: Path | None, progress: bool = 
     t_c = cfg.consolidation_time if cfg.consolidation_time is not None else 40.0 * H / c_s
     sp.load.rise_time = t_c
     state = new_state(sp.model.X)
-    sim = Simulation(state, sp.providers, sp.constraints, tssfac=cfg.tssfac, damping=alpha_c)
+    if sp.mass_scaling is None:
+        sim = Simulation(state, sp.providers, sp.constraints, tssfac=cfg.tssfac, damping=alpha_c)
+    else:
+        sim = Simulation(state, sp.providers, sp.constraints, damping=alpha_c, **sp.mass_scaling.simulation_kwargs())
     upper = sp.upper_ids
     f_spg = sim.f_k[0]
+    f_root = sim.f_k[sp.providers.index(sp.root_part)] if sp.root_part is not None else None
     top = sp.plate.node_ids
     rec = {"shear_displacement": [], "shear_stress": [], "plate_dz": [], "time": [], "band_shear_stress": [],
            "band_normal_stress": []}
+    if sp.root_part is not None:
+        rec.update({"root_shear_stress": [], "root_plate_load_share": [], "root_plane_force": [], "eroded": []})
     # diagnostic: volume-weighted mean particle stress of the layer(s) next to the split plane
     zl = sp.spg.X0[:, 2]
-    hz = H / cfg.n_z
+    hz = H / cfg.n_z if sp.band_width is None else sp.band_width
     band = np.flatnonzero(np.abs(zl - 0.5 * H) <= 0.5 * hz + 1e-9 * H)
     wb = sp.spg.V_init[band] / sp.spg.V_init[band].sum()
 
     gap_ids = sp.gap.ids if sp.gap is not None else np.empty(0, np.int64)
 
     def shear_force():
-        # the soil's x force on the held upper box, plus half of that on the split-plane rim
-        return float(f_spg[upper, 0].sum()) + 0.5 * float(f_spg[gap_ids, 0].sum())
+        # the soil's (and the roots') x force on the held upper box, plus half of that on the split-plane rim
+        f = float(f_spg[upper, 0].sum()) + 0.5 * float(f_spg[gap_ids, 0].sum())
+        return f if f_root is None else f + float(f_root[upper, 0].sum())
 
     def measure(s):
         t = s.state.t
@@ -374,6 +710,11 @@ def run_one(cfg: Config, sigma_n: float, out_dir: Path | None, progress: bool = 
         rec["plate_dz"].append(float(s.state.u[top, 2].mean()))
         rec["band_shear_stress"].append(-float(wb @ sp.spg.stress[band, 5]))
         rec["band_normal_stress"].append(-float(wb @ sp.spg.stress[band, 2]))
+        if f_root is not None:
+            rec["root_shear_stress"].append(float(f_root[upper, 0].sum()) / sp.area)
+            rec["root_plate_load_share"].append(float(f_root[top, 2].sum()) / (sigma_n * sp.area))
+            rec["root_plane_force"].append(root_plane_forces(sp.root_part, sp.root_sections))
+            rec["eroded"].append(sp.root_part.n_eroded)
 
     out = None
     if out_dir is not None:
@@ -382,8 +723,12 @@ def run_one(cfg: Config, sigma_n: float, out_dir: Path | None, progress: bool = 
     desc = f"{NAME} {sigma_n / KPA:g} kPa"
     t_wall = time.perf_counter()
     # phase 1: consolidation (load ramp + hold), no output of the curve
+    if cfg.roots:
+        desc += " control" if cfg.control else " roots"
     st1 = common.run_simulation(sim, 2.0 * t_c, out=None, progress=progress, desc=desc + " consolidation")
     settle = float(state.u[top, 2].mean())
+    # share of the plate load the roots carry (> 0: compressed roots hold the plate up; < 0: they pull it down)
+    consolidation_root_share = float(f_root[top, 2].sum()) / (sigma_n * sp.area) if f_root is not None else None
     # phase 2: shear
     sim.damping = alpha_s
     t0 = state.t
@@ -403,7 +748,23 @@ def run_one(cfg: Config, sigma_n: float, out_dir: Path | None, progress: bool = 
     arr = {k: np.asarray(v) for k, v in rec.items()}
     k = int(np.argmax(arr["shear_stress"]))
     kb = int(np.argmax(arr["band_shear_stress"]))
-    return {"normal_stress_Pa": sigma_n, "curve": arr, "peak_shear_stress_Pa": float(arr["shear_stress"][k]),
+    extra = {}
+    if cfg.roots:
+        extra = {"control": bool(cfg.control), "mass_scaling": sp.mass_scaling.summary()}
+    if f_root is not None:
+        F = arr["root_plane_force"]                       # (samples, roots, 3)
+        mag = np.linalg.norm(F, axis=2)
+        T_r = np.asarray(sp.info["root_breaking_forces_N"])
+        extra.update({
+            "consolidation_root_load_share": consolidation_root_share,
+            "root_shear_stress_at_peak_Pa": float(arr["root_shear_stress"][k]),
+            "root_plate_load_share_at_peak": float(arr["root_plate_load_share"][k]),
+            "root_plane_force_at_peak_N": F[k].tolist(),
+            "root_plane_force_max_N": mag.max(axis=0).tolist(),
+            "root_mobilisation_at_peak": (mag[k] / T_r).tolist(),
+            "root_mobilisation_max": (mag.max(axis=0) / T_r).tolist(),
+            "eroded_root_elements": int(sp.root_part.n_eroded)})
+    return {**extra, "normal_stress_Pa": sigma_n, "curve": arr, "peak_shear_stress_Pa": float(arr["shear_stress"][k]),
             "band_peak_shear_stress_Pa": float(arr["band_shear_stress"][kb]),
             "band_normal_stress_at_peak_Pa": float(arr["band_normal_stress"][kb]),
             "peak_displacement_m": float(arr["shear_displacement"][k]),
@@ -420,28 +781,62 @@ def run_one(cfg: Config, sigma_n: float, out_dir: Path | None, progress: bool = 
 
 def run(cfg: Config, out_dir, progress: bool = True) -> dict:
     """Run the box at every normal stress; write direct_shear.csv/.png, summary.json and one
-    VTU/PVD series per load (``sigma_<kPa>kPa/``); return the summary."""
+    VTU/PVD series per load (``sigma_<kPa>kPa/``); return the summary. With roots and
+    ``run_control``, each load also runs the control (``sigma_<kPa>kPa_control/``)."""
     cfg.validate()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     t_wall = time.perf_counter()
-    runs = []
+    runs, controls = [], []
+    with_control = cfg.roots > 0 and cfg.run_control and not cfg.control
+    ccfg = dataclasses.replace(cfg, control=True) if with_control else None
 
     def write(status):
-        return _write(cfg, out_dir, runs, status, time.perf_counter() - t_wall)
+        n = min(len(runs), len(controls)) if with_control else len(runs)
+        return _write(cfg, out_dir, runs[:n], status, time.perf_counter() - t_wall, controls[:n])
 
     try:
         for s in cfg.normal_stresses:
             sub = out_dir / f"sigma_{s / KPA:g}kPa"
             runs.append(run_one(cfg, s, sub, progress=progress))
+            if with_control:
+                controls.append(run_one(ccfg, s, out_dir / f"sigma_{s / KPA:g}kPa_control", progress=progress))
     except KeyboardInterrupt:
-        if runs:
+        if runs and (not with_control or controls):
             write("interrupted")
         raise
-    return write("completed" if all(r["status"] == "completed" for r in runs) else "stopped")
+    ok = all(r["status"] == "completed" for r in runs + controls)
+    return write("completed" if ok else "stopped")
 
 
-def _write(cfg: Config, out_dir: Path, runs: list, status: str, wall: float) -> dict:
+def _root_reinforcement(cfg: Config, runs: list, controls: list) -> list:
+    """Per load: peak τ with roots and of the control, the gain and the two reference gains."""
+    out = []
+    for r, c in zip(runs, controls):
+        sp = r["specimen"]
+        gain = r["peak_shear_stress_Pa"] - c["peak_shear_stress_Pa"]
+        ww, fbm = sp["reference_gain_wu_waldron_Pa"], sp["reference_gain_fibre_bundle_Pa"]
+        out.append({"normal_stress_Pa": r["normal_stress_Pa"], "peak_tau_roots_Pa": r["peak_shear_stress_Pa"],
+                    "peak_tau_control_Pa": c["peak_shear_stress_Pa"], "gain_Pa": gain,
+                    "reference_gain_wu_waldron_Pa": ww, "reference_gain_fibre_bundle_Pa": fbm,
+                    "gain_over_wu_waldron": gain / ww, "gain_over_fibre_bundle": gain / fbm,
+                    "within_bracket": bool(fbm <= gain <= ww),
+                    "peak_displacement_roots_m": r["peak_displacement_m"],
+                    "peak_displacement_control_m": c["peak_displacement_m"],
+                    "root_shear_stress_at_peak_Pa": r.get("root_shear_stress_at_peak_Pa"),
+                    "root_plate_load_share_at_peak": r.get("root_plate_load_share_at_peak"),
+                    "consolidation_root_load_share": r.get("consolidation_root_load_share"),
+                    "root_plane_force_at_peak_N": r.get("root_plane_force_at_peak_N"),
+                    "root_mobilisation_at_peak": r.get("root_mobilisation_at_peak"),
+                    "root_mobilisation_max": r.get("root_mobilisation_max"),
+                    "eroded_root_elements": r.get("eroded_root_elements"),
+                    "added_mass_fraction": r["mass_scaling"]["fraction"],
+                    "steps_roots": r["steps"], "steps_control": c["steps"],
+                    "wall_time_roots_s": r["wall_time_s"], "wall_time_control_s": c["wall_time_s"]})
+    return out
+
+
+def _write(cfg: Config, out_dir: Path, runs: list, status: str, wall: float, controls: list = ()) -> dict:
     cols = {}
     ref = max(runs, key=lambda r: r["curve"]["shear_displacement"].size)
     cols["shear_displacement_m"] = ref["curve"]["shear_displacement"]
@@ -451,6 +846,17 @@ def _write(cfg: Config, out_dir: Path, runs: list, status: str, wall: float) -> 
         cols[key] = r["curve"]["shear_stress"]
         ys.append(key)
         labels[key] = f"σn = {r['normal_stress_Pa'] / KPA:g} kPa"
+    for r in controls:
+        key = f"tau_{r['normal_stress_Pa'] / KPA:g}kPa_control_Pa"
+        cols[key] = r["curve"]["shear_stress"]
+        ys.append(key)
+        labels[key] = f"σn = {r['normal_stress_Pa'] / KPA:g} kPa, control (no roots)"
+    for r in runs:
+        if "root_shear_stress" in r["curve"]:
+            cols[f"root_tau_{r['normal_stress_Pa'] / KPA:g}kPa_Pa"] = r["curve"]["root_shear_stress"]
+            F = np.linalg.norm(r["curve"]["root_plane_force"], axis=2)
+            for i in range(F.shape[1]):
+                cols[f"root_{i}_force_{r['normal_stress_Pa'] / KPA:g}kPa_N"] = F[:, i]
     for r in runs:
         cols[f"plate_dz_{r['normal_stress_Pa'] / KPA:g}kPa_m"] = r["curve"]["plate_dz"]
     for r in runs:
@@ -464,12 +870,21 @@ def _write(cfg: Config, out_dir: Path, runs: list, status: str, wall: float) -> 
     ref_lines = []
     if exp:
         ref_lines = [(exp["c_Pa"] + s * math.tan(exp["phi_rad"]), f"c* + σn tanφ* ({s / KPA:g} kPa)") for s in sig]
+    reinf = _root_reinforcement(cfg, runs, controls) if controls else []
+    if reinf:
+        ref_lines = []
+        for g in reinf:
+            lab = f"{g['normal_stress_Pa'] / KPA:g} kPa"
+            ref_lines += [(g["peak_tau_control_Pa"] + g["reference_gain_fibre_bundle_Pa"], f"control peak + Δτ_FBM ({lab})"),
+                          (g["peak_tau_control_Pa"] + g["reference_gain_wu_waldron_Pa"], f"control peak + Δτ_WW ({lab})")]
 
     def mc_panel(fig, ax):
         fig.set_size_inches(11, 4.5)
         ax.set_position([0.07, 0.12, 0.42, 0.8])
         ax2 = fig.add_axes([0.57, 0.12, 0.4, 0.8])
-        ax2.plot(sig / KPA, peaks / KPA, "o", label="peak τ (spgfem)")
+        ax2.plot(sig / KPA, peaks / KPA, "o", label="peak τ (spgfem)" + (", roots" if controls else ""))
+        if controls:
+            ax2.plot(sig / KPA, [g["peak_tau_control_Pa"] / KPA for g in reinf], "s", label="peak τ, control")
         ss = np.linspace(0, sig.max() * 1.1, 20)
         if math.isfinite(fit["c_Pa"]):
             ax2.plot(ss / KPA, (fit["c_Pa"] + ss * fit["tan_phi"]) / KPA, "-",
@@ -486,6 +901,12 @@ def _write(cfg: Config, out_dir: Path, runs: list, status: str, wall: float) -> 
                "phi_se_deg": fit["phi_se_deg"], "fit_r2": fit["r2"]}
     for r in runs:
         results[f"peak_tau_{r['normal_stress_Pa'] / KPA:g}kPa_Pa"] = r["peak_shear_stress_Pa"]
+    for g in reinf:
+        lab = f"{g['normal_stress_Pa'] / KPA:g}kPa"
+        results[f"peak_tau_{lab}_control_Pa"] = g["peak_tau_control_Pa"]
+        results[f"gain_{lab}_Pa"] = g["gain_Pa"]
+        results[f"gain_wu_waldron_{lab}_Pa"] = g["reference_gain_wu_waldron_Pa"]
+        results[f"gain_fibre_bundle_{lab}_Pa"] = g["reference_gain_fibre_bundle_Pa"]
     per_load = [{k: v for k, v in r.items() if k != "curve"} for r in runs]
     qs_ok = all(bool(r["quasi_static"].get("passed", False)) for r in runs) if all(r["quasi_static"] for r in runs) else None
     summary = {
@@ -501,6 +922,17 @@ def _write(cfg: Config, out_dir: Path, runs: list, status: str, wall: float) -> 
         "peak_rss_bytes": common.peak_rss_bytes(),
         "outputs": [f"sigma_{r['normal_stress_Pa'] / KPA:g}kPa/fields.pvd" for r in runs] if cfg.vtu else [],
     }
+    if cfg.roots:
+        summary["per_load_control"] = [{k: v for k, v in r.items() if k != "curve"} for r in controls]
+        summary["steps_control"] = int(sum(r["steps"] for r in controls))
+        summary["root_reinforcement"] = {
+            "per_load": reinf,
+            "formula": "gain Δτ = peak τ(roots) − peak τ(control, same mesh, root tets as soil); Δτ_WW = 1.2 ΣT_r/A, "
+                       "Δτ_FBM = 1.2 max_k k T_(k)/A, T_r = SIGY·A_r (nominal root section), A the specimen area",
+            "roots": runs[0]["specimen"]["roots"], "root_breaking_forces_N": runs[0]["specimen"]["root_breaking_forces_N"],
+            "root_tets": runs[0]["specimen"]["root_tets"], "mesh": runs[0]["specimen"]["mesh"]}
+        if cfg.vtu:
+            summary["outputs"] += [f"sigma_{r['normal_stress_Pa'] / KPA:g}kPa_control/fields.pvd" for r in controls]
     return common.write_outputs(out_dir, NAME, cols, summary, x="shear_displacement_m", y=ys,
                                 xlabel="shear displacement (mm)", ylabel="shear stress τ (kPa)",
                                 title=f"direct shear, D = {cfg.diameter / MM:g} mm, H = {cfg.height / MM:g} mm",
@@ -528,6 +960,24 @@ def add_arguments(parser) -> None:
     parser.add_argument("--psi-deg", type=float, default=None, help="card PSI (dilatancy) in degrees (default 30)")
     parser.add_argument("--card", action="append", default=[], metavar="FIELD=VALUE",
                         help="any card field in SI units, e.g. --card GMOD=8e6 (repeatable)")
+    g = parser.add_argument_group("embedded roots (tetrahedral mesh; each load runs with roots and a control)")
+    g.add_argument("--roots", type=int, default=0,
+                   help="number of roots crossing the shear plane (default 0: no roots, the hex rig); with roots "
+                        f"the default normal load is {', '.join(f'{v / KPA:g}' for v in ROOT_NORMAL_STRESSES)} kPa")
+    g.add_argument("--root-diameter-mm", type=float, nargs="+", default=None,
+                   help="one diameter per root or one for all, mm (default 1.0 1.5 2.0 2.5, repeated as needed)")
+    g.add_argument("--root-inclination-deg", type=float, nargs="+", default=[0.0],
+                   help="angle from the vertical in the x–z plane, degrees, one for all or one per root; "
+                        "positive: the shear stretches the root (default 0)")
+    g.add_argument("--root-circle-mm", type=float, default=None,
+                   help="radius of the circle the roots cross the split plane on, mm (default D/4)")
+    g.add_argument("--root-card", default=Config.root_card_name, help="root material card (default maize_root_level_8)")
+    g.add_argument("--failure-strain", type=float, default=Config.failure_strain,
+                   help="root erosion strain MXEPS (default 0.5)")
+    g.add_argument("--soil-size-mm", type=float, default=Config.soil_size / MM,
+                   help="soil particle spacing of the tetrahedral mesh, mm (default 4)")
+    g.add_argument("--no-control", action="store_true", help="do not run the control (no gain is reported)")
+    g.add_argument("--control", action="store_true", help="run only the control (the rooted mesh, roots given to the soil)")
 
 
 def parse_card_args(items, rig: str) -> dict:
@@ -556,6 +1006,23 @@ def config_from_args(args) -> Config:
               n_z=args.n_z, card=card, walls=args.walls)
     if args.normal_kpa is not None:
         kw["normal_stresses"] = tuple(s * KPA for s in args.normal_kpa)
+    n = getattr(args, "roots", 0) or 0
+    if n:
+        if args.normal_kpa is None:
+            kw["normal_stresses"] = ROOT_NORMAL_STRESSES
+        if args.root_diameter_mm is None:
+            d = tuple(DEFAULT_ROOT_DIAMETERS[k % len(DEFAULT_ROOT_DIAMETERS)] for k in range(max(n, 0)))
+        else:
+            d = tuple(v * MM for v in args.root_diameter_mm)
+        kw.update(roots=n, root_diameters=d, root_inclination=tuple(math.radians(v) for v in args.root_inclination_deg),
+                  root_card_name=args.root_card, failure_strain=args.failure_strain, soil_size=args.soil_size_mm * MM,
+                  run_control=not args.no_control, control=args.control)
+        if args.root_circle_mm is not None:
+            rho = args.root_circle_mm * MM
+            kw["root_positions"] = tuple((rho * math.cos(2 * math.pi * k / n), rho * math.sin(2 * math.pi * k / n))
+                                         for k in range(n))
+    elif n < 0:
+        kw["roots"] = n  # refused by validate with the range
     return Config(**kw).validate()
 
 
