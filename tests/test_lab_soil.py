@@ -171,7 +171,7 @@ def test_calibration_study_file_is_accepted(tmp_path):
         s.runner.validate(s.factors)
 
 
-@pytest.mark.parametrize("name", ["lab_direct_shear", "lab_compression"])
+@pytest.mark.parametrize("name", ["lab_direct_shear", "lab_compression", "lab_direct_shear_roots"])
 def test_example_scripts_tiny(name, tmp_path):
     env = dict(os.environ, SPGFEM_EXAMPLE_TINY="1", NUMBA_NUM_THREADS="1")
     r = subprocess.run([sys.executable, str(ROOT / "examples" / f"{name}.py"), "--out", str(tmp_path)],
