@@ -845,7 +845,7 @@ def _write(cfg: Config, out_dir: Path, runs: list, status: str, wall: float, con
         key = f"tau_{r['normal_stress_Pa'] / KPA:g}kPa_Pa"
         cols[key] = r["curve"]["shear_stress"]
         ys.append(key)
-        labels[key] = f"σn = {r['normal_stress_Pa'] / KPA:g} kPa"
+        labels[key] = f"σn = {r['normal_stress_Pa'] / KPA:g} kPa" + (f", {cfg.roots} roots" if cfg.roots else "")
     for r in controls:
         key = f"tau_{r['normal_stress_Pa'] / KPA:g}kPa_control_Pa"
         cols[key] = r["curve"]["shear_stress"]
@@ -872,13 +872,17 @@ def _write(cfg: Config, out_dir: Path, runs: list, status: str, wall: float, con
         ref_lines = [(exp["c_Pa"] + s * math.tan(exp["phi_rad"]), f"c* + σn tanφ* ({s / KPA:g} kPa)") for s in sig]
     reinf = _root_reinforcement(cfg, runs, controls) if controls else []
     if reinf:
-        ref_lines = []
-        for g in reinf:
+        ref_lines = []  # drawn in mc_panel, in the colour of their load's curve
+
+    def gain_lines(ax):
+        for j, g in enumerate(reinf):
             lab = f"{g['normal_stress_Pa'] / KPA:g} kPa"
-            ref_lines += [(g["peak_tau_control_Pa"] + g["reference_gain_fibre_bundle_Pa"], f"control peak + Δτ_FBM ({lab})"),
-                          (g["peak_tau_control_Pa"] + g["reference_gain_wu_waldron_Pa"], f"control peak + Δτ_WW ({lab})")]
+            for key, ls, name in (("reference_gain_fibre_bundle_Pa", ":", "FBM"), ("reference_gain_wu_waldron_Pa", "--", "WW")):
+                ax.axhline((g["peak_tau_control_Pa"] + g[key]) / KPA, color=f"C{j}", ls=ls, lw=1.0,
+                           label=f"control peak + Δτ_{name} ({lab})")
 
     def mc_panel(fig, ax):
+        gain_lines(ax)
         fig.set_size_inches(11, 4.5)
         ax.set_position([0.07, 0.12, 0.42, 0.8])
         ax2 = fig.add_axes([0.57, 0.12, 0.4, 0.8])
