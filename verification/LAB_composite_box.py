@@ -3,8 +3,21 @@
 Rig :mod:`spgfem.lab.composite_box`: the 250 × 250 × 200 mm iron-box sample of the wheat root
 paper with a seeded random fibrous root system (FEM roots sharing nodes with the SPG soil), cut by
 the primary paper's blade through the middle. Two runs on the SAME mesh: with the roots, and the
-control where the root tetrahedra are soil (``roots = "none"``). The root contribution is
-ΔF = F_max(roots) − F_max(control) (maximum vertical blade force over the stroke).
+control where the root tetrahedra are soil (``roots = "none"``). The root contribution is the
+largest same-depth difference ΔF = max_d [F_roots(d) − F_control(d)] of the vertical blade force (both
+runs are sampled at the same blade positions). The difference of the two maxima over the stroke,
+F_max(roots) − F_max(control), is reported in the note: it compares forces at different depths (the
+soil-only maximum and the root cuts need not coincide) and understates the roots. The forces are the
+rig's interval means (a load cell), not the noisy step values.
+
+Measured (full variant, 2026-12-14): same-depth gain ΔF = 145.3 N at 16 mm cut depth (difference of
+the maxima 81.7 N: 174.2 vs 92.5 N) for 2 cut roots with ΣT_r = 166.8 N, ΔF_FBM = 184.6 N,
+ΔF_WW = 200.2 N: ΔF = 0.87 ΣT_r, below the fibre-bundle bound — the row FAILS. The bracket is the
+shear-plane reinforcement of Wu–Waldron (orientation factor 1.2 = sinθ + cosθ tanφ with the soil's
+tanφ), which is not the mechanics of a blade cutting roots (the root arms pull on the blade edge;
+the normal component adds blade friction μ = 0.313, not soil friction): an analytic reference for the
+blade cut is still open. Also measured: KE/IE max 0.357 at the rig's default 1 m/s — the run is not
+quasi-static, so the speed, not only the reference, is to be revisited.
 
 Reference (issue #9): ΔF lies between the fibre-bundle estimate (equal load sharing, roots break one
 by one: ΔF_FBM = 1.2 max_k k T_(k)) and the Wu–Waldron estimate (all roots break together:
@@ -14,6 +27,8 @@ breaking force of each root the blade cuts (LAB_root_tension verifies T_r). Rows
 spacing 45 mm, stroke 50 mm; full: the rig's defaults (30 mm, 80 mm).
 """
 from __future__ import annotations
+
+import numpy as np
 
 from verification.harness import compare, not_run
 
@@ -26,6 +41,7 @@ SOURCE = ("Wu–Waldron ΔS = 1.2 ΣT_r A_r/A and the fibre-bundle model (issue 
 def run(ctx):
     from spgfem.fem.threads import limited_threads
     from spgfem.lab import composite_box as rig
+    from spgfem.lab.common import read_csv
 
     kw = dict(vtu=False)
     if ctx.quick:
@@ -38,18 +54,24 @@ def run(ctx):
             return [not_run("LAB_composite_box", "the blade cuts no root of this seed (nothing to compare)")]
         s0 = rig.run(rig.Config(roots="none", **kw), out / "control", progress=False)
     r0 = s0["results"]
-    dF = r1["max_force_N"] - r0["max_force_N"]
+    c1, c0 = read_csv(out / "roots" / "composite_box.csv"), read_csv(out / "control" / "composite_box.csv")
+    n = min(c1["vertical_force_N"].size, c0["vertical_force_N"].size)
+    diff = c1["vertical_force_N"][:n] - c0["vertical_force_N"][:n]
+    k = int(np.argmax(diff))
+    dF, depth_dF = float(diff[k]), float(c1["cut_depth_m"][k])
+    dF_max = r1["max_force_N"] - r0["max_force_N"]
     fbm, ww = r1["root_fibre_bundle_N"], r1["root_wu_waldron_N"]
     plots = [str(out / "roots" / "composite_box.png"), str(out / "control" / "composite_box.png")]
     qs1 = s1["quasi_static"]["energy_ratio"].get("ke_ie_max", float("nan"))
-    note = (f"F_max roots {r1['max_force_N']:.1f} N, control {r0['max_force_N']:.1f} N → ΔF = {dF:.1f} N; "
+    note = (f"same-depth gain ΔF = {dF:.1f} N at cut depth {depth_dF * 1e3:.1f} mm; F_max roots "
+            f"{r1['max_force_N']:.1f} N, control {r0['max_force_N']:.1f} N (difference of the maxima {dF_max:.1f} N); "
             f"{r1['root_n_cut_roots']} roots cut, ΣT_r = {r1['root_sum_breaking_force_N']:.1f} N, ΔF_FBM = {fbm:.1f} N, "
             f"ΔF_WW = {ww:.1f} N; ΔF/ΔF_WW = {dF / ww:.3f}; {s1['counts']['particles']} particles, "
             f"{s1['counts']['elements']} root tets, {s1['steps']} steps; eroded root elements "
             f"{r1['eroded_root_elements']}; KE/IE max {qs1:.3g}; mass scaling +{s1['mass_scaling']['fraction']:.0%}")
     return [
-        compare("LAB_composite_box", "root gain ΔF of the max blade force ≥ fibre-bundle estimate", dF, fbm, 0.0,
+        compare("LAB_composite_box", "same-depth root gain ΔF of the blade force ≥ fibre-bundle estimate", dF, fbm, 0.0,
                 unit="N", mode="ge", source=SOURCE, note=note, plots=plots),
-        compare("LAB_composite_box", "root gain ΔF of the max blade force ≤ Wu–Waldron estimate 1.2 ΣT_r", dF, ww, 0.0,
+        compare("LAB_composite_box", "same-depth root gain ΔF of the blade force ≤ Wu–Waldron estimate 1.2 ΣT_r", dF, ww, 0.0,
                 unit="N", mode="le", source=SOURCE, note=note, plots=plots),
     ]

@@ -31,7 +31,9 @@ at 2 mm/s, the simulation at ``speed`` (default 1 m/s; :mod:`spgfem.shear` uses 
 effects in the cards), with selective mass scaling (:func:`spgfem.shear._mass_scaling`) to
 ``dt_target``; both are reported with the quasi-static energy check.
 
-Measured (as :mod:`spgfem.shear`): vertical blade force F vs blade displacement and cut depth d,
+Measured (as :mod:`spgfem.shear`): vertical blade force F (the mean over each output interval,
+:meth:`spgfem.contact.RigidTool.mean_reaction`; the shares of soil and roots are sampled) vs blade
+displacement and cut depth d,
 shear stress τ = F/(w·d), the force shares of soil and roots, eroded root elements. Reference lines
 for the root contribution of the roots the blade cuts (those crossing the plane y = offset within
 |x| < w/2, above the final depth), with T_r = SIGY · A_r the tensile breaking force of root r (the
@@ -303,7 +305,8 @@ def run(cfg: Config, out_dir, progress: bool = True) -> dict:
     def measure(s):
         t = s.state.t
         depth = max(0.0, -(b.edge_z0 - cfg.speed * t))
-        rec.add(t, cfg.speed * t, float(b.blade.reaction[2]), depth, w)
+        # the blade force averaged over the output interval (a load cell; as spgfem.shear)
+        rec.add(t, cfg.speed * t, float(b.blade.mean_reaction(reset=True)[2]), depth, w)
         g = b.blade.group_reaction()
         share["soil_N"].append(float(g["soil"][2]) if "soil" in g else 0.0)
         share["roots_N"].append(float(g["roots"][2]) if "roots" in g else 0.0)
