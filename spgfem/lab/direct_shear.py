@@ -145,6 +145,11 @@ direction the shear stretches (``root_inclination = 30°``; 3460 particles, 2400
 carry their force across the plane at β ≈ 33° (F_x/F_z = 70/106 N), |F|/T_r = 0.82–0.85, the
 direct root share of τ rises to 23.2 kPa, and the gain is 38.97 kPa = 1.08 Δτ_FBM = 0.64 Δτ_WW:
 inside the bracket. The vertical-root default is the unfavourable case for the 1.2 factor.
+Resolution (band thickness) is not the cause: soil_size = 3 mm (4316 particles, 2146 root
+tetrahedra, added mass +332 %: the median particle step is larger there) gives 30.61 kPa at
+100 kPa (4 mm stroke; 0.85 Δτ_FBM, +4.6 % on 4 mm). A finer root (root_size_factor = 0.5: meshed
+section 97 % of πd²/4) was not run: 8404 particles, 14 373 root tetrahedra and a 3× smaller step,
+about 15 min a run on this machine.
 """
 from __future__ import annotations
 
