@@ -24,6 +24,14 @@ all yield together and, tied to the plate and the base, act as vertical ties aga
 dilation (the force they carry across the plane is ≈ 11° from the vertical: orientation factor
 ≈ 0.76, not 1.2), and their meshed section is 12–13 % below πd²/4. Roots inclined 30° the way
 the shear stretches them gain 38.97 kPa, inside the bracket.
+
+Without dilatancy (card PSI = 0, everything else the rig's defaults, σn = 100 kPa; measured
+2026-12-14): the roots are no longer lifted but stretched by the shear alone and mobilise slowly —
+Δτ = 21.00 kPa at 6 mm (0.58 Δτ_FBM; |F|/T_r 0.58/0.44/0.44/0.39), 34.37 kPa at 12 mm (0.95 Δτ_FBM;
+|F|/T_r 0.90/0.66/0.70/0.71, still rising). The bracket assumes roots that break (full
+mobilisation); the ductile maize card (ETAN ≪ SIGY, erosion at 50 % plastic strain) needs more
+shear displacement than the 6 mm stroke to get there. So the failing lower row is the combined
+effect of the stroke, the soil's dilatancy and the root orientation, not a lack of root strength.
 """
 from __future__ import annotations
 
