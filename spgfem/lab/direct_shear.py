@@ -51,14 +51,23 @@ the post-peak curve is flat (39.0 → 39.5 kPa over 2–6 mm).
 
 Known biases (measured, not hidden; 16 × 5 cells, 4 loads):
 
-* a deficit that grows with σ_n/G: with the default card (G = 5 MPa) the peaks are +1.6, −0.4,
-  −1.9, −3.3 % of c + σ_n tanφ at 50, 100, 200, 300 kPa (24 × 7 cells: −3.6 % at 300 kPa; smooth
-  walls −3.3 %; kernel dilation 1.2/1.8: −3.8/−2.6 %), with G = 50 MPa +0.6 … −0.1 %. The fitted
-  slope comes out low (φ = 28.9°) and the intercept high (c = 12.3 kPa); with G = 50 MPa and η = 0:
-  c = 10.33 kPa, φ = 29.93°. Meanwhile the mean particle stress of the layers next to the split
-  plane sits on the Mohr–Coulomb line (its fit: c = 10.34 kPa, φ = 30.06° for the default card):
-  the material fails correctly, the box force (the nodal-force sum of one half) reads low under
-  finite elastic strain. The summary's ``band_diagnostic`` gives that fit next to the box fit;
+* a deficit that grows with σ_n/G, part of it the box's and part the SPG rim's. The box: the FEM
+  solution of this rig (hexahedra on the same grid, updated Lagrangian; converged: −1.37, −1.32,
+  −1.45 % at 300 kPa on 16 × 5, 16 × 9, 24 × 7 cells) reads −0.04, −0.28, −0.78, −1.37 % of
+  c + σ_n tanφ at 50, 100, 200, 300 kPa with the default card (G = 5 MPa), so its fit gives
+  c = 10.70 kPa, φ = 29.57°: a soft specimen does not measure the card's c within 5 %. The SPG rim:
+  the particle stress next to the split plane sits on the Mohr–Coulomb line (183.9 kPa for 183.2
+  at 300 kPa), but the ring of rim particles (r > 0.95 R), where the box imposes its displacement jump
+  across one particle spacing, carries a first Piola–Kirchhoff P_xz of 134 kPa for a Cauchy σ_xz of
+  167 kPa. That extra deficit depends on the cell aspect ratio h_z/h_xy, not on the resolution:
+  −3.4 % at 300 kPa on 16 × 5 cells, −3.6 % on 24 × 7, −2.4 % on 16 × 7, −2.05 % on 16 × 9,
+  −1.88 % on 16 × 11, −2.97 % on 24 × 9; not removed by VCI integration, the spherical kernel,
+  smooth walls or η = 0. The default grid's peaks are +1.6, −0.4, −1.9, −3.3 % of c + σ_n tanφ at
+  50, 100, 200, 300 kPa. Fits with the default card: 16 × 5 cells c = 12.3 kPa, φ = 28.9°;
+  16 × 9 c = 11.36 kPa, φ = 29.30°; 16 × 11 c = 11.20 kPa, φ = 29.37° (the peaks within 0.6 % of the
+  FEM's). With G = 50 MPa and η = 0: c = 10.33 kPa, φ = 29.93° (verification LAB_direct_shear).
+  The summary's ``band_diagnostic`` gives the fit of the particle stress next to the split plane
+  beside the box fit;
 * an offset ∝ η·G from the displacement-smoothing stabilisation: +2.5 kPa on every peak at
   η = 0.005, G = 50 MPa; +0.4 kPa at η = 0.0005; none at η = 0 (+0.25 kPa expected at the default
   η = 0.005, G = 5 MPa).
