@@ -17,7 +17,10 @@ shear-plane reinforcement of Wu–Waldron (orientation factor 1.2 = sinθ + cos�
 tanφ), which is not the mechanics of a blade cutting roots (the root arms pull on the blade edge;
 the normal component adds blade friction μ = 0.313, not soil friction): an analytic reference for the
 blade cut is still open. Also measured: KE/IE max 0.357 at the rig's default 1 m/s — the run is not
-quasi-static, so the speed, not only the reference, is to be revisited.
+quasi-static, so the speed, not only the reference, is to be revisited. Speed study on the quick
+variant (roots run only, 2026-12-14): 1 m/s F_max 209.9 N, KE/IE 0.387 (117 s); 0.5 m/s 125.7 N,
+0.166 (228 s); 0.25 m/s 111.7 N, 0.096 (313 s) — the force still falls with the speed, so at the
+default speed about half of it is inertia.
 
 Reference (issue #9): ΔF lies between the fibre-bundle estimate (equal load sharing, roots break one
 by one: ΔF_FBM = 1.2 max_k k T_(k)) and the Wu–Waldron estimate (all roots break together:
