@@ -67,11 +67,8 @@ def fem_box_peaks(cfg) -> np.ndarray:
     R, H = 0.5 * cfg.diameter, cfg.height
     X, cells, sets, _ = common.cylinder_hex_mesh(R, H, cfg.n_across, cfg.n_z)
     card = cfg.material()
-    z = X[:, 2]
-    tol = 1e-9 * H
     side, top, bottom = sets["side"], sets["top"], sets["bottom"]
-    lower_side = side[z[side] < 0.5 * H - tol]
-    upper_side = side[(z[side] > 0.5 * H + tol) & (z[side] < H - tol)]
+    lower_side, upper_side = ds.box_wall_nodes(X, side, H)
     upper = np.union1d(upper_side, top)
     peaks = []
     for sig in cfg.normal_stresses:

@@ -586,6 +586,14 @@ def root_plane_forces(rootp, sections) -> np.ndarray:
     return out
 
 
+def box_wall_nodes(X, side, H: float) -> tuple[np.ndarray, np.ndarray]:
+    """Rim nodes of the lower box (z < H/2) and of the upper box (H/2 < z < H, the top rim belongs to
+    the plate) among the lateral-surface nodes ``side``; rim nodes on z = H/2 are neither."""
+    z = X[side, 2]
+    tol = 1e-9 * H
+    return side[z < 0.5 * H - tol], side[(z > 0.5 * H + tol) & (z < H - tol)]
+
+
 def build(cfg: Config, sigma_n: float) -> Specimen:
     """Mesh, SPG part, box halves, plate and load for normal stress ``sigma_n`` (Pa)."""
     from spgfem.model import Model
@@ -604,11 +612,8 @@ def build(cfg: Config, sigma_n: float) -> Specimen:
     opts = SPGOptions(dilation=cfg.dilation, stabilization_eta=cfg.stabilization_eta,
                       kernel_update=cfg.kernel_update, update_interval=cfg.update_interval)
     spg = SPGPart(model.X, p.node_ids, p.cells, p.cell_type, p.material, options=opts, name="soil")
-    z = model.X[:, 2]
-    tol = 1e-9 * H
     side, top, bottom = sets["side"], sets["top"], sets["bottom"]
-    lower_side = side[z[side] < 0.5 * H - tol]
-    upper_side = side[(z[side] > 0.5 * H + tol) & (z[side] < H - tol)]
+    lower_side, upper_side = box_wall_nodes(model.X, side, H)
     lower_ids = np.union1d(lower_side, bottom)
     area = float(spg.V_init.sum()) / H
     rise = 0.05 * cfg.shear_displacement / cfg.speed
