@@ -4,7 +4,8 @@
 
 Same as ``spgfem lab root_shear``: the root clamped over a 30 mm span, cut at mid-span by a rigid
 4 mm plate. ``--tiny`` (or SPGFEM_EXAMPLE_TINY=1) runs a short coarse specimen (for the tests).
-Prints the breaking force next to the double-shear estimate 2·SIGY/√3·πd²/4.
+Prints the breaking force, the limit-analysis bracket [plastic collapse 8 M_p/(L − t/2), tensile
+capacity 2 σ_max πd²/4] it must lie in, and the ratio to the double-shear estimate 2·SIGY/√3·πd²/4.
 """
 from __future__ import annotations
 
@@ -26,7 +27,8 @@ def main(argv=None):
                                 vtu=False, samples=40)
     s = root_shear.run(cfg, args.out, progress=not args.tiny)
     r = s["results"]
-    print(f"breaking force {r['breaking_force_N']:.2f} N, double-shear estimate "
+    print(f"breaking force {r['breaking_force_N']:.2f} N, bracket [{r['plastic_collapse_load_N']:.2f}, "
+          f"{r['tensile_capacity_N']:.2f}] N, double-shear estimate "
           f"{r['double_shear_estimate_N']:.2f} N (ratio {r['ratio_to_double_shear']:.3f}), cut: {r['cut']}; "
           f"outputs in {args.out}")
     return s

@@ -69,9 +69,24 @@ def test_root_shear_tiny_runs(tmp_path):
     _outputs(tmp_path, "root_shear")
     r = s["results"]
     assert r["breaking_force_N"] > 0 and np.isfinite(r["ratio_to_double_shear"])
-    assert s["reference"]["role"].startswith("informative")
+    assert s["reference"]["role"].startswith("bracket")
+    # limit-analysis bracket of the clamped level-4 root: collapse 8 M_p/(L − t/2), capacity 2 σ_max A
+    assert r["plastic_collapse_load_N"] == pytest.approx(8 * 14.3e6 * 4e-3 ** 3 / 6 / (12e-3 - 1.5e-3))
+    assert r["tensile_capacity_N"] == pytest.approx(2 * (14.3e6 + 0.65e6) * np.pi * 4e-3 ** 2 / 4)
     # the double-shear estimate 2·SIGY/√3·πd²/4 of the level-4 card
     assert r["double_shear_estimate_N"] == pytest.approx(2 * 14.3e6 / np.sqrt(3) * np.pi * 4e-3 ** 2 / 4)
+
+
+def test_root_shear_bracket_formulas_scale_as_beam_theory():
+    from spgfem.lab import root_shear as rs
+
+    card = {"SIGY": 10e6, "ETAN": 0.0}
+    # collapse ∝ d³ / (L − t/2); capacity ∝ d², independent of the span
+    f1 = rs.plastic_collapse_load(card, 2e-3, 20e-3, 4e-3)
+    assert rs.plastic_collapse_load(card, 4e-3, 20e-3, 4e-3) == pytest.approx(8 * f1)
+    assert rs.plastic_collapse_load(card, 2e-3, 38e-3, 4e-3) == pytest.approx(f1 / 2)
+    assert rs.tensile_capacity_bound(card, 2e-3) == pytest.approx(2 * 10e6 * np.pi * 1e-6)
+    assert rs.tensile_capacity_bound({"SIGY": 10e6, "ETAN": 1e6}, 2e-3, 0.5) == pytest.approx(2 * 10.5e6 * np.pi * 1e-6)
 
 
 @pytest.mark.parametrize("kw,match", [

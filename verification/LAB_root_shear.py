@@ -7,18 +7,24 @@ paper Table 4, erosion MXEPS = 0.5) clamped at both ends, cut at mid-span by a r
 Rows:
 * "root cut" — PASS/FAIL criterion: the cutter must cut the root within the stroke (2.5 d): the
   eroded elements sever it (no chain of intact elements joins the two clamps).
-* breaking force vs the double-shear estimate 2 · τ_y · A, τ_y = SIGY/√3 (von Mises), A = π d²/4 —
-  INFORMATIVE, not a pass/fail criterion: a ductile clamped root (ETAN ≪ SIGY) under a blunt
-  cutter bends and stretches before it is cut, so its peak is not a pure double-shear value (the
-  issue gives no tolerance for it). The row is built with mode "ge" against 0 (it passes whenever
-  the force is positive) and its note states the measured ratio F_b / (2 τ_y A).
+* breaking force F_b inside the limit-analysis bracket of the clamped root (see the rig's docstring):
+  F_b ≥ F_c = 8 M_p/(L − t/2), M_p = SIGY d³/6 (plastic collapse of the fixed–fixed beam under the
+  cutter's patch load; a root that is cut has passed its collapse) and F_b ≤ F_t = 2 (SIGY + ETAN) π d²/4
+  (tensile capacity of the two arms at 100 % effective plastic strain; more is inertia or a contact
+  artefact). Two rows, modes "ge" and "le", no tolerance beyond the bracket. This replaces the former
+  "informative" row that passed whenever the force was positive.
+* the double-shear estimate 2 · τ_y · A, τ_y = SIGY/√3, stays informative: its ratio is in the notes
+  (a ductile clamped root bends and stretches before it is cut; its peak is not a pure shear value).
+Measured (quick, 2026-12-15): F_b = 169.98 N in [67.79, 375.7] N; F_b/(2 τ_y A) = 0.819.
 Quick variant: span 20 mm, h = 1.2 mm; full: the rig's defaults (span 30 mm, h = 0.8 mm).
 """
 from __future__ import annotations
 
 from verification.harness import compare
 
-TITLE = "lab root shear: clamped root cut by a rigid cutter (cut = criterion; ratio to 2·τy·A informative)"
+TITLE = "lab root shear: clamped root cut by a rigid cutter; breaking force between plastic collapse and tensile capacity"
+SOURCE_BRACKET = ("limit analysis of the clamped root: plastic collapse of a fixed–fixed beam (lower), fully "
+                  "plastic tension of the two arms (upper); card SIGY, ETAN")
 QUICK = True
 
 
@@ -33,14 +39,18 @@ def run(ctx):
     plots = [str(ctx.out_dir / "LAB_root_shear" / "root_shear.png")]
     base = (f"span {cfg.length * 1e3:g} mm, h = {cfg.mesh_size * 1e3:g} mm, {s['counts']['elements']} tets, "
             f"{s['steps']} steps, {r['eroded_elements']} eroded elements")
+    ratio_note = (f"F_b = {r['breaking_force_N']:.2f} N in [{r['plastic_collapse_load_N']:.2f}, "
+                  f"{r['tensile_capacity_N']:.2f}] N; INFORMATIVE: 2·τy·A = {r['double_shear_estimate_N']:.2f} N "
+                  f"(τy = SIGY/√3), F_b/(2 τy A) = {r['ratio_to_double_shear']:.3f}; peak at cutter displacement "
+                  f"{r['displacement_at_peak_m'] * 1e3:.2f} mm")
     return [
         compare("LAB_root_shear", "root cut within the stroke (criterion): 1 = yes", 1.0 if r["cut"] else 0.0,
                 1.0, 0.0, source="rig behaviour", note=base + f"; cut at cutter displacement "
                 f"{r['displacement_at_cut_m'] * 1e3:.2f} mm", plots=plots),
-        compare("LAB_root_shear", "INFORMATIVE: breaking force (reference 2·SIGY/√3·πd²/4 shown in the note)",
-                r["breaking_force_N"], 0.0, 0.0, unit="N", mode="ge",
-                source="double-shear estimate, von Mises τy = SIGY/√3 (informative, no tolerance)",
-                note=(f"F_b = {r['breaking_force_N']:.2f} N, 2·τy·A = {r['double_shear_estimate_N']:.2f} N, "
-                      f"measured ratio F_b/(2 τy A) = {r['ratio_to_double_shear']:.3f}; peak at cutter "
-                      f"displacement {r['displacement_at_peak_m'] * 1e3:.2f} mm"), plots=plots),
+        compare("LAB_root_shear", "breaking force ≥ plastic collapse load 8·M_p/(L − t/2), M_p = SIGY·d³/6",
+                r["breaking_force_N"], r["plastic_collapse_load_N"], 0.0, unit="N", mode="ge",
+                source=SOURCE_BRACKET, note=ratio_note, plots=plots),
+        compare("LAB_root_shear", "breaking force ≤ tensile capacity of the two arms 2·(SIGY + ETAN)·πd²/4",
+                r["breaking_force_N"], r["tensile_capacity_N"], 0.0, unit="N", mode="le",
+                source=SOURCE_BRACKET, note=ratio_note, plots=plots),
     ]

@@ -22,11 +22,28 @@ cutter motion) vs the cutter displacement δ; breaking force F_b = max F; the ro
 when the eroded elements sever it (no chain of intact elements joins the two clamps,
 :class:`spgfem.lab.root_tension.Severance`); the run stops there.
 
-Reference line (INFORMATIVE, not a pass/fail criterion): the double-shear estimate
-F_ds = 2 · τ_y · A, τ_y = SIGY/√3 (von Mises: pure-shear yield stress), A = π d²/4 — a cutter at
-mid-span between two supports shears the root on two planes. A clamped ductile root (ETAN ≪ SIGY)
-under a blunt cutter is bent and stretched before it is cut (its force is limited by tension,
-2 T sin θ with T ≤ SIGY·A), so F_b/F_ds is reported as a measured ratio, not a check.
+Reference bracket (limit analysis of the clamped root, a pass/fail check of the rig):
+
+* lower bound, the plastic collapse load of a fixed–fixed beam under the cutter's patch load
+  (width t at mid-span): F_c = 8 M_p / (L − t/2), M_p = SIGY · d³/6 (fully plastic moment of a
+  circular section). The moment field −M_p at the clamps, +M_p under the cutter is statically
+  admissible and the four-hinge mechanism kinematically admissible, so F_c is the exact collapse
+  load of beam theory (the shear–moment interaction, V = F/2 < 0.3 A τ_y here, lowers it by a few
+  per cent). A root that is cut has passed its collapse, and hardening and membrane action only
+  raise the force after it: F_b ≥ F_c.
+* upper bound, the tensile capacity of the two arms: the cutter segment is held by the two arms
+  between cutter and clamps; with free lateral surfaces their sections carry σ_zz and τ only, so the
+  traction magnitude is ≤ σ_eq ≤ σ_max = SIGY + ETAN·ε̄p_cap (ε̄p_cap = 1, i.e. 100 % effective
+  plastic strain, generous for an element that erodes at MXEPS = 0.5 principal strain; ETAN·1 is
+  4.5 % of SIGY for the level-4 card) and the stretched section's area ≤ π d²/4:
+  F_b ≤ F_t = 2 σ_max π d²/4. A force above it is inertia or a contact artefact.
+
+The double-shear estimate F_ds = 2 · τ_y · A, τ_y = SIGY/√3 (von Mises: pure-shear yield stress),
+A = π d²/4, is reported as an INFORMATIVE ratio: a clamped ductile root (ETAN ≪ SIGY) under a blunt
+cutter bends (F_c ≪ F_ds) and stretches (membrane force 2 T sin θ, T ≤ σ_max A) before it is cut,
+so its peak is not a pure double-shear value.
+Measured (``spgfem verify --case LAB_root_shear --quick``, span 20 mm, h = 1.2 mm): F_b = 169.98 N
+inside [F_c, F_t] = [67.79, 375.73] N, 0.819 F_ds, peak at 5.12 mm cutter displacement.
 Loading rate: the real test speed is ``real_speed`` (default 2 mm/s, the cutter speed of the wheat
 root–soil shear test, wheat-root-soil-DEM-calibration paper); the simulated cutter runs at ``speed``.
 """
@@ -215,6 +232,23 @@ def double_shear_estimate(card: dict, diameter: float) -> float:
     return 2.0 * float(card["SIGY"]) / math.sqrt(3.0) * math.pi * diameter ** 2 / 4.0
 
 
+PLASTIC_STRAIN_CAP = 1.0  # ε̄p_cap of the tensile-capacity bound (see the module docstring)
+
+
+def plastic_collapse_load(card: dict, diameter: float, span: float, cutter_thickness: float) -> float:
+    """F_c = 8 M_p / (L − t/2), M_p = SIGY d³/6 (N): collapse of a fixed–fixed circular beam of span L
+    under a uniform patch load of width t at mid-span (beam theory, exact: lower = upper bound)."""
+    m_p = float(card["SIGY"]) * diameter ** 3 / 6.0
+    return 8.0 * m_p / (span - cutter_thickness / 2.0)
+
+
+def tensile_capacity_bound(card: dict, diameter: float, plastic_strain_cap: float = PLASTIC_STRAIN_CAP) -> float:
+    """F_t = 2 (SIGY + ETAN·ε̄p_cap) π d²/4 (N): the most the two arms can carry (SIGY, ETAN of the
+    isotropic-hardening card, σ_y = SIGY + ETAN ε̄p)."""
+    sigma_max = float(card["SIGY"]) + float(card.get("ETAN", 0.0)) * plastic_strain_cap
+    return 2.0 * sigma_max * math.pi * diameter ** 2 / 4.0
+
+
 def _finish(cfg, card, part, curve, sim, model, out_dir, status, t_wall, surf, is_severed):
     from spgfem.quasistatic import loading_rate_scaling
 
@@ -223,7 +257,10 @@ def _finish(cfg, card, part, curve, sim, model, out_dir, status, t_wall, surf, i
     a = curve.arrays()
     k = int(np.argmax(a["force"])) if a["force"].size else 0
     Fb = float(a["force"][k]) if a["force"].size else math.nan
-    Fds = double_shear_estimate(card, cfg.diameter) if "SIGY" in card else math.nan
+    has_sigy = "SIGY" in card
+    Fds = double_shear_estimate(card, cfg.diameter) if has_sigy else math.nan
+    Fc = plastic_collapse_load(card, cfg.diameter, cfg.length, cfg.cutter_thickness) if has_sigy else math.nan
+    Ft = tensile_capacity_bound(card, cfg.diameter) if has_sigy else math.nan
     cut = bool(is_severed)
     res = {"breaking_force_N": Fb,
            "displacement_at_peak_m": float(a["displacement"][k]) if a["force"].size else math.nan,
@@ -231,6 +268,9 @@ def _finish(cfg, card, part, curve, sim, model, out_dir, status, t_wall, surf, i
            "displacement_at_cut_m": float(a["displacement"][-1]) if cut else math.nan,
            "double_shear_estimate_N": Fds,
            "ratio_to_double_shear": Fb / Fds if Fds > 0 else math.nan,
+           "plastic_collapse_load_N": Fc,
+           "tensile_capacity_N": Ft,
+           "within_limit_bracket": bool(Fc <= Fb <= Ft),
            "eroded_elements": int(part.n_eroded)}
     summary = {
         "status": status, "results": res, "config": dataclasses.asdict(cfg), "card": card,
@@ -238,8 +278,13 @@ def _finish(cfg, card, part, curve, sim, model, out_dir, status, t_wall, surf, i
         "time": float(sim.state.t), "dt": float(sim.dt),
         "quasi_static": {"energy_ratio": quasi_static_check(Path(out_dir) / "history.csv"),
                          "loading_rate": loading_rate_scaling(cfg.real_speed, cfg.speed)},
-        "reference": {"double_shear_N": Fds, "formula": "2 · SIGY/√3 · π d²/4 (von Mises τ_y, two shear planes)",
-                      "role": "informative reference line, not a pass/fail criterion"},
+        "reference": {"bracket_N": [Fc, Ft],
+                      "bracket_formula": ["8 M_p/(L − t/2), M_p = SIGY d³/6 (plastic collapse, lower bound)",
+                                          f"2 (SIGY + ETAN·{PLASTIC_STRAIN_CAP:g}) π d²/4 (tensile capacity of "
+                                          "the two arms, upper bound)"],
+                      "double_shear_N": Fds, "formula": "2 · SIGY/√3 · π d²/4 (von Mises τ_y, two shear planes)",
+                      "role": "bracket [plastic collapse, tensile capacity] is the check; the double-shear "
+                              "value is informative"},
         "peak_rss_bytes": peak_rss_bytes(),
         "outputs": ["history.csv"] + (["fields.pvd"] if cfg.vtu else []),
     }
@@ -248,7 +293,9 @@ def _finish(cfg, card, part, curve, sim, model, out_dir, status, t_wall, surf, i
                          summary, x="displacement_m", y="force_N", xlabel="cutter displacement (mm)",
                          ylabel="cutter force (N)", scale=(1e3, 1.0), labels={"force_N": "spgfem FEM root"},
                          title=f"root shear, d = {cfg.diameter * 1e3:g} mm, span {cfg.length * 1e3:g} mm",
-                         reference_lines=[(Fds, "double shear 2·SIGY/√3·πd²/4 (informative)")],
+                         reference_lines=[(Fc, "plastic collapse 8 M_p/(L − t/2) (lower bound)"),
+                                          (Ft, "tensile capacity 2 σ_max πd²/4 (upper bound)"),
+                                          (Fds, "double shear 2·SIGY/√3·πd²/4 (informative)")],
                          wall_time=time.perf_counter() - t_wall)
 
 
