@@ -15,7 +15,8 @@ Rows:
   "informative" row that passed whenever the force was positive.
 * the double-shear estimate 2 · τ_y · A, τ_y = SIGY/√3, stays informative: its ratio is in the notes
   (a ductile clamped root bends and stretches before it is cut; its peak is not a pure shear value).
-Measured (quick, 2026-12-15): F_b = 169.98 N in [67.79, 375.7] N; F_b/(2 τ_y A) = 0.819.
+Measured (2026-12-15): quick F_b = 169.98 N in [67.79, 375.73] N, F_b/(2 τ_y A) = 0.819; full
+F_b = 121.37 N in [43.58, 375.73] N, 0.585 (147 s).
 Quick variant: span 20 mm, h = 1.2 mm; full: the rig's defaults (span 30 mm, h = 0.8 mm).
 """
 from __future__ import annotations

@@ -43,7 +43,8 @@ A = π d²/4, is reported as an INFORMATIVE ratio: a clamped ductile root (ETAN 
 cutter bends (F_c ≪ F_ds) and stretches (membrane force 2 T sin θ, T ≤ σ_max A) before it is cut,
 so its peak is not a pure double-shear value.
 Measured (``spgfem verify --case LAB_root_shear --quick``, span 20 mm, h = 1.2 mm): F_b = 169.98 N
-inside [F_c, F_t] = [67.79, 375.73] N, 0.819 F_ds, peak at 5.12 mm cutter displacement.
+inside [F_c, F_t] = [67.79, 375.73] N, 0.819 F_ds, peak at 5.12 mm cutter displacement; full (the
+defaults, span 30 mm, h = 0.8 mm, 3 723 tets, 147 s): F_b = 121.37 N in [43.58, 375.73] N, 0.585 F_ds.
 Loading rate: the real test speed is ``real_speed`` (default 2 mm/s, the cutter speed of the wheat
 root–soil shear test, wheat-root-soil-DEM-calibration paper); the simulated cutter runs at ``speed``.
 """
