@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import math
 import time
+import dataclasses
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -238,22 +239,61 @@ def _check_sizes(where, soil_size, growth, root_size_factor, root_size_max):
         raise RootGenerationError(f"{where}: soil_size, growth, root_size_factor, root_size_max must be > 0")
 
 
+VOLUME_TOLERANCE = 0.01   # preserve_volume: accept a meshed root volume within 1 % of the exact one
+VOLUME_PASSES = 4         # preserve_volume: at most this many meshings
+
+
 def _mesh_fragment(name, make_geometry, axes, radii, soil_size, root_size_factor, root_size_max, growth,
-                   min_size, seed, threads, algorithm3d, verbose):
+                   min_size, seed, threads, algorithm3d, verbose, preserve_volume=False):
     """The gmsh part shared by :func:`mesh_box_with_roots` and :func:`mesh_cylinder_with_roots`.
 
-    ``make_geometry(occ)`` builds the OCC solids and returns (soil volume tags, [root i's volume
-    tags]) after ``occ.fragment`` (conformal interfaces). ``axes``: per root the segment (a, b) of
-    its axis that carries the size field; ``radii``: the root radii. Size fields (as
-    geometry.mesh does for the stubble): per root a Distance field to its axis (a free line, not
-    part of any volume; its 1-D nodes are dropped), and a Threshold h = h_r for distance ≤ r,
-    rising to soil_size at r + (soil_size − h_r)/growth. Returns (X, soil tets, [root i's tets],
-    h_root, mesh seconds), only the nodes of 3-D cells kept, every tetrahedron of positive volume.
-    """
-    import gmsh
+    ``make_geometry(occ, scales)`` builds the OCC solids, root i with radius ``scales[i]`` · r_i,
+    and returns (soil volume tags, [root i's volume tags]) after ``occ.fragment`` (conformal
+    interfaces). ``axes``: per root the segment (a, b) of its axis that carries the size field;
+    ``radii``: the root radii. Size fields (as geometry.mesh does for the stubble): per root a
+    Distance field to its axis (a free line, not part of any volume; its 1-D nodes are dropped), and
+    a Threshold h = h_r for distance ≤ r, rising to soil_size at r + (soil_size − h_r)/growth.
 
+    A tetrahedral mesh of a cylinder is inscribed in it: with h_r = r (six to seven surface edges
+    around the circumference) its section is 12–13 % below π r², and so is the root's strength
+    SIGY·A. ``preserve_volume`` meshes again with each root's radius scaled by
+    s_i ← s_i · √(V_i / V_mesh,i) (V_i the exact OCC volume of root i at its nominal radius, V_mesh,i
+    the sum of its tetrahedra) until every root is within ``VOLUME_TOLERANCE`` (at most
+    ``VOLUME_PASSES`` meshings; the size fields keep the nominal radii). The meshed root then has
+    the nominal section on average (its surface is a polygon of equal area, not an inscribed one).
+
+    Returns (X, soil tets, [root i's tets], h_root, mesh seconds, volume report): only the nodes of
+    3-D cells kept, every tetrahedron of positive volume; the report lists per root the exact
+    volume, the meshed volume / exact volume and the radius scale used, and the number of passes.
+    """
     h_root = [min(root_size_factor * r, root_size_max) for r in radii]
     hmin = float(min_size) if min_size is not None else (0.4 * min(h_root) if h_root else 0.4 * soil_size)
+    scales = [1.0] * len(radii)
+    exact = None
+    t_total = 0.0
+    for n_pass in range(1, (VOLUME_PASSES if preserve_volume and radii else 1) + 1):
+        X, soil, rts, t_mesh, vol_geo = _mesh_pass(name, make_geometry, axes, radii, scales, h_root, hmin,
+                                                    soil_size, growth, seed, threads, algorithm3d, verbose)
+        t_total += t_mesh
+        if exact is None:
+            exact = vol_geo
+        meshed = [float(_tet_volume(X, T).sum()) for T in rts]
+        ratio = [m / e if e > 0 else math.nan for m, e in zip(meshed, exact)]
+        if not preserve_volume or all(abs(q - 1.0) <= VOLUME_TOLERANCE for q in ratio):
+            break
+        if n_pass < VOLUME_PASSES:
+            scales = [sc * math.sqrt(1.0 / q) if q > 0 else sc for sc, q in zip(scales, ratio)]
+    report = {"preserve_volume": bool(preserve_volume), "passes": n_pass,
+              "root_volume_exact_m3": exact, "root_volume_ratio": ratio, "root_radius_scale": scales}
+    return X, soil, rts, h_root, t_total, report
+
+
+def _mesh_pass(name, make_geometry, axes, radii, scales, h_root, hmin, soil_size, growth, seed, threads,
+               algorithm3d, verbose):
+    """One gmsh meshing of :func:`_mesh_fragment`; returns (X, soil, [root tets], mesh s, [exact root
+    volumes of this geometry])."""
+    import gmsh
+
     init = not gmsh.isInitialized()
     if init:
         gmsh.initialize(interruptible=False)
@@ -261,12 +301,13 @@ def _mesh_fragment(name, make_geometry, axes, radii, soil_size, root_size_factor
         gmsh.option.setNumber("General.Terminal", 1 if verbose else 0)
         gmsh.model.add(name)
         occ = gmsh.model.occ
-        soil_vols, root_pieces = make_geometry(occ)
+        soil_vols, root_pieces = make_geometry(occ, scales)
         occ.synchronize()
         if not soil_vols:
             raise RootGenerationError(f"{name}: the fragment left no soil volume")
+        vol_geo = [float(sum(occ.getMass(3, t) for t in piece)) for piece in root_pieces]
         fields = []
-        for i, ((a, b), r) in enumerate(zip(axes, radii)):
+        for i, ((a, b), r) in enumerate(zip(axes, (sc * r for sc, r in zip(scales, radii)))):
             pa = occ.addPoint(*map(float, a))
             pb = occ.addPoint(*map(float, b))
             line = occ.addLine(pa, pb)
@@ -337,7 +378,7 @@ def _mesh_fragment(name, make_geometry, axes, radii, soil_size, root_size_factor
         if len(T):
             neg = _tet_volume(X, T) < 0
             T[neg] = T[neg][:, [0, 2, 1, 3]]
-    return X, soil, rts, h_root, t_mesh
+    return X, soil, rts, t_mesh, vol_geo
 
 
 def _root_sets(X, soil, rts):
@@ -351,8 +392,8 @@ def _root_sets(X, soil, rts):
     return roots_T, root_of, sets
 
 
-def _quality(X, soil, roots_T, sets, h_root, soil_size, t_mesh, t0, n_roots) -> dict:
-    return {"n_nodes": int(len(X)), "n_soil_nodes": int(sets["soil"].size), "n_soil_tets": int(len(soil)),
+def _quality(X, soil, roots_T, sets, h_root, soil_size, t_mesh, t0, n_roots, volume_report=None) -> dict:
+    return {**({"root_volume": volume_report} if volume_report is not None else {}),"n_nodes": int(len(X)), "n_soil_nodes": int(sets["soil"].size), "n_soil_tets": int(len(soil)),
             "n_root_tets": int(len(roots_T)), "n_interface_nodes": int(sets["interface"].size),
             "root_surface_size_mm": [h / MM for h in h_root], "soil_size_mm": soil_size / MM,
             "min_soil_tet_volume": float(_tet_volume(X, soil).min()) if len(soil) else None,
@@ -362,12 +403,15 @@ def _quality(X, soil, roots_T, sets, h_root, soil_size, t_mesh, t0, n_roots) -> 
 
 def mesh_box_with_roots(lower, upper, roots, soil_size: float, root_size_factor: float = 1.0,
                         root_size_max: float = 3.0 * MM, growth: float = 0.5, min_size: float | None = None,
-                        seed: int = 1, threads: int = 1, algorithm3d: int = 1, verbose: bool = False) -> BoxRootMesh:
+                        seed: int = 1, threads: int = 1, algorithm3d: int = 1, verbose: bool = False,
+                        preserve_volume: bool = False) -> BoxRootMesh:
     """Mesh the box [lower, upper] (m) with the straight ``roots`` (module docstring).
 
     soil_size : size away from the roots (m); root size on root i: min(root_size_factor·r_i,
     root_size_max); growth : size increase per metre away from a root surface; min_size (default
-    0.4 × the smallest root size). gmsh runs with ``threads`` (1: reproducible).
+    0.4 × the smallest root size). gmsh runs with ``threads`` (1: reproducible). preserve_volume :
+    mesh each root with the exact volume of its nominal cylinder (:func:`_mesh_fragment`;
+    ``quality["root_volume"]`` reports it).
     """
     lo, hi = np.asarray(lower, float).reshape(3), np.asarray(upper, float).reshape(3)
     if not np.all(hi > lo):
@@ -376,10 +420,10 @@ def mesh_box_with_roots(lower, upper, roots, soil_size: float, root_size_factor:
     roots = list(roots)
     t0 = time.perf_counter()
 
-    def geometry(occ):
+    def geometry(occ, scales):
         box = occ.addBox(*lo.tolist(), *(hi - lo).tolist())
-        cyl = [occ.addCylinder(*map(float, r.start), *(float(v) * r.length for v in r.direction), r.radius)
-               for r in roots]
+        cyl = [occ.addCylinder(*map(float, r.start), *(float(v) * r.length for v in r.direction), sc * r.radius)
+               for r, sc in zip(roots, scales)]
         if not cyl:
             return [box], []
         _, out_map = occ.fragment([(3, box)], [(3, c) for c in cyl])
@@ -387,9 +431,9 @@ def mesh_box_with_roots(lower, upper, roots, soil_size: float, root_size_factor:
         all_root = {t for p in root_pieces for t in p}
         return sorted({t for _, t in out_map[0]} - all_root), root_pieces
 
-    X, soil, rts, h_root, t_mesh = _mesh_fragment(
+    X, soil, rts, h_root, t_mesh, vrep = _mesh_fragment(
         "box_roots", geometry, [(r.start, r.end) for r in roots], [r.radius for r in roots], soil_size,
-        root_size_factor, root_size_max, growth, min_size, seed, threads, algorithm3d, verbose)
+        root_size_factor, root_size_max, growth, min_size, seed, threads, algorithm3d, verbose, preserve_volume)
     roots_T, root_of, sets = _root_sets(X, soil, rts)
     tol = 1e-7 * float(np.max(hi - lo))
     soil_nodes = sets["soil"]
@@ -403,7 +447,7 @@ def mesh_box_with_roots(lower, upper, roots, soil_size: float, root_size_factor:
         outside = ids[~inside[ids]]
         if outside.size:
             sets[f"root_{i}_outside"] = outside
-    q = _quality(X, soil, roots_T, sets, h_root, soil_size, t_mesh, t0, len(roots))
+    q = _quality(X, soil, roots_T, sets, h_root, soil_size, t_mesh, t0, len(roots), vrep)
     return BoxRootMesh(nodes=X, soil=soil, roots=roots_T, root_of_cell=root_of, node_sets=sets, quality=q)
 
 
@@ -427,7 +471,7 @@ def cylinder_exit_radius(root: StraightRoot, z0: float, z1: float) -> float:
 def mesh_cylinder_with_roots(radius: float, height: float, roots, soil_size: float, root_size_factor: float = 1.0,
                              root_size_max: float = 3.0 * MM, growth: float = 0.5, min_size: float | None = None,
                              seed: int = 1, threads: int = 1, algorithm3d: int = 1,
-                             verbose: bool = False) -> BoxRootMesh:
+                             verbose: bool = False, preserve_volume: bool = False) -> BoxRootMesh:
     """Mesh the cylinder r ≤ ``radius``, z ∈ [0, ``height``] (m, axis z) with straight ``roots`` that
     cross it from the bottom face to the top face (the direct shear specimen).
 
@@ -435,7 +479,8 @@ def mesh_cylinder_with_roots(radius: float, height: float, roots, soil_size: flo
     the specimen cylinder (``occ.intersect``), so that its end faces lie on z = 0 and z = H; the
     clipped roots are fragmented with the specimen (conformal: soil and roots share the interface
     nodes). A root that would leave through the side (:func:`cylinder_exit_radius` ≥ radius) is
-    refused with :class:`RootGenerationError`. Sizes as :func:`mesh_box_with_roots` (the shared
+    refused with :class:`RootGenerationError` (also when a radius scaled by ``preserve_volume``
+    would). Sizes and ``preserve_volume`` as :func:`mesh_box_with_roots` (the shared
     :func:`_mesh_fragment`). Node sets: ``side`` (r = R), ``top`` (z = H), ``bottom`` (z = 0) — all
     nodes on those faces, root nodes included —, ``soil``, ``roots``, ``interface``, ``root_<i>``.
     """
@@ -453,15 +498,20 @@ def mesh_cylinder_with_roots(radius: float, height: float, roots, soil_size: flo
         axes.append(clip_to_slab(r, 0.0, H))
     t0 = time.perf_counter()
 
-    def geometry(occ):
+    def geometry(occ, scales):
         spec = occ.addCylinder(0.0, 0.0, 0.0, 0.0, 0.0, H, R)
         clipped = []
-        for (p0, p1), r in zip(axes, roots):
+        for i, ((p0, p1), r, sc) in enumerate(zip(axes, roots, scales)):
+            rs = sc * r.radius
+            if sc != 1.0 and cylinder_exit_radius(dataclasses.replace(r, diameter=2.0 * rs), 0.0, H) >= R:
+                raise RootGenerationError(f"mesh_cylinder_with_roots: root {i} with its radius scaled by {sc:.4f} "
+                                          f"(preserve_volume) leaves the specimen through the side; move it "
+                                          f"inwards or mesh it finer (root_size_factor)")
             d = p1 - p0
             e = d / np.linalg.norm(d)
-            over = 2.0 * r.radius + 0.1 * H  # overshoot beyond both faces, cut back by the intersection
+            over = 2.0 * rs + 0.1 * H  # overshoot beyond both faces, cut back by the intersection
             a = p0 - over * e
-            cyl = occ.addCylinder(*map(float, a), *map(float, d + 2.0 * over * e), r.radius)
+            cyl = occ.addCylinder(*map(float, a), *map(float, d + 2.0 * over * e), rs)
             tool = occ.copy([(3, spec)])
             out, _ = occ.intersect([(3, cyl)], tool, removeObject=True, removeTool=True)
             clipped.append([t for dim, t in out if dim == 3])
@@ -475,16 +525,16 @@ def mesh_cylinder_with_roots(radius: float, height: float, roots, soil_size: flo
         all_root = {t for p in pieces for t in p}
         return sorted({t for _, t in out_map[0]} - all_root), pieces
 
-    X, soil, rts, h_root, t_mesh = _mesh_fragment(
+    X, soil, rts, h_root, t_mesh, vrep = _mesh_fragment(
         "cylinder_roots", geometry, axes, [r.radius for r in roots], soil_size, root_size_factor, root_size_max,
-        growth, min_size, seed, threads, algorithm3d, verbose)
+        growth, min_size, seed, threads, algorithm3d, verbose, preserve_volume)
     roots_T, root_of, sets = _root_sets(X, soil, rts)
     tol = 1e-7 * max(R, H)
     rr = np.hypot(X[:, 0], X[:, 1])
     sets["side"] = np.flatnonzero(np.abs(rr - R) < 1e-6 * R)
     sets["top"] = np.flatnonzero(np.abs(X[:, 2] - H) < tol)
     sets["bottom"] = np.flatnonzero(np.abs(X[:, 2]) < tol)
-    q = _quality(X, soil, roots_T, sets, h_root, soil_size, t_mesh, t0, len(roots))
+    q = _quality(X, soil, roots_T, sets, h_root, soil_size, t_mesh, t0, len(roots), vrep)
     return BoxRootMesh(nodes=X, soil=soil, roots=roots_T, root_of_cell=root_of, node_sets=sets, quality=q)
 
 

@@ -56,6 +56,28 @@ def test_cylinder_mesh_node_sets_and_conformal_roots():
     assert Vr == pytest.approx(roots[1].area * roots[1].length, rel=0.2)   # inscribed polygon section
 
 
+def test_cylinder_mesh_preserves_the_root_volume():
+    cfg = ds.Config(roots=2, root_diameters=(2e-3, 3e-3), root_inclination=(0.0, math.radians(20.0)),
+                    soil_size=8e-3).validate()
+    roots = ds.root_geometry(cfg)
+    plain = fr.mesh_cylinder_with_roots(R, H, roots, soil_size=8e-3)
+    kept = fr.mesh_cylinder_with_roots(R, H, roots, soil_size=8e-3, preserve_volume=True)
+    vp, vk = plain.quality["root_volume"], kept.quality["root_volume"]
+    assert not vp["preserve_volume"] and vp["passes"] == 1 and vp["root_radius_scale"] == [1.0, 1.0]
+    # the inscribed mesh loses volume; the scaled one is within VOLUME_TOLERANCE of the exact
+    # OCC volume of the NOMINAL root (the same reference in both reports)
+    assert vk["root_volume_exact_m3"] == pytest.approx(vp["root_volume_exact_m3"], rel=1e-9)
+    assert all(q < 0.97 for q in vp["root_volume_ratio"])
+    assert all(abs(q - 1.0) <= fr.VOLUME_TOLERANCE for q in vk["root_volume_ratio"])
+    assert all(1.0 < sc < 1.2 for sc in vk["root_radius_scale"]) and vk["passes"] > 1
+    for i in range(2):  # the reported ratio is the mesh's own
+        v = fr._tet_volume(kept.nodes, kept.roots[kept.root_of_cell == i]).sum()
+        assert v == pytest.approx(vk["root_volume_ratio"][i] * vk["root_volume_exact_m3"][i], rel=1e-9)
+    # still conformal and filling the specimen
+    V = fr._tet_volume(kept.nodes, np.vstack([kept.soil, kept.roots])).sum()
+    assert V == pytest.approx(math.pi * R * R * H, rel=0.01)
+
+
 def test_cylinder_mesh_refuses_a_root_through_the_side():
     r = fr.StraightRoot((0.0, 0.0, 0.0), (math.sin(1.2), 0.0, math.cos(1.2)), 0.06, 2e-3)
     with pytest.raises(fr.RootGenerationError, match="leaves the specimen through the side"):

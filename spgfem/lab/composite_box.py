@@ -79,6 +79,9 @@ class Config:
         the generator's parameters (:class:`geometry.fibrous_roots.FibrousRootParams`).
     root_card_name, root_card : the root card and overrides; failure_strain : its erosion MXEPS.
     soil_model, card : soil model ("mohr_coulomb" | "fhwa") and soil-card overrides.
+    preserve_root_volume : mesh each root with its nominal volume (its radius scaled until the
+        tetrahedra's volume is within 1 % of the cylinder's; the inscribed mesh is 12–13 % below,
+        and the root's strength SIGY·A with it); default True.
     soil_size : particle spacing away from the roots, m; root_size_factor : element size on a root
         / its radius; growth : size increase per metre away from a root.
     speed : simulated blade speed, m/s; stroke : final cut depth, m (≤ 0.15); clearance : start gap, m.
@@ -107,6 +110,7 @@ class Config:
     card: dict = field(default_factory=dict)
     soil_size: float = 30.0 * MM
     root_size_factor: float = 1.0
+    preserve_root_volume: bool = True
     growth: float = 0.8
     speed: float = 1.0
     stroke: float = 80.0 * MM
@@ -216,7 +220,7 @@ def build(cfg: Config):
     lo = np.array([-BOX[0] / 2, -BOX[1] / 2, -BOX[2]])
     hi = np.array([BOX[0] / 2, BOX[1] / 2, 0.0])
     mesh = mesh_box_with_roots(lo, hi, roots, soil_size=cfg.soil_size, root_size_factor=cfg.root_size_factor,
-                               growth=cfg.growth)
+                               growth=cfg.growth, preserve_volume=cfg.preserve_root_volume)
     t_mesh = time.perf_counter() - t0
     scard = soil_card(cfg.soil_model, cfg.card)
     rcard = root_card(cfg.root_card_name, cfg.root_card, cfg.failure_strain)

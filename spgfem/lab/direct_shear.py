@@ -97,8 +97,11 @@ structured hex mesh, same numbers). With roots:
 * mesh: :func:`geometry.fibrous_roots.mesh_cylinder_with_roots` (gmsh, the roots clipped to the
   specimen and fragmented with it, conformal: soil and roots SHARE the interface nodes), soil
   spacing ``soil_size`` (4 mm, about the hex rig's 3.9 mm), root element size ``root_size_factor``
-  × radius (1: about one element across a root; the meshed section is the inscribed polygon,
-  12–13 % below πd²/4, reported as ``root_meshed_area_m2``). The soil tetrahedra's nodes are SPG
+  × radius (1: about one element across a root). A tetrahedral mesh inscribed in a cylinder has
+  a section 12–13 % below πd²/4 at this size, and the root's strength with it; by default
+  (``preserve_root_volume``) each root's radius is scaled (by 1.059–1.061 at the defaults, three
+  meshings) until its meshed volume is within 1 % of the nominal cylinder's (the section at the
+  split plane is reported as ``root_meshed_area_m2``). The soil tetrahedra's nodes are SPG
   particles with the hex rig's SPG options; the roots are FEM tetrahedra (card ``root_card_name``,
   default ``maize_root_level_8``: isotropic plastic, SIGY = 14.3 MPa, E ≈ 580 MPa; erosion at
   MXEPS = ``failure_strain``, as :mod:`spgfem.lab.composite_box`). The box halves, the plate and
@@ -123,7 +126,8 @@ structured hex mesh, same numbers). With roots:
   tension, pulling it down onto the soil), eroded root elements, the added mass. The CLI defaults
   to 100 and 200 kPa with roots (:data:`ROOT_NORMAL_STRESSES`: four runs, 416 s measured).
 
-Measured with roots (defaults: 4 vertical roots d = 1.0/1.5/2.0/2.5 mm on r = R/2, 3206 particles,
+Measured with roots, inscribed root mesh (``preserve_root_volume = False``, the state before
+2026-12-15; defaults otherwise: 4 vertical roots d = 1.0/1.5/2.0/2.5 mm on r = R/2, 3206 particles,
 2121 root tetrahedra, 11 738 steps a run; ΣT_r = 151.6 N, Δτ_FBM = 36.13 kPa, Δτ_WW = 60.96 kPa):
 
 ====== ============ ============ ========== ============ ================================
@@ -133,8 +137,14 @@ Measured with roots (defaults: 4 vertical roots d = 1.0/1.5/2.0/2.5 mm on r = R/
 200    151.22 kPa   121.96 kPa   29.25 kPa  0.48         |F|/T_r 1.06/0.73/0.87/0.90, −0.19 σ_n·A
 ====== ============ ============ ========== ============ ================================
 
-The gain falls BELOW the fibre-bundle estimate (0.81 Δτ_FBM), at both loads, by the same amount.
-Why (measured, not tuned): (1) the roots reach yield, |F| ≈ SIGY × their meshed section (the
+With the root volume preserved (the default now; 2359 root tetrahedra, 12 068 steps), 100 kPa:
+τ_peak 105.71 vs 71.57 kPa → Δτ = 34.14 kPa = 0.945 Δτ_FBM (|F|/T_r 0.81/0.95/0.96/0.97,
+−0.44 σ_n·A), still below the bracket. Without dilatancy (card PSI = 0) and a 12 mm stroke —
+the conditions of the references, which ``LAB_direct_shear_roots`` uses — Δτ = 38.96 kPa =
+1.08 Δτ_FBM = 0.64 Δτ_WW, inside it (rooted peak at 8.76 mm; |F|/T_r 0.84/0.75/0.78/0.76).
+
+The inscribed-mesh gain falls BELOW the fibre-bundle estimate (0.81 Δτ_FBM), at both loads, by the
+same amount. Why (measured, not tuned): (1) the roots reach yield, |F| ≈ SIGY × their meshed section (the
 mobilisation 0.87–0.90 of the nominal T_r is the meshed/nominal area ratio 0.87–0.88), all
 together — there is no one-by-one breaking before the peak (ductile roots; elements erode only
 after the peak, 55–59 by 6 mm, when τ falls back to the control); (2) the roots are pulled along
@@ -225,6 +235,9 @@ class Config:
         element size / root radius; size increase per metre away from a root); n_across and n_z are
         not used with roots, and the band diagnostic takes the particles within ±soil_size/2 of the
         split plane.
+    preserve_root_volume : mesh each root with its nominal volume (radius scaled until the meshed
+        volume is within 1 % of π d²/4 · length; :func:`geometry.fibrous_roots._mesh_fragment`),
+        default True; False: the inscribed mesh, 12–13 % below.
     dt_target : time step after selective mass scaling, s (None: the median soil particle step).
     control : the rooted mesh with the root tetrahedra given to the soil (no roots; the reference
         of the root gain). run_control : :func:`run` runs the control after each rooted load.
@@ -258,6 +271,7 @@ class Config:
     failure_strain: float = 0.5
     soil_size: float = 4.0 * MM
     root_size_factor: float = 1.0
+    preserve_root_volume: bool = True
     growth: float = 0.5
     dt_target: float | None = None
     control: bool = False
@@ -538,7 +552,8 @@ def _rooted_model(cfg: Config, card: dict):
 
     t0 = time.perf_counter()
     mesh = mesh_cylinder_with_roots(0.5 * cfg.diameter, cfg.height, root_geometry(cfg), soil_size=cfg.soil_size,
-                                    root_size_factor=cfg.root_size_factor, growth=cfg.growth)
+                                    root_size_factor=cfg.root_size_factor, growth=cfg.growth,
+                                    preserve_volume=cfg.preserve_root_volume)
     t_mesh = time.perf_counter() - t0
     if cfg.control:  # the root tetrahedra are soil: the same nodes, no roots
         parts = {"soil": dict(kind="spg", cell_type="tetra", cells=np.vstack([mesh.soil, mesh.roots]), material=card)}
@@ -999,6 +1014,9 @@ def add_arguments(parser) -> None:
                    help="root erosion strain MXEPS (default 0.5)")
     g.add_argument("--soil-size-mm", type=float, default=Config.soil_size / MM,
                    help="soil particle spacing of the tetrahedral mesh, mm (default 4)")
+    g.add_argument("--inscribed-roots", action="store_true",
+                   help="mesh the roots inscribed in their cylinders (section 12–13 %% below πd²/4) instead of "
+                        "scaling their radius to the nominal volume (default)")
     g.add_argument("--no-control", action="store_true", help="do not run the control (no gain is reported)")
     g.add_argument("--control", action="store_true", help="run only the control (the rooted mesh, roots given to the soil)")
 
@@ -1039,7 +1057,8 @@ def config_from_args(args) -> Config:
             d = tuple(v * MM for v in args.root_diameter_mm)
         kw.update(roots=n, root_diameters=d, root_inclination=tuple(math.radians(v) for v in args.root_inclination_deg),
                   root_card_name=args.root_card, failure_strain=args.failure_strain, soil_size=args.soil_size_mm * MM,
-                  run_control=not args.no_control, control=args.control)
+                  run_control=not args.no_control, control=args.control,
+                  preserve_root_volume=not args.inscribed_roots)
         if args.root_circle_mm is not None:
             rho = args.root_circle_mm * MM
             kw["root_positions"] = tuple((rho * math.cos(2 * math.pi * k / n), rho * math.sin(2 * math.pi * k / n))
