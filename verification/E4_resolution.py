@@ -4,6 +4,13 @@ next finer resolution (VERIFICATION.md E4).
 The fine resolution (≥ 100 000 soil particles) takes hours on a 2-core machine; it runs only when
 ``SPGFEM_VERIFY_FINE=1``. Otherwise the coarse → default change is measured and the default → fine
 row is reported as not run.
+
+Measured (soil only, 2026-12-14/15, 2 cores; README "Status"): coarse 183.6 N → default 224.7 N
+(+22 %); fine (66 k particles) stopped at 86 mm with ≥ 269 N. Refining only the blade path
+(``--cut-band-mm``, ±10 mm around the cutting plane, on the default mesh): 4 mm band 223.9 N
+(18 808 particles), 2.5 mm band 161.8 N (47 090 particles, −28 %). The maximum force is not
+converged under either refinement, and it depends on the SPG support relative to the 5 mm blade
+(dilation 1.3 / 1.5 / 1.8: 352.2 / 224.7 / 89.4 N on the default mesh). Open.
 """
 from __future__ import annotations
 
