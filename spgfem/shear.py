@@ -84,6 +84,9 @@ class ShearConfig:
         earlier SFS = 1, instantaneous force samples and the Delaunay default mesh): coarse 156.1 N,
         default 174.5 N; factor 1.0 over-widens the cut (coarse 349.7 N, default 396.0 N). The
         error is O(h): SST → 0 with the particle size.
+    contact_sst : the same thickness as one absolute length for every soil particle, m (LS-DYNA SST
+        proper; None: use contact_sst_factor). With it the contact model stays the same while the
+        particles are refined, so that a resolution study measures the discretisation alone.
     contact_vdc : LS-DYNA VDC, viscous damping of the blade contact, % of critical [0, 100] (default 0).
         Measured (soil only, default, bond_fs = 0.1): particles freed by bond failure inside the
         contact zone are shot out by the penalty spring — KE/IE 26.8, internal energy −1.2 J at
@@ -117,6 +120,7 @@ class ShearConfig:
     root_erosion_strain: float = 0.5
     contact_sfs: float = 10.0
     contact_sst_factor: float = 0.5
+    contact_sst: float | None = None
     contact_vdc: float = 0.0
     cut_band_size: float | None = None
     damping: float = 0.0
@@ -166,6 +170,8 @@ class ShearConfig:
             bad("contact_vdc", self.contact_vdc, "[0, 100] % of critical")
         if not (0 <= self.contact_sst_factor <= 2):
             bad("contact_sst_factor", self.contact_sst_factor, "[0, 2]")
+        if self.contact_sst is not None and not (0 <= self.contact_sst <= 0.02):
+            bad("contact_sst", self.contact_sst, "[0, 0.02] m")
         if not (self.root_erosion_strain > 0):
             bad("root_erosion_strain", self.root_erosion_strain, "(0, inf)")
         if not (0 < self.output_every <= self.stroke):
@@ -333,7 +339,11 @@ def build(cfg: ShearConfig) -> ShearModel:
     # soil particles' contact thickness SST_i = factor · V_i^{1/3} (0: point contact)
     sst_soil = None
     half_sst_max = 0.0
-    if "inner_soil" in model.parts and cfg.contact_sst_factor > 0:
+    if "inner_soil" in model.parts and cfg.contact_sst is not None:
+        if cfg.contact_sst > 0:
+            sst_soil = np.full(len(X), float(cfg.contact_sst))
+            half_sst_max = 0.5 * float(cfg.contact_sst)
+    elif "inner_soil" in model.parts and cfg.contact_sst_factor > 0:
         sst_soil = cfg.contact_sst_factor * np.cbrt(model.nodal_volume("inner_soil"))
         half_sst_max = 0.5 * float(sst_soil[model.parts["inner_soil"].node_ids].max())
     edge_z0 = top + cfg.clearance + half_sst_max

@@ -78,6 +78,7 @@ def test_resume_from_another_case_is_refused(tmp_path, mesh_cache):
     (dict(soil={"model": "elastic"}), "cannot be overridden"),
     (dict(contact_sst_factor=3.0), r"contact_sst_factor = 3.0 is outside the allowed range \[0, 2\]"),
     (dict(contact_vdc=150.0), r"contact_vdc = 150.0 is outside the allowed range \[0, 100\]"),
+    (dict(contact_sst=-1e-3), r"contact_sst = -0.001 is outside the allowed range \[0, 0.02\] m"),
 ])
 def test_bad_input_is_refused_before_any_work(kw, match):
     with pytest.raises(UserError, match=match):
@@ -124,6 +125,16 @@ def test_soil_particles_with_contact_thickness_meet_the_blade_earlier(mesh_cache
     ids = b.blade.ids
     assert np.allclose(b.blade.half_sst, 0.5 * np.cbrt(b.model.nodal_volume("inner_soil")[ids]), rtol=1e-12)
     assert np.all(a.blade.half_sst == 0.0)
+
+
+def test_absolute_contact_thickness_is_the_same_for_every_particle(mesh_cache):
+    """contact_sst (LS-DYNA SST, m) replaces the size-scaled thickness: SST/2 on every soil particle."""
+    a = build(tiny(mesh_cache, vtu=False, contact_sst_factor=0.0))
+    b = build(tiny(mesh_cache, vtu=False, contact_sst=3e-3, contact_sst_factor=1.0))
+    assert np.all(b.blade.half_sst == pytest.approx(1.5e-3, rel=1e-12))
+    assert b.edge_z0 - a.edge_z0 == pytest.approx(1.5e-3, rel=1e-12)
+    c = build(tiny(mesh_cache, vtu=False, contact_sst=0.0, contact_sst_factor=1.0))   # 0: point contact
+    assert np.all(c.blade.half_sst == 0.0)
 
 
 def test_soil_work_stays_positive_while_the_blade_cuts(tmp_path, mesh_cache):

@@ -27,6 +27,9 @@ def register(sub) -> None:
     p.add_argument("--sst-factor", type=float, default=None,
                    help="contact thickness of the soil particles against the blade, SST = factor * V^(1/3) "
                         "(0 = point contact)")
+    p.add_argument("--sst-mm", type=float, default=None,
+                   help="contact thickness of the soil particles against the blade as one length for all, mm "
+                        "(LS-DYNA SST; overrides --sst-factor)")
     p.add_argument("--cut-band-mm", type=float, default=None,
                    help="soil mesh size (mm) in a ±10 mm band around the cutting plane (default: none)")
     p.add_argument("--soil", action="append", default=[], metavar="FIELD=VALUE",
@@ -56,6 +59,8 @@ def config_from_args(args):
         kw["contact_vdc"] = args.vdc
     if args.sst_factor is not None:
         kw["contact_sst_factor"] = args.sst_factor
+    if args.sst_mm is not None:
+        kw["contact_sst"] = args.sst_mm * 1e-3
     if args.cut_band_mm is not None:
         kw["cut_band_size"] = args.cut_band_mm * 1e-3
     soil = {}
