@@ -10,24 +10,31 @@ F_max(roots) − F_max(control), is reported in the note: it compares forces at 
 soil-only maximum and the root cuts need not coincide) and understates the roots. The forces are the
 rig's interval means (a load cell), not the noisy step values.
 
-Measured (full variant, 2026-12-14): same-depth gain ΔF = 145.3 N at 16 mm cut depth (difference of
-the maxima 81.7 N: 174.2 vs 92.5 N) for 2 cut roots with ΣT_r = 166.8 N, ΔF_FBM = 184.6 N,
-ΔF_WW = 200.2 N: ΔF = 0.87 ΣT_r, below the fibre-bundle bound — the row FAILS. The bracket is the
-shear-plane reinforcement of Wu–Waldron (orientation factor 1.2 = sinθ + cosθ tanφ with the soil's
-tanφ), which is not the mechanics of a blade cutting roots (the root arms pull on the blade edge;
-the normal component adds blade friction μ = 0.313, not soil friction): an analytic reference for the
-blade cut is still open. Also measured: KE/IE max 0.357 at the rig's default 1 m/s — the run is not
-quasi-static, so the speed, not only the reference, is to be revisited. Speed study on the quick
-variant (roots run only, 2026-12-14): 1 m/s F_max 209.9 N, KE/IE 0.387 (117 s); 0.5 m/s 125.7 N,
-0.166 (228 s); 0.25 m/s 111.7 N, 0.096 (313 s) — the force still falls with the speed, so at the
-default speed about half of it is inertia.
+Measured (full variant, 2026-12-15, root volume preserved — the rig's default now,
+``spgfem verify --case LAB_composite_box``, 374 s): same-depth gain ΔF = 189.4 N at 16.9 mm cut
+depth, inside [ΔF_FBM, ΔF_WW] = [184.6, 200.2] N (0.95 ΔF_WW) for 2 cut roots with ΣT_r = 166.8 N;
+F_max roots 232.4 N, control 118.6 N (5102 particles, 5634 root tetrahedra, 2050 steps, 34 eroded
+root elements). BUT KE/IE max 0.423: the run is not quasi-static, so the bracket rows are compared on
+a dynamic force and their pass is not a verification — the quasi-static row below FAILS, and the case
+with it. The pass is also fragile: the same seed with the inscribed root mesh (2026-12-14, 4941
+particles, 5225 root tetrahedra) gave ΔF = 145.3 N, below ΔF_FBM, with a control F_max of 92.5 N — a
+28 % change of the soil-only force for a slightly different soil mesh, which the coarse 30 mm soil
+(six times the blade thickness) does not resolve. The bracket is the shear-plane reinforcement of
+Wu–Waldron (orientation factor 1.2 = sinθ + cosθ tanφ with the soil's tanφ), not the mechanics of a
+blade cutting roots (the root arms pull on the blade edge; the normal component adds blade friction
+μ = 0.313, not soil friction): an analytic reference for the blade cut is still open. Speed study on
+the quick variant (roots run only, inscribed mesh, 2026-12-14): 1 m/s F_max 209.9 N, KE/IE 0.387
+(117 s); 0.5 m/s 125.7 N, 0.166 (228 s); 0.25 m/s 111.7 N, 0.096 (313 s) — the force still falls
+with the speed, so at the default speed about half of it is inertia.
 
 Reference (issue #9): ΔF lies between the fibre-bundle estimate (equal load sharing, roots break one
 by one: ΔF_FBM = 1.2 max_k k T_(k)) and the Wu–Waldron estimate (all roots break together:
 ΔF_WW = 1.2 Σ T_r, i.e. ΔS_WW = 1.2 Σ T_r A_r / A on the cut area A), T_r = SIGY · A_r the tensile
 breaking force of each root the blade cuts (LAB_root_tension verifies T_r). Rows: ΔF ≥ ΔF_FBM
-(mode "ge") and ΔF ≤ ΔF_WW (mode "le"); no tolerance beyond the bracket. Quick variant: soil
-spacing 45 mm, stroke 50 mm; full: the rig's defaults (30 mm, 80 mm).
+(mode "ge") and ΔF ≤ ΔF_WW (mode "le"); no tolerance beyond the bracket. A third row is their
+precondition: the rooted run is quasi-static by the project's criterion (max KE/IE over the loading
+phase ≤ 0.05, :func:`spgfem.quasistatic.energy_ratio_check`) — the bracket is a static estimate.
+Quick variant: soil spacing 45 mm, stroke 50 mm; full: the rig's defaults (30 mm, 80 mm).
 """
 from __future__ import annotations
 
@@ -35,7 +42,7 @@ import numpy as np
 
 from verification.harness import compare, not_run
 
-TITLE = "lab composite box: root gain of the blade force between fibre-bundle and Wu–Waldron estimates"
+TITLE = "lab composite box: quasi-static, and the root gain of the blade force between fibre-bundle and Wu–Waldron estimates"
 QUICK = False  # two runs (roots + control): quick variant 450 s measured on 2 shared cores
 SOURCE = ("Wu–Waldron ΔS = 1.2 ΣT_r A_r/A and the fibre-bundle model (issue #9); sample: "
           "wheat-root-soil-DEM-calibration paper (250 × 250 × 200 mm iron box, 2 mm/s)")
@@ -72,7 +79,12 @@ def run(ctx):
             f"ΔF_WW = {ww:.1f} N; ΔF/ΔF_WW = {dF / ww:.3f}; {s1['counts']['particles']} particles, "
             f"{s1['counts']['elements']} root tets, {s1['steps']} steps; eroded root elements "
             f"{r1['eroded_root_elements']}; KE/IE max {qs1:.3g}; mass scaling +{s1['mass_scaling']['fraction']:.0%}")
+    qs_limit = s1["quasi_static"]["energy_ratio"].get("limit", 0.05)
     return [
+        compare("LAB_composite_box", "precondition: rooted run quasi-static, max KE/IE over the loading phase",
+                qs1, qs_limit, 0.0, mode="le", source="project criterion (spgfem.quasistatic, CONTACT_AND_BOUNDARIES.md)",
+                note=f"speed {s1['config']['speed']:g} m/s (real test {rig.REAL_SPEED * 1e3:g} mm/s); control KE/IE max "
+                     f"{s0['quasi_static']['energy_ratio'].get('ke_ie_max', float('nan')):.3g}", plots=plots),
         compare("LAB_composite_box", "same-depth root gain ΔF of the blade force ≥ fibre-bundle estimate", dF, fbm, 0.0,
                 unit="N", mode="ge", source=SOURCE, note=note, plots=plots),
         compare("LAB_composite_box", "same-depth root gain ΔF of the blade force ≤ Wu–Waldron estimate 1.2 ΣT_r", dF, ww, 0.0,
