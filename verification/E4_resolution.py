@@ -10,7 +10,9 @@ Measured (soil only, 2026-12-14/15, 2 cores; README "Status"): coarse 183.6 N �
 (``--cut-band-mm``, ±10 mm around the cutting plane, on the default mesh): 4 mm band 223.9 N
 (18 808 particles), 2.5 mm band 161.8 N (47 090 particles, −28 %). The maximum force is not
 converged under either refinement, and it depends on the SPG support relative to the 5 mm blade
-(dilation 1.3 / 1.5 / 1.8: 352.2 / 224.7 / 89.4 N on the default mesh). Open.
+(dilation 1.3 / 1.5 / 1.8: 352.2 / 224.7 / 89.4 N on the default mesh). With the contact thickness
+held fixed (``--sst-mm 1.45``, the 2.5 mm band's median of the default 0.5 V^{1/3}) the 4 mm band
+gives 192.2 N: 4 → 2.5 mm is still −16 % at a fixed contact model. Open.
 """
 from __future__ import annotations
 
