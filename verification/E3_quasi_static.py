@@ -1,6 +1,17 @@
 """E3 — the shear runs are quasi-static (max E_kin/E_int ≤ 0.05 over the loading phase, the
-criterion of :mod:`spgfem.quasistatic`) and their energy balance error is below 5 %."""
+criterion of :mod:`spgfem.quasistatic`) and their energy balance error is below 5 %.
+
+The second part of the documented criterion is the two-speed check: the soil-only run at half the
+default speed (0.25 m/s) must give a peak and a mean force within 10 % of the default run's, over
+their common displacement range (:func:`spgfem.quasistatic.force_difference`).
+Measured (default resolution, 2026-12-15, ``spgfem verify --case E3_quasi_static``, 253 s): on the
+common displacement grid 0.25 vs 0.5 m/s peak 216.8 vs 224.2 N (3.3 %), mean 128.1 vs 129.4 N (1.0 %);
+KE/IE max 0.006 vs 0.016. At 1 m/s the run is not quasi-static: 269.2 N max (+24 % on 0.25 m/s),
+KE/IE max 0.064.
+"""
 from __future__ import annotations
+
+from pathlib import Path
 
 from verification import harness
 from verification._shear_runs import resolution, shear_run
@@ -22,4 +33,20 @@ def run(ctx):
                                     source=SOURCE, mode="le", note=f"resolution {resolution()}, v_sim {s['inputs']['config']['speed']} m/s"))
         rows.append(harness.compare("E3_quasi_static", f"energy balance error, {site}", s["energies"]["balance_error"], 0.05,
                                     0.0, source=SOURCE, mode="le", note=f"resolution {resolution()}"))
+    from spgfem.quasistatic import force_difference
+    from spgfem.shear import ShearRecord
+
+    base = shear_run(ctx, "soil-only")
+    v0 = float(base["inputs"]["config"]["speed"])
+    slow = shear_run(ctx, "soil-only", speed=0.5 * v0)
+    a = ShearRecord.read_csv(Path(base["out_dir"]) / "force_displacement.csv").arrays()
+    b = ShearRecord.read_csv(Path(slow["out_dir"]) / "force_displacement.csv").arrays()
+    cmp = force_difference(a["displacement"], a["force"], b["displacement"], b["force"])
+    note = (f"resolution {resolution()}: {v0:g} m/s peak {cmp['peak_a']:.1f} N, mean {cmp['mean_a']:.1f} N; "
+            f"{0.5 * v0:g} m/s peak {cmp['peak_b']:.1f} N, mean {cmp['mean_b']:.1f} N (common displacement range); "
+            f"KE/IE max {slow['quasi_static']['energy_ratio'].get('ke_ie_max', float('nan')):.3g} at {0.5 * v0:g} m/s")
+    rows.append(harness.compare("E3_quasi_static", f"two-speed check, soil-only: peak force {0.5 * v0:g} vs {v0:g} m/s",
+                                cmp["peak_diff"], cmp["limit"], 0.0, source=SOURCE, mode="le", note=note))
+    rows.append(harness.compare("E3_quasi_static", f"two-speed check, soil-only: mean force {0.5 * v0:g} vs {v0:g} m/s",
+                                cmp["mean_diff"], cmp["limit"], 0.0, source=SOURCE, mode="le", note=note))
     return rows

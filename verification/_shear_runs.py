@@ -2,7 +2,8 @@
 
 The runs are the packaged default case (:mod:`spgfem.shear`) at the resolution named by
 ``SPGFEM_VERIFY_SHEAR_RESOLUTION`` (default ``default``; ``coarse`` for a cheaper report). Each
-run's directory ``<out>/shear/<site>_<resolution>/`` keeps its outputs; a finished run (summary with
+run's directory ``<out>/shear/<site>_<resolution>[_<field><value>...]/`` keeps its outputs (the
+suffix names the ShearConfig fields given, e.g. ``_speed0.25``); a finished run (summary with
 status ``completed`` and the same configuration) is reused instead of being run again.
 """
 from __future__ import annotations
@@ -26,12 +27,14 @@ def shear_run(ctx, site: str, res: str | None = None, **kw) -> dict:
     key = json.dumps(cfg.fingerprint_inputs(), sort_keys=True, default=str)
     if key in _MEMO:
         return _MEMO[key]
-    out = Path(ctx.out_dir) / "shear" / f"{site}_{res}"
+    tag = "".join(f"_{k}{v:g}" if isinstance(v, float) else f"_{k}{v}" for k, v in sorted(kw.items()))
+    out = Path(ctx.out_dir) / "shear" / f"{site}_{res}{tag}"
     summ = out / "summary.json"
     if summ.is_file() and (out / "config.json").is_file():
         old = json.loads(summ.read_text())
         cfg_old = json.loads((out / "config.json").read_text())
         if old.get("status") == "completed" and json.dumps(cfg_old, sort_keys=True, default=str) == key:
+            old["out_dir"] = str(out)
             _MEMO[key] = old
             return old
     s = run(cfg, out, progress=False)
