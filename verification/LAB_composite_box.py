@@ -10,7 +10,13 @@ F_max(roots) − F_max(control), is reported in the note: it compares forces at 
 soil-only maximum and the root cuts need not coincide) and understates the roots. The forces are the
 rig's interval means (a load cell), not the noisy step values.
 
-Measured (full variant, 2026-12-15, root volume preserved — the rig's default now,
+Measured at the rig's default 0.3 m/s (2026-12-15, root volume preserved, one thread each):
+rooted run KE/IE max 0.084 (the transient when the blade meets the roots; ≤ 0.05 before and after),
+F_max 129.9 N, no root element eroded — the blade drags the roots through the coarse soil instead of
+cutting them; same-depth gain 83.9 N at 44.7 mm (against the 50 mm control: 58.1 N max) = 0.45
+ΔF_FBM: the quasi-static row and the lower bound FAIL. The earlier default 1 m/s, for the record:
+
+Measured (full variant at 1 m/s, 2026-12-15, root volume preserved,
 ``spgfem verify --case LAB_composite_box``, 374 s): same-depth gain ΔF = 189.4 N at 16.9 mm cut
 depth, inside [ΔF_FBM, ΔF_WW] = [184.6, 200.2] N (0.95 ΔF_WW) for 2 cut roots with ΣT_r = 166.8 N;
 F_max roots 232.4 N, control 118.6 N (5102 particles, 5634 root tetrahedra, 2050 steps, 34 eroded
@@ -43,7 +49,7 @@ import numpy as np
 from verification.harness import compare, not_run
 
 TITLE = "lab composite box: quasi-static, and the root gain of the blade force between fibre-bundle and Wu–Waldron estimates"
-QUICK = False  # two runs (roots + control): quick variant 450 s measured on 2 shared cores
+QUICK = False  # two runs (roots + control) at 0.3 m/s: about 10 min each on one thread (full)
 SOURCE = ("Wu–Waldron ΔS = 1.2 ΣT_r A_r/A and the fibre-bundle model (issue #9); sample: "
           "wheat-root-soil-DEM-calibration paper (250 × 250 × 200 mm iron box, 2 mm/s)")
 

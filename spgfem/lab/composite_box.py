@@ -15,7 +15,7 @@ as :mod:`geometry.mesh` fragments the maize stubble with its soil). The referenc
 card for wheat roots (the paper calibrates DEM bond parameters); the default root card is the
 thinnest maize level, ``maize_root_level_8`` (primary paper Table 4: SIGY = 14.3 MPa), with erosion
 MXEPS = 0.5 (as :mod:`spgfem.shear`). The coarse default (4 roots of d = 2.5–3.5 mm, soil spacing
-30 mm, blade at 1 m/s to 80 mm depth, mass scaling to a 40 µs step) stands in for the many thin
+30 mm, blade at 0.3 m/s to 80 mm depth, mass scaling to a 40 µs step) stands in for the many thin
 wheat roots so that it runs in minutes on 2 cores (measured: see the summary's wall time).
 
 Soil: the Mohr–Coulomb card of :mod:`spgfem.lab.pullout` (maize inner soil constants, primary paper
@@ -27,7 +27,7 @@ Cutter: the primary paper's blade (:mod:`geometry.blade`: 100 mm wide, 5 mm thic
 arc edge; rigid), its width along x and its thickness along y, in the middle plane y = ``offset``,
 moving in −z at ``speed`` from ``clearance`` above the ground to ``stroke`` below it; friction
 soil–blade 0.313, roots–blade 0.6 (primary paper Table 2). Loading-rate scaling: the real test runs
-at 2 mm/s, the simulation at ``speed`` (default 1 m/s; :mod:`spgfem.shear` uses 0.5 m/s; no rate
+at 2 mm/s, the simulation at ``speed`` (default 0.3 m/s; :mod:`spgfem.shear` uses 0.5 m/s; no rate
 effects in the cards), with selective mass scaling (:func:`spgfem.shear._mass_scaling`) to
 ``dt_target``; both are reported with the quasi-static energy check.
 
@@ -42,6 +42,15 @@ root tension rig, LAB_root_tension):
   break together, an upper estimate);
 * fibre bundle (equal load sharing, roots break one by one): ΔF_FBM = 1.2 max_k k T_(k) with
   T_(1) ≥ T_(2) ≥ … (lower).
+
+Speed (measured 2026-12-15, full defaults, root volume preserved, 1 thread): at 1 m/s (the default
+until then) the forces are inertia: the control's F_max is 118.6 N at 1 m/s and 58.1 N at 0.3 m/s
+(50 mm stroke), the rooted run's 232.4 vs 129.9 N, with KE/IE max 0.423 vs 0.084 (the KE is on the
+mass-scaled root nodes: the control stays at KE/IE ≈ 0.03 at both speeds) and 34 vs 0 eroded root
+elements. Hence the default 0.3 m/s (rooted run 80 mm: 6834 steps, 631 s on one thread with a
+second job on the other core). At 0.3 m/s no root element erodes within 80 mm: the blade drags the
+two roots it meets through the 30 mm soil (their contact force peaks at 85 N, below their T_r of
+77 and 90 N) instead of cutting them, and the same-depth root gain is 84–86 N (0.47 ΔF_FBM).
 """
 from __future__ import annotations
 
@@ -112,7 +121,7 @@ class Config:
     root_size_factor: float = 1.0
     preserve_root_volume: bool = True
     growth: float = 0.8
-    speed: float = 1.0
+    speed: float = 0.3
     stroke: float = 80.0 * MM
     clearance: float = 2.0 * MM
     offset: float = 0.0
