@@ -259,8 +259,10 @@ def _mesh_fragment(name, make_geometry, axes, radii, soil_size, root_size_factor
     SIGY·A. ``preserve_volume`` meshes again with each root's radius scaled by
     s_i ← s_i · √(V_i / V_mesh,i) (V_i the exact OCC volume of root i at its nominal radius, V_mesh,i
     the sum of its tetrahedra) until every root is within ``VOLUME_TOLERANCE`` (at most
-    ``VOLUME_PASSES`` meshings; the size fields keep the nominal radii). The meshed root then has
-    the nominal section on average (its surface is a polygon of equal area, not an inscribed one).
+    ``VOLUME_PASSES`` meshings; the element size h_r on a root keeps its nominal radius, the size
+    field's distance threshold follows the scaled one). The meshed root then has the nominal section
+    on average (its surface is a polygon of equal area, not an inscribed one). A root still outside
+    the tolerance after the last pass is reported (``within_tolerance`` False) and warned about.
 
     Returns (X, soil tets, [root i's tets], h_root, mesh seconds, volume report): only the nodes of
     3-D cells kept, every tetrahedron of positive volume; the report lists per root the exact
@@ -279,12 +281,20 @@ def _mesh_fragment(name, make_geometry, axes, radii, soil_size, root_size_factor
             exact = vol_geo
         meshed = [float(_tet_volume(X, T).sum()) for T in rts]
         ratio = [m / e if e > 0 else math.nan for m, e in zip(meshed, exact)]
-        if not preserve_volume or all(abs(q - 1.0) <= VOLUME_TOLERANCE for q in ratio):
+        ok = all(not (q == q) or abs(q - 1.0) <= VOLUME_TOLERANCE for q in ratio)  # NaN: no exact volume
+        if not preserve_volume or ok:
             break
         if n_pass < VOLUME_PASSES:
             scales = [sc * math.sqrt(1.0 / q) if q > 0 else sc for sc, q in zip(scales, ratio)]
     report = {"preserve_volume": bool(preserve_volume), "passes": n_pass,
-              "root_volume_exact_m3": exact, "root_volume_ratio": ratio, "root_radius_scale": scales}
+              "root_volume_exact_m3": exact, "root_volume_ratio": ratio, "root_radius_scale": scales,
+              "within_tolerance": bool(ok)}
+    if preserve_volume and not ok:
+        import warnings
+
+        warnings.warn(f"{name}: after {n_pass} meshings the root volumes are {', '.join(f'{q:.3f}' for q in ratio)} "
+                      f"of the nominal ones (tolerance {VOLUME_TOLERANCE:.0%}); mesh the roots finer "
+                      f"(root_size_factor)", stacklevel=3)
     return X, soil, rts, h_root, t_total, report
 
 

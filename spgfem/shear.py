@@ -229,6 +229,8 @@ class ShearConfig:
         d = self.echo()
         for k in ("vtu", "output_every", "checkpoint_every", "max_steps", "mesh_cache"):
             d.pop(k)
+        if d.get("contact_sst") is None:  # added later: unset, runs and checkpoints from before still match
+            d.pop("contact_sst", None)
         return d
 
 

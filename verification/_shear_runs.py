@@ -37,6 +37,8 @@ def shear_run(ctx, site: str, res: str | None = None, **kw) -> dict:
             old["out_dir"] = str(out)
             _MEMO[key] = old
             return old
+    if summ.is_file():  # an older run of another configuration: never reuse its summary after a crash
+        summ.unlink()
     s = run(cfg, out, progress=False)
     s["out_dir"] = str(out)
     _MEMO[key] = s

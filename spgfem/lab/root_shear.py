@@ -27,16 +27,22 @@ Reference bracket (limit analysis of the clamped root, a pass/fail check of the 
 * lower bound, the plastic collapse load of a fixed–fixed beam under the cutter's patch load
   (width t at mid-span): F_c = 8 M_p / (L − t/2), M_p = SIGY · d³/6 (fully plastic moment of a
   circular section). The moment field −M_p at the clamps, +M_p under the cutter is statically
-  admissible and the four-hinge mechanism kinematically admissible, so F_c is the exact collapse
-  load of beam theory (the shear–moment interaction, V = F/2 < 0.3 A τ_y here, lowers it by a few
-  per cent). A root that is cut has passed its collapse, and hardening and membrane action only
-  raise the force after it: F_b ≥ F_c.
+  admissible and the three-hinge mechanism (both clamps and mid-span, rotations θ, 2θ, θ)
+  kinematically admissible, so F_c is the exact collapse load of beam theory. The shear–moment
+  interaction (V = F_c/2 ≤ 0.33 A τ_y: 0.33 for the quick variant's 20 mm span, 0.21 for the
+  default 30 mm) lowers it by a few per cent, so F_c is a lower-bound estimate rather than a strict
+  bound; the measured peaks are 2.5–2.8 F_c. A root that is cut has passed its collapse,
+  and hardening and membrane action only raise the force after it: F_b ≥ F_c. (Nominal d; the
+  meshed section is slightly smaller, which makes the check stricter. Off mid-span the formula is
+  still a valid, weaker bound.)
 * upper bound, the tensile capacity of the two arms: the cutter segment is held by the two arms
   between cutter and clamps; with free lateral surfaces their sections carry σ_zz and τ only, so the
   traction magnitude is ≤ σ_eq ≤ σ_max = SIGY + ETAN·ε̄p_cap (ε̄p_cap = 1, i.e. 100 % effective
   plastic strain, generous for an element that erodes at MXEPS = 0.5 principal strain; ETAN·1 is
   4.5 % of SIGY for the level-4 card) and the stretched section's area ≤ π d²/4:
-  F_b ≤ F_t = 2 σ_max π d²/4. A force above it is inertia or a contact artefact.
+  F_b ≤ F_t = 2 σ_max π d²/4. A force above it is inertia or a contact artefact. (ETAN is read as
+  the plastic hardening modulus, as the ``isotropic_plastic`` card defines it; for a
+  ``plastic_kinematic`` card, where ETAN is the tangent modulus, E_p = E·ETAN/(E − ETAN) is used.)
 
 The double-shear estimate F_ds = 2 · τ_y · A, τ_y = SIGY/√3 (von Mises: pure-shear yield stress),
 A = π d²/4, is reported as an INFORMATIVE ratio: a clamped ductile root (ETAN ≪ SIGY) under a blunt
@@ -244,9 +250,12 @@ def plastic_collapse_load(card: dict, diameter: float, span: float, cutter_thick
 
 
 def tensile_capacity_bound(card: dict, diameter: float, plastic_strain_cap: float = PLASTIC_STRAIN_CAP) -> float:
-    """F_t = 2 (SIGY + ETAN·ε̄p_cap) π d²/4 (N): the most the two arms can carry (SIGY, ETAN of the
-    isotropic-hardening card, σ_y = SIGY + ETAN ε̄p)."""
-    sigma_max = float(card["SIGY"]) + float(card.get("ETAN", 0.0)) * plastic_strain_cap
+    """F_t = 2 (SIGY + E_p·ε̄p_cap) π d²/4 (N): the most the two arms can carry; E_p = ETAN for the
+    ``isotropic_plastic`` card (σ_y = SIGY + ETAN ε̄p), E·ETAN/(E − ETAN) for ``plastic_kinematic``."""
+    e_p = float(card.get("ETAN", 0.0))
+    if card.get("model") == "plastic_kinematic" and "E" in card:  # ETAN is the tangent modulus there
+        e_p = float(card["E"]) * e_p / (float(card["E"]) - e_p)
+    sigma_max = float(card["SIGY"]) + e_p * plastic_strain_cap
     return 2.0 * sigma_max * math.pi * diameter ** 2 / 4.0
 
 
