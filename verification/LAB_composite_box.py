@@ -13,8 +13,10 @@ rig's interval means (a load cell), not the noisy step values.
 Measured at the rig's default 0.3 m/s (2026-12-15, root volume preserved, one thread each):
 rooted run KE/IE max 0.084 (the transient when the blade meets the roots; ≤ 0.05 before and after),
 F_max 129.9 N, no root element eroded — the blade drags the roots through the coarse soil instead of
-cutting them; same-depth gain 83.9 N at 44.7 mm (against the 50 mm control: 58.1 N max) = 0.45
-ΔF_FBM: the quasi-static row and the lower bound FAIL. The earlier default 1 m/s, for the record:
+cutting them; same-depth gain 82.5 N at 46.4 mm cut depth (control F_max 74.9 N) = 0.45 ΔF_FBM
+(``spgfem verify --case LAB_composite_box``, 19 min 16 s for the two runs on one thread): the
+quasi-static row and the lower bound FAIL, the upper bound passes. The earlier default 1 m/s, for
+the record:
 
 Measured (full variant at 1 m/s, 2026-12-15, root volume preserved,
 ``spgfem verify --case LAB_composite_box``, 374 s): same-depth gain ΔF = 189.4 N at 16.9 mm cut

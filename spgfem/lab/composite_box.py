@@ -50,7 +50,8 @@ mass-scaled root nodes: the control stays at KE/IE ≈ 0.03 at both speeds) and 
 elements. Hence the default 0.3 m/s (rooted run 80 mm: 6834 steps; ``spgfem lab composite_box``
 7 min 36 s on 2 cores, 455 s of it the run, VTU included). At 0.3 m/s no root element erodes within 80 mm: the blade drags the
 two roots it meets through the 30 mm soil (their contact force peaks at 85 N, below their T_r of
-77 and 90 N) instead of cutting them, and the same-depth root gain is 84–86 N (0.47 ΔF_FBM).
+77 and 90 N) instead of cutting them, and the same-depth root gain is 82.5 N (0.45 ΔF_FBM; control
+F_max 74.9 N over the 80 mm).
 """
 from __future__ import annotations
 
