@@ -12,7 +12,8 @@ or only ``--max-steps`` steps, when even that is too long — without VTU output
   plus the full stroke, at the simulated speed v), steps_full = t_full / Δt_mean, and
   projected_full_s = build_s + steps_full / (steps/s). It assumes the per-step cost of the
   measured part holds for the rest of the stroke (the contact set grows with depth; the kernel
-  updates are periodic, so measure at least a few update intervals).
+  updates are periodic, so measure at least a few update intervals). steps/s and particle-steps/s
+  are per second of the run loop (the summary's steps_per_second: outputs and checkpoints included).
 
 Options: ``--site I|II|soil-only`` (default II), ``--resolution`` (default default), ``--speed``,
 ``--stroke-mm``, ``--max-steps``, ``--cut-band-mm``, ``--out DIR`` (default a temporary directory),
