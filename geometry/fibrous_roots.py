@@ -402,9 +402,9 @@ def _root_sets(X, soil, rts):
     return roots_T, root_of, sets
 
 
-def _quality(X, soil, roots_T, sets, h_root, soil_size, t_mesh, t0, n_roots, volume_report=None) -> dict:
-    return {**({"root_volume": volume_report} if volume_report is not None else {}),"n_nodes": int(len(X)), "n_soil_nodes": int(sets["soil"].size), "n_soil_tets": int(len(soil)),
-            "n_root_tets": int(len(roots_T)), "n_interface_nodes": int(sets["interface"].size),
+def _quality(X, soil, roots_T, sets, h_root, soil_size, t_mesh, t0, n_roots, volume_report) -> dict:
+    return {"root_volume": volume_report, "n_nodes": int(len(X)), "n_soil_nodes": int(sets["soil"].size),
+            "n_soil_tets": int(len(soil)), "n_root_tets": int(len(roots_T)), "n_interface_nodes": int(sets["interface"].size),
             "root_surface_size_mm": [h / MM for h in h_root], "soil_size_mm": soil_size / MM,
             "min_soil_tet_volume": float(_tet_volume(X, soil).min()) if len(soil) else None,
             "min_root_tet_volume": float(_tet_volume(X, roots_T).min()) if len(roots_T) else None,

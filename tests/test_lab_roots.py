@@ -87,6 +87,9 @@ def test_root_shear_bracket_formulas_scale_as_beam_theory():
     assert rs.plastic_collapse_load(card, 2e-3, 38e-3, 4e-3) == pytest.approx(f1 / 2)
     assert rs.tensile_capacity_bound(card, 2e-3) == pytest.approx(2 * 10e6 * np.pi * 1e-6)
     assert rs.tensile_capacity_bound({"SIGY": 10e6, "ETAN": 1e6}, 2e-3, 0.5) == pytest.approx(2 * 10.5e6 * np.pi * 1e-6)
+    # plastic_kinematic: ETAN is the tangent modulus, the bound uses E_p = E·ETAN/(E − ETAN) = 1.1 MPa here
+    pk = {"model": "plastic_kinematic", "RO": 300.0, "E": 11e6, "PR": 0.3, "SIGY": 10e6, "ETAN": 1e6}
+    assert rs.tensile_capacity_bound(pk, 2e-3, 1.0) == pytest.approx(2 * 11.1e6 * np.pi * 1e-6)
 
 
 @pytest.mark.parametrize("kw,match", [

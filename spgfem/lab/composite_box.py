@@ -48,8 +48,8 @@ until then) the forces are inertia: the control's F_max is 118.6 N at 1 m/s and 
 (50 mm stroke), the rooted run's 232.4 vs 129.9 N, with KE/IE max 0.423 vs 0.084 (the KE is on the
 mass-scaled root nodes: the control stays at KE/IE ≈ 0.03 at both speeds) and 34 vs 0 eroded root
 elements. Hence the default 0.3 m/s (rooted run 80 mm: 6834 steps; ``spgfem lab composite_box``
-7 min 36 s on 2 cores, 455 s of it the run, VTU included). At 0.3 m/s no root element erodes within 80 mm: the blade drags the
-two roots it meets through the 30 mm soil (their contact force peaks at 85 N, below their T_r of
+7 min 36 s on 2 cores, 455 s of it the run, VTU included). At 0.3 m/s no root element erodes
+within 80 mm: the blade drags the two roots it meets through the 30 mm soil (their contact force peaks at 85 N, below their T_r of
 77 and 90 N) instead of cutting them, and the same-depth root gain is 82.5 N (0.45 ΔF_FBM; control
 F_max 74.9 N over the 80 mm).
 """

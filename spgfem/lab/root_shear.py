@@ -253,8 +253,10 @@ def tensile_capacity_bound(card: dict, diameter: float, plastic_strain_cap: floa
     """F_t = 2 (SIGY + E_p·ε̄p_cap) π d²/4 (N): the most the two arms can carry; E_p = ETAN for the
     ``isotropic_plastic`` card (σ_y = SIGY + ETAN ε̄p), E·ETAN/(E − ETAN) for ``plastic_kinematic``."""
     e_p = float(card.get("ETAN", 0.0))
-    if card.get("model") == "plastic_kinematic" and "E" in card:  # ETAN is the tangent modulus there
-        e_p = float(card["E"]) * e_p / (float(card["E"]) - e_p)
+    if card.get("model") == "plastic_kinematic":  # ETAN is the tangent modulus there
+        from materials.plastic import pk_moduli, validate_pk
+
+        e_p = pk_moduli(validate_pk(card))[2]
     sigma_max = float(card["SIGY"]) + e_p * plastic_strain_cap
     return 2.0 * sigma_max * math.pi * diameter ** 2 / 4.0
 
