@@ -114,6 +114,33 @@ def test_neighbour_search_matches_brute_force(sphere):
         assert np.all(np.diff(ind[ip[i]:ip[i + 1]]) > 0)
 
 
+@pytest.mark.parametrize("sphere", [False, True])
+def test_neighbour_search_graded_supports_match_brute_force(sphere):
+    """Supports over two decades and a dense cluster (a graded mesh around a root): the particles sit
+    on several grid levels and the large supports reach into the cluster."""
+    rng = np.random.default_rng(11)
+    X = np.vstack([rng.uniform(0.0, 1.0, size=(300, 3)), 0.5 + rng.normal(0.0, 0.02, size=(300, 3))])
+    n = X.shape[0]
+    a = np.exp(rng.uniform(np.log(0.003), np.log(0.3), size=(n, 3)))
+    if sphere:
+        a[:, 1] = a[:, 2] = a[:, 0]
+    assert rk._levels(X, a.max(axis=1))[1].size >= 5
+    ip, ind, tp = rk.neighbour_search(X, a, sphere)
+    ad = np.abs(X[:, None, :] - X[None, :, :])
+    if sphere:
+        r = np.sqrt((ad ** 2).sum(axis=2))
+        ref = r < np.maximum(a[:, None, 0], a[None, :, 0])
+    else:
+        ref = np.all(ad < a[:, None, :], axis=2) | np.all(ad < a[None, :, :], axis=2)
+    np.fill_diagonal(ref, True)
+    got = np.zeros_like(ref)
+    rows = np.repeat(np.arange(n), np.diff(ip))
+    got[rows, ind] = True
+    assert np.array_equal(got, ref)
+    assert np.all(ind[tp] == rows) and np.all(tp[tp] == np.arange(ind.size))
+    assert all(np.all(np.diff(ind[ip[i]:ip[i + 1]]) > 0) for i in range(n))
+
+
 # ----------------------------------------------------------------------------- RK operators
 @pytest.mark.parametrize("sphere", [False, True])
 @pytest.mark.parametrize("dil", [1.2, 1.5, 2.0])

@@ -2,8 +2,12 @@
 
 Neighbour pattern
 -----------------
-Linked-cell search, O(N): particles are binned into cubic cells of edge max(a); each particle
-visits the 27 cells around its own. The pattern is SYMMETRIC: (N, J) is an entry when X_N lies in
+Multi-level linked cells, O(N): grid levels of cell edge r_max/2^ℓ (r the reach max_k a_k); each
+particle gathers the particles in its support from the 27 cells around it on the finest level whose
+edge is ≥ its reach, and the symmetric pattern is the union of those one-sided rows with their
+transpose. (One grid of edge max(a) made a graded set — 1–3 mm particles at the roots, 8–30 mm in
+the soil — scan cells of the largest support for every small particle: 6.1 s per search on the
+site II default, 108 419 particles, 19.0 M entries; 1.5–1.9 s multi-level, the same pattern.) The pattern is SYMMETRIC: (N, J) is an entry when X_N lies in
 J's support *or* X_J in N's support (cubic box: |ΔX_k| < a_k for all k; sphere: |ΔX| < a).
 The symmetric pattern is the bond set of SPG.md §5 and lets the force gather Gᵀ(σV) run row by row
 through ``tpos`` (the position of the transposed entry), so every parallel iteration writes only its
@@ -59,133 +63,189 @@ def dcubic(z):
 
 
 # --------------------------------------------------------------------------------------------
-# neighbour search (linked cells)
+# neighbour search (multi-level cells)
 # --------------------------------------------------------------------------------------------
+MAX_LEVELS = 12
+"""Most grid levels of :func:`neighbour_search` (cell edges r_max, r_max/2, …)."""
+
+
 @njit(cache=True)
-def _bin_particles(X, lo, cs, dims):
-    n = X.shape[0]
-    ncell = dims[0] * dims[1] * dims[2]
-    cell_of = np.empty(n, dtype=np.int64)
-    start = np.zeros(ncell + 1, dtype=np.int64)
-    for i in range(n):
+def _cell_keys(X, lo, cs, dims, keys):
+    for i in range(X.shape[0]):
         cx = min(max(int((X[i, 0] - lo[0]) / cs), 0), dims[0] - 1)
         cy = min(max(int((X[i, 1] - lo[1]) / cs), 0), dims[1] - 1)
         cz = min(max(int((X[i, 2] - lo[2]) / cs), 0), dims[2] - 1)
-        c = cx + dims[0] * (cy + dims[1] * cz)
-        cell_of[i] = c
-        start[c + 1] += 1
-    for c in range(ncell):
-        start[c + 1] += start[c]
-    fillp = start[:-1].copy()
-    items = np.empty(n, dtype=np.int64)
-    for i in range(n):
-        c = cell_of[i]
-        items[fillp[c]] = i
-        fillp[c] += 1
-    return cell_of, start, items
+        keys[i] = cx + dims[0] * (cy + dims[1] * cz)
 
 
 @njit(cache=True, inline="always")
-def _is_pair(X, a, sphere, i, j):
+def _in_support(X, a, sphere, i, j):
+    """X_j inside the support of particle i (sphere: |ΔX| < a_i; box: |ΔX_k| < a_{i,k} for all k)."""
     if sphere:
         d2 = 0.0
         for k in range(3):
             d = X[i, k] - X[j, k]
             d2 += d * d
-        r = max(a[i, 0], a[j, 0])
-        return d2 < r * r
-    ini = True
-    inj = True
+        return d2 < a[i, 0] * a[i, 0]
     for k in range(3):
-        d = abs(X[i, k] - X[j, k])
-        if d >= a[i, k]:
-            ini = False
-        if d >= a[j, k]:
-            inj = False
-    return ini or inj
+        if abs(X[i, k] - X[j, k]) >= a[i, k]:
+            return False
+    return True
 
 
 @njit(parallel=True, cache=True)
-def _search(X, a, sphere, lo, cs, dims, cell_of, start, items, indptr, indices, fill):
+def _gather(X, a, sphere, lo, cs, dims, skeys, items, level_of, indptr, indices, fill):
+    """Row i of the one-sided pattern {j : X_j in the support of i} ∪ {i}, from the 27 cells around
+    i on i's own level (cell edge ≥ i's reach, so the support lies within them). ``fill`` False:
+    counts into indptr[i+1]; True: the sorted row into indices[indptr[i]:indptr[i+1]]."""
     n = X.shape[0]
     for i in prange(n):
-        c = cell_of[i]
-        cx = c % dims[0]
-        cy = (c // dims[0]) % dims[1]
-        cz = c // (dims[0] * dims[1])
+        lv = level_of[i]
+        c = cs[lv]
+        nx = dims[lv, 0]
+        ny = dims[lv, 1]
+        nz = dims[lv, 2]
+        cx = min(max(int((X[i, 0] - lo[0]) / c), 0), nx - 1)
+        cy = min(max(int((X[i, 1] - lo[1]) / c), 0), ny - 1)
+        cz = min(max(int((X[i, 2] - lo[2]) / c), 0), nz - 1)
+        sk = skeys[lv]
+        it = items[lv]
         cnt = 0
         base = indptr[i] if fill else 0
-        for dz in range(-1, 2):
-            z = cz + dz
-            if z < 0 or z >= dims[2]:
-                continue
-            for dy in range(-1, 2):
-                y = cy + dy
-                if y < 0 or y >= dims[1]:
-                    continue
-                for dx in range(-1, 2):
-                    x = cx + dx
-                    if x < 0 or x >= dims[0]:
-                        continue
-                    cc = x + dims[0] * (y + dims[1] * z)
-                    for p in range(start[cc], start[cc + 1]):
-                        j = items[p]
-                        if j == i or _is_pair(X, a, sphere, i, j):
-                            if fill:
-                                indices[base + cnt] = j
-                            cnt += 1
+        for z in range(max(cz - 1, 0), min(cz + 2, nz)):
+            for y in range(max(cy - 1, 0), min(cy + 2, ny)):
+                k0 = nx * (y + ny * z)
+                x0 = max(cx - 1, 0)
+                x1 = min(cx + 2, nx)
+                # the cells x0..x1-1 of this (y, z) line are contiguous keys: one range
+                p0 = np.searchsorted(sk, k0 + x0)
+                p1 = np.searchsorted(sk, k0 + x1)
+                for p in range(p0, p1):
+                    j = it[p]
+                    if j == i or _in_support(X, a, sphere, i, j):
+                        if fill:
+                            indices[base + cnt] = j
+                        cnt += 1
         if fill:
-            # insertion sort of the row (rows are short, ~27 entries)
-            for u in range(base + 1, base + cnt):
-                v = indices[u]
-                w = u - 1
-                while w >= base and indices[w] > v:
-                    indices[w + 1] = indices[w]
-                    w -= 1
-                indices[w + 1] = v
+            indices[base:base + cnt] = np.sort(indices[base:base + cnt])
         else:
             indptr[i + 1] = cnt
 
 
-@njit(parallel=True, cache=True)
-def _transpose_positions(indptr, indices, tpos):
+@njit(cache=True)
+def _transpose_pattern(indptr, indices, tptr, tind):
+    """CSR transpose (rows come out sorted: rows are visited in increasing order)."""
     n = indptr.shape[0] - 1
-    for i in prange(n):
+    for p in range(indices.shape[0]):
+        tptr[indices[p] + 1] += 1
+    for i in range(n):
+        tptr[i + 1] += tptr[i]
+    nxt = tptr[:-1].copy()
+    for i in range(n):
         for p in range(indptr[i], indptr[i + 1]):
             j = indices[p]
-            lo = indptr[j]
-            hi = indptr[j + 1] - 1
-            while lo < hi:
-                mid = (lo + hi) // 2
-                if indices[mid] < i:
-                    lo = mid + 1
-                else:
-                    hi = mid
-            tpos[p] = lo  # pattern is symmetric: indices[lo] == i
+            tind[nxt[j]] = i
+            nxt[j] += 1
+
+
+@njit(parallel=True, cache=True)
+def _union_rows(aptr, aind, bptr, bind, uptr, uind, fill):
+    """Row-wise union of two sorted CSR patterns (count into uptr[i+1], or fill uind)."""
+    n = aptr.shape[0] - 1
+    for i in prange(n):
+        p = aptr[i]
+        pe = aptr[i + 1]
+        q = bptr[i]
+        qe = bptr[i + 1]
+        cnt = 0
+        base = uptr[i] if fill else 0
+        while p < pe or q < qe:
+            if q >= qe or (p < pe and aind[p] < bind[q]):
+                v = aind[p]
+                p += 1
+            elif p >= pe or bind[q] < aind[p]:
+                v = bind[q]
+                q += 1
+            else:
+                v = aind[p]
+                p += 1
+                q += 1
+            if fill:
+                uind[base + cnt] = v
+            cnt += 1
+        if not fill:
+            uptr[i + 1] = cnt
+
+
+@njit(cache=True)
+def _transpose_positions(indptr, indices, tpos):
+    """tpos[p] of the entry (i, j) = position of (j, i). Rows i are visited in increasing order, so
+    the entries of row j are met in their sorted order: one running pointer per row."""
+    n = indptr.shape[0] - 1
+    nxt = indptr[:-1].copy()
+    for i in range(n):
+        for p in range(indptr[i], indptr[i + 1]):
+            j = indices[p]
+            tpos[p] = nxt[j]
+            nxt[j] += 1
+
+
+def _levels(X, reach):
+    """Grid levels for the gather: cell edges c_ℓ = r_max/2^ℓ; particle i goes to the finest level
+    with c_ℓ ≥ its reach r_i, so its support lies in the 27 cells around it and the cells it scans
+    are at most twice its reach (a graded set no longer scans cells of the largest support)."""
+    lo = X.min(axis=0)
+    ext = X.max(axis=0) - lo
+    r_max = float(reach.max()) * (1.0 + 1e-12)
+    r_min = float(reach.min())
+    n_lv = 1 if r_min <= 0 else int(min(MAX_LEVELS, max(1, np.floor(np.log2(r_max / r_min)) + 1)))
+    cs = r_max / 2.0 ** np.arange(n_lv)
+    level_of = np.zeros(X.shape[0], dtype=np.int64)
+    for lv in range(1, n_lv):
+        level_of[reach <= cs[lv]] = lv
+    n = X.shape[0]
+    dims = np.empty((n_lv, 3), dtype=np.int64)
+    skeys = np.empty((n_lv, n), dtype=np.int64)
+    items = np.empty((n_lv, n), dtype=np.int64)
+    keys = np.empty(n, dtype=np.int64)
+    for lv in range(n_lv):
+        d = np.maximum((ext / cs[lv]).astype(np.int64) + 1, 1)
+        if float(d[0]) * float(d[1]) * float(d[2]) > 4.0e18:  # keys would overflow int64
+            raise ValueError("neighbour search: the particle set is too spread out for its supports")
+        dims[lv] = d
+        _cell_keys(X, lo, float(cs[lv]), d, keys)
+        order = np.argsort(keys, kind="stable")
+        items[lv] = order
+        skeys[lv] = keys[order]
+    return lo, cs, dims, skeys, items, level_of
 
 
 def neighbour_search(X: np.ndarray, a: np.ndarray, sphere: bool):
     """Symmetric CSR neighbour pattern (indptr int64, indices int32, tpos int32), self included.
 
     X (n,3) positions, a (n,3) support sizes (for ``sphere`` all three columns hold a_J).
+    Gather the one-sided rows {J : X_J in N's support} on multi-level cells (:func:`_levels`), then
+    the symmetric pattern is their union with the transpose.
     """
     X = np.ascontiguousarray(X, dtype=np.float64)
     a = np.ascontiguousarray(a, dtype=np.float64)
     n = X.shape[0]
-    lo = X.min(axis=0)
-    ext = X.max(axis=0) - lo
-    cs = float(a.max()) * (1.0 + 1e-12)
-    dims = np.maximum((ext / cs).astype(np.int64) + 1, 1)
-    while int(np.prod(dims)) > 8 * n + 1000:  # very sparse set: coarser cells keep memory O(N)
-        cs *= 2.0
-        dims = np.maximum((ext / cs).astype(np.int64) + 1, 1)
-    cell_of, start, items = _bin_particles(X, lo, cs, dims)
-    indptr = np.zeros(n + 1, dtype=np.int64)
+    reach = a[:, 0].copy() if sphere else a.max(axis=1)
+    lo, cs, dims, skeys, items, level_of = _levels(X, reach)
+    gptr = np.zeros(n + 1, dtype=np.int64)
     dummy = np.empty(0, dtype=np.int32)
-    _search(X, a, sphere, lo, cs, dims, cell_of, start, items, indptr, dummy, False)
+    _gather(X, a, sphere, lo, cs, dims, skeys, items, level_of, gptr, dummy, False)
+    np.cumsum(gptr, out=gptr)
+    gind = np.empty(gptr[-1], dtype=np.int32)
+    _gather(X, a, sphere, lo, cs, dims, skeys, items, level_of, gptr, gind, True)
+    tptr = np.zeros(n + 1, dtype=np.int64)
+    tind = np.empty(gind.size, dtype=np.int32)
+    _transpose_pattern(gptr, gind, tptr, tind)
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    _union_rows(gptr, gind, tptr, tind, indptr, dummy, False)
     np.cumsum(indptr, out=indptr)
     indices = np.empty(indptr[-1], dtype=np.int32)
-    _search(X, a, sphere, lo, cs, dims, cell_of, start, items, indptr, indices, True)
+    _union_rows(gptr, gind, tptr, tind, indptr, indices, True)
     tpos = np.empty(indptr[-1], dtype=np.int32)
     _transpose_positions(indptr, indices, tpos)
     return indptr, indices, tpos
