@@ -203,6 +203,10 @@ class Simulation:
         return float(min(dts)) if dts else math.inf
 
     def _stable_dt(self) -> float:
+        if self.user_dt is not None and self.allow_unstable_dt:
+            # nothing to check (mass scaling has bounded the step node by node); the providers'
+            # critical steps cost a pass over every bond (SPG) each step
+            return float(self.user_dt)
         crit = self.critical_dt()
         bound = self.tssfac * crit
         if self.user_dt is not None:

@@ -11,7 +11,7 @@ One SPG step is five kernel calls, none of which allocates:
 2. the material kernel (common signature, Jaumann rotation inside) updates σ;
 3. :func:`pk1_kernel`: P_N = V⁰_N det(F_N) σ_N F_N⁻ᵀ (first Piola–Kirchhoff stress times volume),
    stored with w_N in one (n, 12) array so the force gather reads one contiguous row per neighbour;
-4. :func:`force_kernel` (gather over column J through ``tpos``, parallel, writes node J only):
+4. :func:`force_kernel` (gather over column J, the transposed values in ``SGt``, parallel, writes node J only):
      g_J,i  = Σ_N P_N,ik ∂_kΨ_J(X_N)                        = (Gᵀ σ V)_J for small strain
      g_J   += (Σ_N P_N S_NJ) ξ_J                             (VCI correction, ξ = 0 for DNI)
      fs_J   = w_J − Σ_N S_NJ w_N                             = ((I − S)ᵀ W (I − S) d)_J
@@ -152,10 +152,36 @@ def pk1_kernel(F, stress, V0, Pw, J, F_prev):
 
 
 @njit(parallel=True, cache=True)
-def force_kernel(indptr, indices, tpos, S, Gx, Gy, Gz, Pw, xi, use_vci, fs_acc, node_ids, f, f_loc):
-    """Gather over column J through ``tpos``: f[node_ids[J]] −= g_J + fs_J + fs_acc_J (also into
-    f_loc[J]); ``fs_acc`` is the stabilisation force carried over reference resets (zero for the
-    Lagrangian reference)."""
+def transpose_values_kernel(rows, indptr, tpos, S, Gx, Gy, Gz, SGt):
+    """SGt[tpos[q]] = (S, Gx, Gy, Gz)[q] for the entries q of ``rows`` (tpos is an involution, so
+    every target is written once)."""
+    for r in prange(rows.shape[0]):
+        i = rows[r]
+        for q in range(indptr[i], indptr[i + 1]):
+            t = tpos[q]
+            SGt[t, 0] = S[q]
+            SGt[t, 1] = Gx[q]
+            SGt[t, 2] = Gy[q]
+            SGt[t, 3] = Gz[q]
+
+
+@njit(parallel=True, cache=True)
+def transpose_values_all_kernel(tpos, S, Gx, Gy, Gz, SGt):
+    """SGt[p] = (S, Gx, Gy, Gz)[tpos[p]] for every entry (contiguous writes; the full refresh)."""
+    for p in prange(tpos.shape[0]):
+        t = tpos[p]
+        SGt[p, 0] = S[t]
+        SGt[p, 1] = Gx[t]
+        SGt[p, 2] = Gy[t]
+        SGt[p, 3] = Gz[t]
+
+
+@njit(parallel=True, cache=True)
+def force_kernel(indptr, indices, SGt, Pw, xi, use_vci, fs_acc, node_ids, f, f_loc):
+    """Gather over column J: f[node_ids[J]] −= g_J + fs_J + fs_acc_J (also into f_loc[J]), with the
+    column's values read from ``SGt`` (the transposed entries' S, Gx, Gy, Gz, contiguous per row;
+    :class:`spgfem.spg.operators.SPGOperators`); ``fs_acc`` is the stabilisation force carried over
+    reference resets (zero for the Lagrangian reference)."""
     n = indptr.shape[0] - 1
     for jj in prange(n):
         g0 = 0.0; g1 = 0.0; g2 = 0.0
@@ -163,8 +189,7 @@ def force_kernel(indptr, indices, tpos, S, Gx, Gy, Gz, Pw, xi, use_vci, fs_acc, 
         t00 = 0.0; t01 = 0.0; t02 = 0.0; t10 = 0.0; t11 = 0.0; t12 = 0.0; t20 = 0.0; t21 = 0.0; t22 = 0.0
         for p in range(indptr[jj], indptr[jj + 1]):
             nn = indices[p]
-            q = tpos[p]
-            gx = Gx[q]; gy = Gy[q]; gz = Gz[q]; sv = S[q]
+            sv = SGt[p, 0]; gx = SGt[p, 1]; gy = SGt[p, 2]; gz = SGt[p, 3]
             g0 += Pw[nn, 0] * gx + Pw[nn, 1] * gy + Pw[nn, 2] * gz
             g1 += Pw[nn, 3] * gx + Pw[nn, 4] * gy + Pw[nn, 5] * gz
             g2 += Pw[nn, 6] * gx + Pw[nn, 7] * gy + Pw[nn, 8] * gz

@@ -1,7 +1,9 @@
 """SPG operators on a particle set: neighbour pattern, S and G (CSR), VCI correction, linear stiffness.
 
 :class:`SPGOperators` owns the CSR arrays of SPG.md §2 (one int32 index array shared by the four
-float64 value arrays S, Gx, Gy, Gz, plus ``tpos`` for the transposed gather) and gives them to
+float64 value arrays S, Gx, Gy, Gz, plus ``tpos`` for the transposed gather and ``SGt``, the
+values of the transposed entries as one (nnz, 4) record per entry, kept in step by
+:meth:`SPGOperators.rebuild_rows`) and gives them to
 scipy as ``scipy.sparse.csr_matrix`` for verification (:meth:`matrices`, :meth:`stiffness`).
 
 Linear stiffness (small strain, the operator the explicit step applies to a small increment):
@@ -39,6 +41,10 @@ class SPGOperators:
             alive_fn(self)
         self.S, self.Gx, self.Gy, self.Gz, self.cond = rk.shape_functions(
             self.X, self.a, self.sphere, self.indptr, self.indices, self.alive)
+        # SGt[p] = (S, Gx, Gy, Gz) of the transposed entry tpos[p], so that the column gather of the
+        # force reads one contiguous record per entry instead of four scattered values
+        self.SGt = np.empty((self.nnz, 4))
+        kernels.transpose_values_all_kernel(self.tpos, self.S, self.Gx, self.Gy, self.Gz, self.SGt)
         if check:
             self.check(ids)
 
@@ -65,13 +71,15 @@ class SPGOperators:
                 f"({bad.size} such particles)")
 
     def operator_bytes(self) -> int:
-        """Bytes of the operator storage: indptr, indices, tpos, S, Gx, Gy, Gz."""
+        """Bytes of the operator storage: indptr, indices, tpos, S, Gx, Gy, Gz and their transposed copy."""
         return int(self.indptr.nbytes + self.indices.nbytes + self.tpos.nbytes + self.S.nbytes
-                   + self.Gx.nbytes + self.Gy.nbytes + self.Gz.nbytes)
+                   + self.Gx.nbytes + self.Gy.nbytes + self.Gz.nbytes + self.SGt.nbytes)
 
     def rebuild_rows(self, rows: np.ndarray) -> None:
+        rows = np.asarray(rows, dtype=np.int64)
         rk.shape_functions(self.X, self.a, self.sphere, self.indptr, self.indices, self.alive,
                            rows=rows, out=(self.S, self.Gx, self.Gy, self.Gz, self.cond))
+        kernels.transpose_values_kernel(rows, self.indptr, self.tpos, self.S, self.Gx, self.Gy, self.Gz, self.SGt)
 
     # ------------------------------------------------------------------------------------
     def matrices(self):

@@ -240,8 +240,8 @@ class SPGPart(ForceProvider):
                               self.F_prev, self.W, self.F, self.deps, self.dspin, self.Pw)
         self.kernel(self.stress, self.hist, self.deps, self.dspin, float(state.dt), self.params, self.diag)
         kernels.pk1_kernel(self.F, self.stress, self.V0, self.Pw, self.Jdet, self.F_prev)
-        kernels.force_kernel(ops.indptr, ops.indices, ops.tpos, ops.S, ops.Gx, ops.Gy, ops.Gz, self.Pw,
-                             self.xi, self.use_vci, self.fs_acc, self.node_ids, f, self.f_int)
+        kernels.force_kernel(ops.indptr, ops.indices, ops.SGt, self.Pw, self.xi, self.use_vci, self.fs_acc,
+                             self.node_ids, f, self.f_int)
 
     def post_step(self, state: State) -> None:
         self.step += 1
