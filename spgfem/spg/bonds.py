@@ -22,10 +22,12 @@ from numba import njit, prange
 
 @njit(parallel=True, cache=True)
 def mark_broken_kernel(indptr, indices, alive, X_ref, x, eps_p, use_fs, fs, use_stretch, stretch, newly):
-    """newly[p] = 1 where the alive bond p = (N, J), J ≠ N, meets a criterion; returns nothing."""
+    """newly[p] = 1 where the alive bond p = (N, J), J ≠ N, meets a criterion; returns how many."""
     n = indptr.shape[0] - 1
     inv = 1.0 / stretch
+    total = 0
     for i in prange(n):
+        cnt = 0
         for p in range(indptr[i], indptr[i + 1]):
             newly[p] = 0
             j = indices[p]
@@ -48,6 +50,9 @@ def mark_broken_kernel(indptr, indices, alive, X_ref, x, eps_p, use_fs, fs, use_
                     brk = True
             if brk:
                 newly[p] = 1
+                cnt += 1
+        total += cnt
+    return total
 
 
 @njit(parallel=True, cache=True)

@@ -35,22 +35,34 @@ def gather_kernel(node_ids, u_global, u_ref, d):
         d[i, 2] = u_global[g, 2] - u_ref[i, 2]
 
 
+@njit(cache=True, inline="always")
+def _deformation_gradient_row(i, indptr, indices, Gx, Gy, Gz, d, F):
+    a00 = 0.0; a01 = 0.0; a02 = 0.0; a10 = 0.0; a11 = 0.0; a12 = 0.0; a20 = 0.0; a21 = 0.0; a22 = 0.0
+    for p in range(indptr[i], indptr[i + 1]):
+        j = indices[p]
+        d0 = d[j, 0]; d1 = d[j, 1]; d2 = d[j, 2]
+        gx = Gx[p]; gy = Gy[p]; gz = Gz[p]
+        a00 += d0 * gx; a01 += d0 * gy; a02 += d0 * gz
+        a10 += d1 * gx; a11 += d1 * gy; a12 += d1 * gz
+        a20 += d2 * gx; a21 += d2 * gy; a22 += d2 * gz
+    F[i, 0] = 1.0 + a00; F[i, 1] = a01; F[i, 2] = a02
+    F[i, 3] = a10; F[i, 4] = 1.0 + a11; F[i, 5] = a12
+    F[i, 6] = a20; F[i, 7] = a21; F[i, 8] = 1.0 + a22
+
+
 @njit(parallel=True, cache=True)
 def deformation_gradient_kernel(indptr, indices, Gx, Gy, Gz, d, F):
     """F_N = I + Σ_J d_J ⊗ ∇Ψ_J(X_N), row-major into F[N, 0:9]."""
     n = indptr.shape[0] - 1
     for i in prange(n):
-        a00 = 0.0; a01 = 0.0; a02 = 0.0; a10 = 0.0; a11 = 0.0; a12 = 0.0; a20 = 0.0; a21 = 0.0; a22 = 0.0
-        for p in range(indptr[i], indptr[i + 1]):
-            j = indices[p]
-            d0 = d[j, 0]; d1 = d[j, 1]; d2 = d[j, 2]
-            gx = Gx[p]; gy = Gy[p]; gz = Gz[p]
-            a00 += d0 * gx; a01 += d0 * gy; a02 += d0 * gz
-            a10 += d1 * gx; a11 += d1 * gy; a12 += d1 * gz
-            a20 += d2 * gx; a21 += d2 * gy; a22 += d2 * gz
-        F[i, 0] = 1.0 + a00; F[i, 1] = a01; F[i, 2] = a02
-        F[i, 3] = a10; F[i, 4] = 1.0 + a11; F[i, 5] = a12
-        F[i, 6] = a20; F[i, 7] = a21; F[i, 8] = 1.0 + a22
+        _deformation_gradient_row(i, indptr, indices, Gx, Gy, Gz, d, F)
+
+
+@njit(parallel=True, cache=True)
+def deformation_gradient_rows_kernel(rows, indptr, indices, Gx, Gy, Gz, d, F):
+    """:func:`deformation_gradient_kernel` for the listed rows only (after a partial operator rebuild)."""
+    for r in prange(rows.shape[0]):
+        _deformation_gradient_row(rows[r], indptr, indices, Gx, Gy, Gz, d, F)
 
 
 @njit(parallel=True, cache=True)

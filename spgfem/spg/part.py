@@ -107,7 +107,8 @@ class SPGPart(ForceProvider):
         self.sphere = opt.kernel_shape == "cubic_sphere"
         self.X_ref = self.X0.copy()
         self.free = np.zeros(self.n, dtype=np.uint8)
-        self.broken_keys = np.empty(0, dtype=np.int64)
+        self.broken_keys = np.empty(0, dtype=np.int64)   # sorted pair keys of every broken bond
+        self._pending_keys: list[np.ndarray] = []          # keys broken since the last merge
         self._build_operators(check=True)
 
         # ---------------- state and buffers (allocated once)
@@ -144,7 +145,7 @@ class SPGPart(ForceProvider):
         self.a = support_sizes(self.h, opt.dilation, self.sphere)
         n = self.n
         free = self.free
-        keys = self.broken_keys
+        keys = self._merged_broken_keys()
 
         def mask(ops):
             if keys.size or free.any():
@@ -182,17 +183,25 @@ class SPGPart(ForceProvider):
         else:
             self.xi = np.zeros((self.n, 3))
 
-    def _free_cascade(self, candidates: np.ndarray) -> None:
+    def _merged_broken_keys(self) -> np.ndarray:
+        """The sorted keys of all broken bonds (the pending ones merged in once, not per break)."""
+        if self._pending_keys:
+            self.broken_keys = np.union1d(self.broken_keys, np.concatenate(self._pending_keys))
+            self._pending_keys.clear()
+        return self.broken_keys
+
+    def _free_cascade(self, candidates: np.ndarray) -> list[np.ndarray]:
         """Make particles with a singular moment matrix free, breaking their remaining bonds, and
-        rebuild the neighbours' rows until no new free particle appears."""
+        rebuild the neighbours' rows until no new free particle appears; returns the rebuilt rows."""
         from .rk import COND_MAX
 
         ops = self.ops
         cand = np.asarray(candidates, dtype=np.int64)
+        rebuilt = []
         while True:
             bad = cand[~(ops.cond[cand] <= COND_MAX) & (self.free[cand] == 0)]
             if bad.size == 0:
-                return
+                return rebuilt
             self.free[bad] = 1
             rowof = ops.row_of()
             mark = np.zeros(self.n, dtype=bool)
@@ -204,6 +213,7 @@ class SPGPart(ForceProvider):
             if hasattr(self, "stress"):
                 self.stress[bad] = 0.0
             ops.rebuild_rows(np.concatenate([bad, nb]))
+            rebuilt += [bad, nb]
             ops.cond[bad] = np.inf  # stays free
             cand = nb
 
@@ -218,10 +228,15 @@ class SPGPart(ForceProvider):
         kernels.gather_kernel(self.node_ids, state.u, self.u_ref, self.d)
         self._refresh_F_prev()
 
-    def _refresh_F_prev(self) -> None:
-        """F_prev = I + G d of the last evaluation (after an operator change)."""
+    def _refresh_F_prev(self, rows: np.ndarray | None = None) -> None:
+        """F_prev = I + G d of the last evaluation (after an operator change; only ``rows`` if given:
+        the rows whose G changed)."""
         ops = self.ops
-        kernels.deformation_gradient_kernel(ops.indptr, ops.indices, ops.Gx, ops.Gy, ops.Gz, self.d, self.F_prev)
+        if rows is None:
+            kernels.deformation_gradient_kernel(ops.indptr, ops.indices, ops.Gx, ops.Gy, ops.Gz, self.d, self.F_prev)
+        else:
+            kernels.deformation_gradient_rows_kernel(np.asarray(rows, dtype=np.int64), ops.indptr, ops.indices,
+                                                     ops.Gx, ops.Gy, ops.Gz, self.d, self.F_prev)
 
     def stable_dt(self, state: State | None = None) -> float:
         if state is not None:
@@ -290,12 +305,12 @@ class SPGPart(ForceProvider):
         ops = self.ops
         np.add(self.X_ref, self.d, out=self._xcur)
         eps = self.hist[:, self.eps_col] if self.eps_col >= 0 else self._ell
-        bonds.mark_broken_kernel(ops.indptr, ops.indices, ops.alive, self.X_ref, self._xcur,
-                                 np.ascontiguousarray(eps), self.use_fs, float(self.options.fs),
-                                 self.use_stretch, float(self.options.stretch), self._newly)
-        ent = np.flatnonzero(self._newly)
-        if ent.size == 0:
+        n_new = bonds.mark_broken_kernel(ops.indptr, ops.indices, ops.alive, self.X_ref, self._xcur,
+                                         np.ascontiguousarray(eps), self.use_fs, float(self.options.fs),
+                                         self.use_stretch, float(self.options.stretch), self._newly)
+        if n_new == 0:  # the usual step: no pass over the entries to find none
             return 0
+        ent = np.flatnonzero(self._newly)
         self.break_entries(ent)
         return int(ent.size)
 
@@ -310,12 +325,12 @@ class SPGPart(ForceProvider):
         ent, rows, cols = ent[keep], rows[keep], cols[keep]
         ops.alive[ent] = 0
         ops.alive[ops.tpos[ent]] = 0
-        self.broken_keys = np.union1d(self.broken_keys, bonds.pair_keys(rows, cols, self.n))
+        self._pending_keys.append(bonds.pair_keys(rows, cols, self.n))
         affected = np.unique(np.concatenate([rows, cols]))
         ops.rebuild_rows(affected)
-        self._free_cascade(affected)
+        rebuilt = self._free_cascade(affected)
         self._update_weights()
-        self._refresh_F_prev()
+        self._refresh_F_prev(np.unique(np.concatenate([affected] + rebuilt)) if rebuilt else affected)
 
     # ------------------------------------------------------------------------------ outputs
     def _alive_counts(self):
@@ -366,7 +381,7 @@ class SPGPart(ForceProvider):
         return {
             "stress": self.stress.copy(), "hist": self.hist.copy(), "d": self.d.copy(),
             "u_ref": self.u_ref.copy(), "X_ref": self.X_ref.copy(), "V0": self.V0.copy(),
-            "free": self.free.copy(), "broken_keys": self.broken_keys.copy(), "fs_acc": self.fs_acc.copy(),
+            "free": self.free.copy(), "broken_keys": self._merged_broken_keys().copy(), "fs_acc": self.fs_acc.copy(),
             "step": np.array([self.step], dtype=np.int64),
         }
 
@@ -379,6 +394,7 @@ class SPGPart(ForceProvider):
         self.V0 = np.array(data["V0"], dtype=np.float64)
         self.free = np.array(data["free"], dtype=np.uint8)
         self.broken_keys = np.array(data["broken_keys"], dtype=np.int64)
+        self._pending_keys.clear()
         self.step = int(np.asarray(data["step"])[0])
         X_ref = np.array(data["X_ref"], dtype=np.float64)
         self.X_ref = self.X0 if np.array_equal(X_ref, self.X0) else X_ref
