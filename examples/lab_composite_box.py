@@ -4,7 +4,8 @@
 
 Same as ``spgfem lab composite_box``: a seeded random fibrous root system (FEM roots sharing nodes
 with the SPG soil). ``--tiny`` (or SPGFEM_EXAMPLE_TINY=1): two roots, very coarse soil, a short
-stroke (for the tests). Prints the maximum blade force and the root-reinforcement estimates.
+stroke (for the tests). Prints the maximum blade force, how many root arms slip, and the root-gain estimates
+(:func:`spgfem.lab.composite_box.anchorage`).
 """
 from __future__ import annotations
 
@@ -28,8 +29,9 @@ def main(argv=None):
                                    samples=10, vtu=False)
     s = composite_box.run(cfg, args.out, progress=not args.tiny)
     r = s["results"]
-    print(f"max blade force {r['max_force_N']:.1f} N; {r['root_n_cut_roots']} roots in the cut: Wu–Waldron "
-          f"{r['root_wu_waldron_N']:.1f} N, fibre bundle {r['root_fibre_bundle_N']:.1f} N; outputs in {args.out}")
+    print(f"max blade force {r['max_force_N']:.1f} N; {r['root_n_cut_roots']} roots in the cut, "
+          f"{r['root_slipping_arms']} of {r['root_arms']} arms slip rather than break; root-gain estimates "
+          f"ΔF_bundle {r['root_blade_bundle_N']:.1f} N, ΔF_sum {r['root_blade_sum_N']:.1f} N; outputs in {args.out}")
     return s
 
 

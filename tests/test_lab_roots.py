@@ -4,6 +4,7 @@ refusal of bad input before any work."""
 from __future__ import annotations
 
 import json
+import math
 import os
 import subprocess
 import sys
@@ -223,6 +224,32 @@ def test_reinforcement_estimates_and_cut_roots():
     assert cb.cut_roots(roots, 0.0, 0.1, 0.08) == [0]
 
 
+def test_anchorage_break_or_slip_per_arm():
+    """Arms of the cut root: capacity min(SIGY·A, π d L c); the regime flips at L* = SIGY d/(4c)."""
+    from geometry.fibrous_roots import StraightRoot
+    from spgfem.lab import composite_box as cb
+
+    d, sigy, c = 2e-3, 14.3e6, 68.5e3
+    # crosses y = 0.005 after 25 mm: arms of 25 and 15 mm
+    roots = [StraightRoot((0.0, -0.02, -0.01), (0.0, 1.0, 0.0), 0.04, d)]
+    a = cb.anchorage(roots, [0], 0.005, sigy, c)
+    L = sorted(x["length_m"] for x in a["arms"])
+    assert L == pytest.approx([0.015, 0.025])
+    T = sigy * math.pi * d ** 2 / 4
+    P = [math.pi * d * La * c for La in L]
+    assert all(x["regime"] == "slip" and x["breaking_force_N"] == pytest.approx(T) for x in a["arms"])
+    assert a["arms"][0]["anchorage_length_m"] == pytest.approx(sigy * d / (4 * c))
+    assert a["blade_sum_N"] == pytest.approx(sum(P))
+    assert a["blade_bundle_N"] == pytest.approx(max(P[1], 2 * P[0]))
+    assert a["blade_bundle_N"] <= a["blade_sum_N"]
+    # a strong soil anchors both arms: the root breaks, each arm holds T_r
+    strong = cb.anchorage(roots, [0], 0.005, sigy, 20 * c)
+    assert [x["regime"] for x in strong["arms"]] == ["break", "break"]
+    assert strong["blade_sum_N"] == pytest.approx(2 * T) and strong["blade_bundle_N"] == pytest.approx(2 * T)
+    assert cb.soil_cohesion({"model": "mohr_coulomb", "CVAL": 5.0}) == 5.0
+    assert cb.soil_cohesion({"model": "fhwa", "COH": 7.0}) == 7.0
+
+
 @pytest.mark.parametrize("kw,match", [
     (dict(speed=0.0), "speed"), (dict(speed=-1.0), "speed"), (dict(root_diameter_median=0.0), "root_diameter_median"),
     (dict(root_diameter_min=-1e-3), "root_diameter_min"), (dict(root_length_mean=0.3), "longer than the box"),
@@ -272,3 +299,24 @@ def test_cli_refuses_bad_input_before_any_work(args, match, tmp_path):
                        capture_output=True, text=True, env=dict(os.environ, NUMBA_NUM_THREADS="1"), cwd=ROOT)
     assert p.returncode != 0 and match in (p.stdout + p.stderr)
     assert not (tmp_path / "summary.json").exists()
+
+
+def test_composite_box_case_rows_bracket_the_same_depth_gain():
+    """The verification case's rows: ΔF = max_d (F_roots − F_control) against [ΔF_bundle, ΔF_sum]."""
+    from verification.LAB_composite_box import seed_rows
+
+    c1 = {"vertical_force_N": np.array([0.0, 50.0, 120.0, 90.0]), "cut_depth_m": np.array([0.0, 0.01, 0.02, 0.03])}
+    c0 = {"vertical_force_N": np.array([0.0, 40.0, 45.0, 60.0]), "cut_depth_m": np.array([0.0, 0.01, 0.02, 0.03])}
+    res = {"max_force_N": 120.0, "root_blade_bundle_N": 70.0, "root_blade_sum_N": 100.0, "max_root_force_share_N": 80.0,
+           "root_n_cut_roots": 2, "root_slipping_arms": 4, "root_arms": 4, "root_fibre_bundle_N": 184.0,
+           "root_wu_waldron_N": 200.0, "eroded_root_elements": 0}
+    s1 = {"results": res, "quasi_static": {"energy_ratio": {"ke_ie_max": 0.03, "limit": 0.05}}, "config": {"speed": 0.15},
+          "counts": {"particles": 10, "elements": 5}, "steps": 3, "mass_scaling": {"fraction": 0.2}}
+    s0 = {"results": {"max_force_N": 60.0}, "quasi_static": {"energy_ratio": {"ke_ie_max": 0.01}}}
+    rows = seed_rows(1, s1, s0, c1, c0, [])
+    assert [r.passed for r in rows] == [True, True, True]
+    assert rows[1].measured == pytest.approx(75.0)          # at 20 mm: 120 − 45
+    s1_low = dict(s1, results=dict(res, root_blade_bundle_N=80.0))
+    assert [r.passed for r in seed_rows(4, s1_low, s0, c1, c0, [])] == [True, False, True]
+    s1_fast = dict(s1, quasi_static={"energy_ratio": {"ke_ie_max": 0.08, "limit": 0.05}})
+    assert [r.passed for r in seed_rows(1, s1_fast, s0, c1, c0, [])] == [False, True, True]

@@ -15,7 +15,7 @@ as :mod:`geometry.mesh` fragments the maize stubble with its soil). The referenc
 card for wheat roots (the paper calibrates DEM bond parameters); the default root card is the
 thinnest maize level, ``maize_root_level_8`` (primary paper Table 4: SIGY = 14.3 MPa), with erosion
 MXEPS = 0.5 (as :mod:`spgfem.shear`). The coarse default (4 roots of d = 2.5–3.5 mm, soil spacing
-30 mm, blade at 0.3 m/s to 80 mm depth, mass scaling to a 40 µs step) stands in for the many thin
+30 mm, blade at 0.15 m/s to 80 mm depth, mass scaling to a 40 µs step) stands in for the many thin
 wheat roots so that it runs in minutes on 2 cores (measured: see the summary's wall time).
 
 Soil: the Mohr–Coulomb card of :mod:`spgfem.lab.pullout` (maize inner soil constants, primary paper
@@ -27,31 +27,34 @@ Cutter: the primary paper's blade (:mod:`geometry.blade`: 100 mm wide, 5 mm thic
 arc edge; rigid), its width along x and its thickness along y, in the middle plane y = ``offset``,
 moving in −z at ``speed`` from ``clearance`` above the ground to ``stroke`` below it; friction
 soil–blade 0.313, roots–blade 0.6 (primary paper Table 2). Loading-rate scaling: the real test runs
-at 2 mm/s, the simulation at ``speed`` (default 0.3 m/s; :mod:`spgfem.shear` uses 0.5 m/s; no rate
+at 2 mm/s, the simulation at ``speed`` (default 0.15 m/s; :mod:`spgfem.shear` uses 0.5 m/s; no rate
 effects in the cards), with selective mass scaling (:func:`spgfem.shear._mass_scaling`) to
 ``dt_target``; both are reported with the quasi-static energy check.
 
 Measured (as :mod:`spgfem.shear`): vertical blade force F (the mean over each output interval,
 :meth:`spgfem.contact.RigidTool.mean_reaction`; the shares of soil and roots are sampled) vs blade
-displacement and cut depth d,
-shear stress τ = F/(w·d), the force shares of soil and roots, eroded root elements. Reference lines
-for the root contribution of the roots the blade cuts (those crossing the plane y = offset within
-|x| < w/2, above the final depth), with T_r = SIGY · A_r the tensile breaking force of root r (the
-root tension rig, LAB_root_tension):
-* Wu–Waldron: ΔF_WW = 1.2 Σ_r T_r (ΔS_WW = 1.2 Σ T_r A_r/A over the cut area A = w·d; all roots
-  break together, an upper estimate);
-* fibre bundle (equal load sharing, roots break one by one): ΔF_FBM = 1.2 max_k k T_(k) with
-  T_(1) ≥ T_(2) ≥ … (lower).
+displacement and cut depth d, shear stress τ = F/(w·d), the force shares of soil and roots, eroded
+root elements. For the roots the blade cuts (those crossing the plane y = offset within |x| < w/2,
+above the final depth) the summary gives, per arm, whether it breaks or slips and what it holds
+(:func:`anchorage`: C_a = min(T_r, π d L_a c), T_r = SIGY·A_r the tensile breaking force of the
+root tension rig), and the reference lines of the root gain ΔF_bundle = max_k k C_(k) and
+ΔF_sum = Σ C_a. The shear-plane estimates with every root breaking (Wu–Waldron 1.2 Σ T_r, fibre
+bundle 1.2 max_k k T_(k); :func:`reinforcement_estimates`) are kept in the summary, informative:
+the default roots cannot break in this soil (every arm is shorter than its anchorage length
+L* = SIGY d/(4c) ≈ 140–160 mm).
 
 Speed (measured 2026-12-15, full defaults, root volume preserved, 1 thread): at 1 m/s (the default
 until then) the forces are inertia: the control's F_max is 118.6 N at 1 m/s and 58.1 N at 0.3 m/s
 (50 mm stroke), the rooted run's 232.4 vs 129.9 N, with KE/IE max 0.423 vs 0.084 (the KE is on the
-mass-scaled root nodes: the control stays at KE/IE ≈ 0.03 at both speeds) and 34 vs 0 eroded root
-elements. Hence the default 0.3 m/s (rooted run 80 mm: 6834 steps; ``spgfem lab composite_box``
-7 min 36 s on 2 cores, 455 s of it the run, VTU included). At 0.3 m/s no root element erodes
-within 80 mm: the blade drags the two roots it meets through the 30 mm soil (their contact force peaks at 85 N, below their T_r of
-77 and 90 N) instead of cutting them, and the same-depth root gain is 82.5 N (0.45 ΔF_FBM; control
-F_max 74.9 N over the 80 mm).
+mass-scaled root nodes — the roots carry most of the 8 kg of added mass, 23 % of the model's mass,
+since their 1.3–1.8 mm elements of a 600 MPa, 265 kg/m³ card have steps near 3·10⁻⁷ s — while the
+control stays at KE/IE ≤ 0.03). At 0.15 m/s (the default since) the rooted run's KE/IE max is 0.032
+(seed 1) and 0.039 (seed 4): quasi-static by the project's criterion; 13 667 steps (80 mm).
+What the roots add (LAB_composite_box, seeds 1 and 4): ΔF = 78.5 and 69.5 N, both at the first root
+the blade meets (17.7 mm), whose contact force peaks at 73–81 N whatever its arms' estimated
+capacity; the arm estimates bracket seed 1 ([73.4, 100.5] N) but not the blind seed 4
+([100.2, 141.5] N). The roots are pushed and dragged through the soil rather than cut (0–2 eroded
+root elements).
 """
 from __future__ import annotations
 
@@ -122,7 +125,7 @@ class Config:
     root_size_factor: float = 1.0
     preserve_root_volume: bool = True
     growth: float = 0.8
-    speed: float = 0.3
+    speed: float = 0.15
     stroke: float = 80.0 * MM
     clearance: float = 2.0 * MM
     offset: float = 0.0
@@ -203,11 +206,71 @@ def cut_roots(roots, offset: float, width: float, depth: float) -> list[int]:
 
 
 def reinforcement_estimates(strengths) -> dict:
-    """ΔF_WW = 1.2 Σ T_r and the fibre-bundle ΔF_FBM = 1.2 max_k k T_(k) (N) of breaking forces T_r."""
+    """Shear-plane estimates with every root breaking (informative for the blade, see
+    :func:`anchorage`): ΔF_WW = 1.2 Σ T_r and the fibre-bundle ΔF_FBM = 1.2 max_k k T_(k) (N)."""
     T = np.sort(np.asarray(strengths, float))[::-1]
     fbm = float(WW_FACTOR * max((k + 1) * T[k] for k in range(T.size))) if T.size else 0.0
     return {"wu_waldron_N": float(WW_FACTOR * T.sum()), "fibre_bundle_N": fbm, "n_cut_roots": int(T.size),
             "sum_breaking_force_N": float(T.sum())}
+
+
+def soil_cohesion(card: dict) -> float:
+    """The soil card's cohesion c (Pa): CVAL (``mohr_coulomb``) or COH (``fhwa``)."""
+    if card["model"] == "mohr_coulomb":
+        return float(card["CVAL"])
+    if card["model"] == "fhwa":
+        return float(card["COH"])
+    raise UserError(f"{NAME}: no cohesion field known for soil model {card['model']!r}")
+
+
+def anchorage(roots, cut, offset: float, sigy: float, cohesion: float) -> dict:
+    """Break or slip: what each arm of a cut root can hold, and the blade-cut estimates built on it.
+
+    The blade meets root r at its crossing with the plane y = offset and splits it into two arms
+    (lengths L_a to the root's ends, neither anchored by anything but soil: the generator's roots
+    are not joined at the crown). Pulled towards the blade, an arm holds at most the lesser of
+
+        T_r = SIGY·π d²/4   (the root breaks; LAB_root_tension)   and
+        P_a = π d L_a c     (the arm slips out: the rigid-plastic bond value of the pull-out rig,
+                             LAB_pullout, with the soil's cohesion c; the rig has no gravity, so no
+                             normal stress adds friction to the interface),
+
+    so an arm breaks only if it is longer than the anchorage length L* = T_r/(π d c) = SIGY d/(4c)
+    (Waldron & Dakessian 1981; Pollen 2007: a root contributes the lesser of its breaking and its
+    pull-out force). The blade edge separates the arms (root–blade friction 0.6 makes the capstan
+    ratio e^{0.6·π/2} ≈ 2.6 over a quarter wrap), so each arm a of each cut root is one fibre of
+    capacity C_a = min(T_r, P_a), and the root gain of the vertical blade force lies between
+
+        ΔF_bundle = max_k k·C_(k)   (C_(1) ≥ C_(2) ≥ …: the arms mobilise one after the other and
+                                     drop out in turn, equal load sharing — the fibre-bundle form)
+        ΔF_sum    = Σ_a C_a         (all arms mobilised together and pulled vertical).
+
+    Neither the 1.2 of Wu–Waldron (sin θ + cos θ tan φ of a root crossing a shear ZONE, whose
+    tension also raises the normal stress there) nor the soil's friction enters: the blade's
+    vertical force from a root is the vertical resultant of its arm tensions, ≤ their sum. Left out
+    (both raise the gain above ΔF_sum): the soil's bearing on the arms pushed sideways, and a stiffer
+    root than the soil it replaces. For the default roots (d ≈ 3 mm, SIGY = 14.3 MPa, c = 68.5 kPa)
+    L* ≈ 157 mm: longer than any arm in the 250 mm box, so every root SLIPS and the shear-plane
+    estimates of :func:`reinforcement_estimates`, which assume breaking, do not apply.
+    """
+    arms = []
+    for i in cut:
+        r = roots[i]
+        s0, e0 = np.asarray(r.start, float), np.asarray(r.end, float)
+        f = (s0[1] - offset) / (s0[1] - e0[1])
+        length = float(np.linalg.norm(e0 - s0))
+        T = float(sigy) * r.area
+        L_star = T / (math.pi * r.diameter * cohesion)
+        for side, La in (("start", f * length), ("end", (1.0 - f) * length)):
+            P = math.pi * r.diameter * La * cohesion
+            arms.append({"root": int(i), "side": side, "length_m": float(La), "diameter_m": float(r.diameter),
+                         "breaking_force_N": T, "pullout_force_N": float(P), "capacity_N": float(min(T, P)),
+                         "anchorage_length_m": float(L_star), "regime": "break" if P >= T else "slip"})
+    C = np.sort(np.array([a["capacity_N"] for a in arms], float))[::-1]
+    bundle = float(max((k + 1) * C[k] for k in range(C.size))) if C.size else 0.0
+    return {"arms": arms, "blade_sum_N": float(C.sum()), "blade_bundle_N": bundle, "cohesion_Pa": float(cohesion),
+            "n_slipping_arms": int(sum(a["regime"] == "slip" for a in arms)), "n_arms": len(arms),
+            "formula": "C_a = min(SIGY·A_r, π d L_a c); ΔF_bundle = max_k k C_(k) ≤ ΔF ≤ ΔF_sum = Σ C_a"}
 
 
 def build(cfg: Config):
@@ -287,12 +350,14 @@ def build(cfg: Config):
                        {"inner_soil": soil}, reach)
     cut = cut_roots(roots, cfg.offset, bp.width, cfg.stroke)
     T_r = [float(rcard["SIGY"]) * roots[i].area for i in cut]
+    anchor = anchorage(roots, cut, cfg.offset, float(rcard["SIGY"]), soil_cohesion(scard))
     info = {"mesh": mesh.quality, "mesh_seconds": t_mesh, "build_seconds": time.perf_counter() - t0,
             "blade": dataclasses.asdict(bp), "blade_start_edge_z": edge_z0,
             "contact_groups": {g.name: int(np.size(g.node_ids)) for g in groups}}
     return SimpleNamespace(model=model, providers=providers, constraints=cons, soil=soil, roots_part=rootp,
                            blade=blade, bp=bp, edge_z0=edge_z0, mass_scaling=ms, roots=roots, cut=cut,
-                           estimates=reinforcement_estimates(T_r), info=info, soil_card=scard, root_card=rcard,
+                           estimates=reinforcement_estimates(T_r), anchorage=anchor, info=info, soil_card=scard,
+                           root_card=rcard,
                            mesh=mesh)
 
 
@@ -348,6 +413,10 @@ def _finish(cfg, b, rec, share, sim, out_dir, status, t_wall):
     a = rec.arrays()
     res = analyse(rec, cfg.tau_min_depth)
     res.update({f"root_{k}": v for k, v in b.estimates.items()})
+    res["root_blade_bundle_N"] = b.anchorage["blade_bundle_N"]
+    res["root_blade_sum_N"] = b.anchorage["blade_sum_N"]
+    res["root_slipping_arms"] = b.anchorage["n_slipping_arms"]
+    res["root_arms"] = b.anchorage["n_arms"]
     res["eroded_root_elements"] = int(b.roots_part.n_eroded) if b.roots_part is not None else 0
     res["max_root_force_share_N"] = float(np.max(share["roots_N"])) if share["roots_N"] else 0.0
     cols = {"time_s": a["time"], "blade_displacement_m": a["displacement"], "vertical_force_N": a["force"],
@@ -362,8 +431,11 @@ def _finish(cfg, b, rec, share, sim, out_dir, status, t_wall):
         "time": float(sim.state.t), "dt": float(sim.dt), "mass_scaling": b.mass_scaling.summary(), "build": b.info,
         "quasi_static": {"energy_ratio": quasi_static_check(Path(out_dir) / "history.csv"),
                          "loading_rate": loading_rate_scaling(REAL_SPEED, cfg.speed)},
-        "reference": {"wu_waldron_N": b.estimates["wu_waldron_N"], "fibre_bundle_N": b.estimates["fibre_bundle_N"],
-                      "formula": "ΔF_WW = 1.2 Σ T_r, ΔF_FBM = 1.2 max_k k T_(k), T_r = SIGY·A_r of the cut roots",
+        "reference": {"blade_bundle_N": b.anchorage["blade_bundle_N"], "blade_sum_N": b.anchorage["blade_sum_N"],
+                      "blade_formula": b.anchorage["formula"], "anchorage": b.anchorage,
+                      "wu_waldron_N": b.estimates["wu_waldron_N"], "fibre_bundle_N": b.estimates["fibre_bundle_N"],
+                      "formula": "(break assumed, informative) ΔF_WW = 1.2 Σ T_r, ΔF_FBM = 1.2 max_k k T_(k), "
+                                 "T_r = SIGY·A_r of the cut roots",
                       "measured_ultimate_force_N": 445.0,
                       "measured_source": "wheat-root-soil-DEM-calibration paper: mean ultimate shear force of "
                                          "8 WRSC samples (real wheat roots; not this coarse stand-in)"},
@@ -372,8 +444,8 @@ def _finish(cfg, b, rec, share, sim, out_dir, status, t_wall):
     }
     refs = []
     if b.estimates["n_cut_roots"]:
-        refs = [(b.estimates["wu_waldron_N"], "root gain ΔF Wu–Waldron 1.2 ΣT_r"),
-                (b.estimates["fibre_bundle_N"], "root gain ΔF fibre bundle")]
+        refs = [(b.anchorage["blade_sum_N"], "root gain ΔF_sum = Σ min(T_r, πdL_a c)"),
+                (b.anchorage["blade_bundle_N"], "root gain ΔF_bundle (arms in turn)")]
     return write_outputs(out_dir, NAME, cols, summary, x="blade_displacement_m",
                          y=["vertical_force_N", "soil_force_N", "root_force_N"], xlabel="blade displacement (mm)",
                          ylabel="vertical blade force (N)", scale=(1e3, 1.0),
