@@ -204,8 +204,8 @@ class Simulation:
 
     def _stable_dt(self) -> float:
         if self.user_dt is not None and self.allow_unstable_dt:
-            # nothing to check (mass scaling has bounded the step node by node); the providers'
-            # critical steps cost a pass over every bond (SPG) each step
+            # the caller accepted an unchecked dt (e.g. mass scaling, which bounds the step node by
+            # node): skip the providers' critical steps, a pass over every bond (SPG) each step
             return float(self.user_dt)
         crit = self.critical_dt()
         bound = self.tssfac * crit

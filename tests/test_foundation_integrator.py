@@ -82,6 +82,24 @@ def test_user_dt_above_stable_bound_is_refused_unless_overridden():
         Simulation(st, [p], tssfac=1.5)
 
 
+def test_an_accepted_unchecked_dt_skips_the_critical_step_pass():
+    """With dt given and allow_unstable_dt (mass scaling) the providers' stable_dt is not evaluated
+    per step (for SPG it is a pass over every bond); without the override it is, and bounds dt."""
+    st, p = chain()
+    calls = []
+    orig = p.stable_dt
+    p.stable_dt = lambda s: calls.append(1) or orig(s)
+    sim = Simulation(st, [p], dt=0.01, allow_unstable_dt=True)
+    sim.run(n_steps=5)
+    assert calls == [] and sim.dt == 0.01
+    st2, p2 = chain()
+    calls2 = []
+    orig2 = p2.stable_dt
+    p2.stable_dt = lambda s: calls2.append(1) or orig2(s)
+    Simulation(st2, [p2], dt=0.01).run(n_steps=5)
+    assert len(calls2) >= 5
+
+
 def test_non_finite_state_stops_with_step_node_quantity_after_saving():
     st, p = chain()
     st.v[-1, 0] = 1.0

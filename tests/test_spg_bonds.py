@@ -111,3 +111,36 @@ def test_idam1_mean_plastic_strain_criterion():
     assert np.all(ops.alive[off & (mean < 0.3)] == 1)
     assert_rows_reproduce(part, np.flatnonzero(part.free == 0), X)
     assert part.point_fields()["eps_p"][1].max() == 0.7
+
+
+def test_bookkeeping_after_breaks_matches_a_full_rebuild():
+    """After bonds break (and a particle goes free): the force's transposed copy SGt equals the
+    CSR values at tpos, F_prev on the rebuilt rows equals a full refresh, the mark kernel's count is
+    the number of marked entries, and the lazily merged broken keys survive a checkpoint."""
+    from spgfem.spg import bonds, kernels
+
+    X, part, st = make(SPGOptions(stretch=1.5))
+    rng = np.random.default_rng(3)
+    st.u[:] = rng.normal(0.0, 0.01, X.shape)
+    st.u[0] = [-0.4, -0.4, -0.4]                   # a corner pulled far out: it goes free
+    f = np.zeros_like(X)
+    part.add_forces(st, f)
+    ops = part.ops
+    n_marked = bonds.mark_broken_kernel(ops.indptr, ops.indices, ops.alive, part.X_ref, X + part.d,
+                                        np.zeros(part.n), False, 0.0, True, 1.5, part._newly)
+    assert n_marked == int(part._newly.sum()) > 0
+    part.post_step(st)
+    assert part.free[0] == 1 and part._pending_keys          # keys not merged yet
+    ops = part.ops
+    assert np.array_equal(ops.SGt, np.column_stack([ops.S, ops.Gx, ops.Gy, ops.Gz])[ops.tpos])
+    F_full = np.empty_like(part.F_prev)
+    kernels.deformation_gradient_kernel(ops.indptr, ops.indices, ops.Gx, ops.Gy, ops.Gz, part.d, F_full)
+    assert np.array_equal(part.F_prev, F_full)
+    keys = part.broken_keys                                 # merges
+    assert not part._pending_keys and keys.size > 0 and np.all(np.diff(keys) > 0)
+    data = part.state_dict()
+    _, part2, _ = make(SPGOptions(stretch=1.5))
+    part2.load_state_dict(data)
+    assert np.array_equal(part2.broken_keys, keys) and np.array_equal(part2.ops.alive, part.ops.alive)
+    assert np.array_equal(part2.ops.SGt, np.column_stack([part2.ops.S, part2.ops.Gx, part2.ops.Gy,
+                                                          part2.ops.Gz])[part2.ops.tpos])

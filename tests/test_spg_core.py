@@ -420,3 +420,37 @@ def test_updated_reference_survives_an_inverted_cell_and_frees_isolated_particle
     S = part.matrices()[0]
     rows = np.flatnonzero(part.free == 0)
     assert np.abs((S @ np.ones(part.n))[rows] - 1).max() < 1e-12
+
+
+def _brute_pattern(X, a, sphere):
+    ad = np.abs(X[:, None, :] - X[None, :, :])
+    if sphere:
+        r = np.sqrt((ad ** 2).sum(axis=2))
+        ref = r < np.maximum(a[:, None, 0], a[None, :, 0])
+    else:
+        ref = np.all(ad < a[:, None, :], axis=2) | np.all(ad < a[None, :, :], axis=2)
+    np.fill_diagonal(ref, True)
+    return ref
+
+
+@pytest.mark.parametrize("sphere", [False, True])
+def test_neighbour_search_edge_cases(sphere):
+    """One particle; duplicate positions; some zero supports; supports over more than 2^12 (the level
+    cap); all-zero supports are refused."""
+    rng = np.random.default_rng(5)
+    ip, ind, tp = rk.neighbour_search(np.zeros((1, 3)), np.full((1, 3), 0.1), sphere)
+    assert ip.tolist() == [0, 1] and ind.tolist() == [0] and tp.tolist() == [0]
+    X = rng.uniform(0.0, 1.0, size=(200, 3))
+    X[100:120] = X[:20]                                          # duplicates
+    a = np.exp(rng.uniform(np.log(1e-5), np.log(0.3), size=(200, 3)))
+    a[::17] = 0.0                                                # zero supports
+    if sphere:
+        a[:, 1] = a[:, 2] = a[:, 0]
+    ip, ind, tp = rk.neighbour_search(X, a, sphere)
+    got = np.zeros((200, 200), bool)
+    rows = np.repeat(np.arange(200), np.diff(ip))
+    got[rows, ind] = True
+    assert np.array_equal(got, _brute_pattern(X, a, sphere))
+    assert np.all(ind[tp] == rows) and np.all(tp[tp] == np.arange(ind.size))
+    with pytest.raises(ModelError, match="not all zero"):
+        rk.neighbour_search(X, np.zeros_like(a), sphere)

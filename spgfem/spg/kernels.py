@@ -166,7 +166,7 @@ def pk1_kernel(F, stress, V0, Pw, J, F_prev):
 @njit(parallel=True, cache=True)
 def transpose_values_kernel(rows, indptr, tpos, S, Gx, Gy, Gz, SGt):
     """SGt[tpos[q]] = (S, Gx, Gy, Gz)[q] for the entries q of ``rows`` (tpos is an involution, so
-    every target is written once)."""
+    every target is written once when ``rows`` holds each row once: SPGOperators.rebuild_rows)."""
     for r in prange(rows.shape[0]):
         i = rows[r]
         for q in range(indptr[i], indptr[i + 1]):

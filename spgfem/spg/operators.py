@@ -76,7 +76,9 @@ class SPGOperators:
                    + self.Gx.nbytes + self.Gy.nbytes + self.Gz.nbytes + self.SGt.nbytes)
 
     def rebuild_rows(self, rows: np.ndarray) -> None:
-        rows = np.asarray(rows, dtype=np.int64)
+        """Rebuild S, G and SGt of ``rows``; a row listed twice is built once (no two parallel
+        iterations may write the same entries)."""
+        rows = np.unique(np.asarray(rows, dtype=np.int64))
         rk.shape_functions(self.X, self.a, self.sphere, self.indptr, self.indices, self.alive,
                            rows=rows, out=(self.S, self.Gx, self.Gy, self.Gz, self.cond))
         kernels.transpose_values_kernel(rows, self.indptr, self.tpos, self.S, self.Gx, self.Gy, self.Gz, self.SGt)

@@ -107,7 +107,7 @@ class SPGPart(ForceProvider):
         self.sphere = opt.kernel_shape == "cubic_sphere"
         self.X_ref = self.X0.copy()
         self.free = np.zeros(self.n, dtype=np.uint8)
-        self.broken_keys = np.empty(0, dtype=np.int64)   # sorted pair keys of every broken bond
+        self._broken_keys = np.empty(0, dtype=np.int64)  # sorted pair keys of the merged broken bonds
         self._pending_keys: list[np.ndarray] = []          # keys broken since the last merge
         self._build_operators(check=True)
 
@@ -138,6 +138,7 @@ class SPGPart(ForceProvider):
     # ------------------------------------------------------------------------------ operators
     def _build_operators(self, check: bool) -> None:
         opt = self.options
+        self.ops = None  # the old operators go before the new ones are built (peak memory)
         # The support sizes stay those of the initial mesh (h⁰) after reference updates: the cells
         # move with the particles, so spacing from the current cells would give a particle flung
         # far away a support that still reaches its old neighbours (tested). Our choice; SPG.md §4
@@ -186,9 +187,14 @@ class SPGPart(ForceProvider):
     def _merged_broken_keys(self) -> np.ndarray:
         """The sorted keys of all broken bonds (the pending ones merged in once, not per break)."""
         if self._pending_keys:
-            self.broken_keys = np.union1d(self.broken_keys, np.concatenate(self._pending_keys))
+            self._broken_keys = np.union1d(self._broken_keys, np.concatenate(self._pending_keys))
             self._pending_keys.clear()
-        return self.broken_keys
+        return self._broken_keys
+
+    @property
+    def broken_keys(self) -> np.ndarray:
+        """Sorted pair keys min·n + max of every broken bond (:func:`bonds.pair_keys`)."""
+        return self._merged_broken_keys()
 
     def _free_cascade(self, candidates: np.ndarray) -> list[np.ndarray]:
         """Make particles with a singular moment matrix free, breaking their remaining bonds, and
@@ -393,7 +399,7 @@ class SPGPart(ForceProvider):
         self.u_ref[:] = data["u_ref"]
         self.V0 = np.array(data["V0"], dtype=np.float64)
         self.free = np.array(data["free"], dtype=np.uint8)
-        self.broken_keys = np.array(data["broken_keys"], dtype=np.int64)
+        self._broken_keys = np.array(data["broken_keys"], dtype=np.int64)
         self._pending_keys.clear()
         self.step = int(np.asarray(data["step"])[0])
         X_ref = np.array(data["X_ref"], dtype=np.float64)

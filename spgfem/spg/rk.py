@@ -7,12 +7,15 @@ particle gathers the particles in its support from the 27 cells around it on the
 edge is ≥ its reach, and the symmetric pattern is the union of those one-sided rows with their
 transpose. (One grid of edge max(a) made a graded set — 1–3 mm particles at the roots, 8–30 mm in
 the soil — scan cells of the largest support for every small particle: 6.1 s per search on the
-site II default, 108 419 particles, 19.0 M entries; 1.5–1.9 s multi-level, the same pattern.) The pattern is SYMMETRIC: (N, J) is an entry when X_N lies in
-J's support *or* X_J in N's support (cubic box: |ΔX_k| < a_k for all k; sphere: |ΔX| < a).
-The symmetric pattern is the bond set of SPG.md §5 and lets the force gather Gᵀ(σV) run row by row
-through ``tpos`` (the position of the transposed entry), so every parallel iteration writes only its
-own output. Entries whose kernel value is zero (one-sided pairs) are kept as explicit zeros.
-Storage: ``indptr`` int64 (n+1), ``indices`` int32, ``tpos`` int32, values S, Gx, Gy, Gz float64.
+site II default, 108 419 particles, 19.0 M entries; 1.5–1.9 s multi-level, the same pattern.)
+The pattern is SYMMETRIC: (N, J) is an entry when X_N lies in J's support *or* X_J in N's support
+(cubic box: |ΔX_k| < a_k for all k; sphere: |ΔX| < a). The symmetric pattern is the bond set of
+SPG.md §5 and lets the force gather Gᵀ(σV) run row by row: ``tpos`` is the position of the
+transposed entry, and the force reads the transposed values from the copy ``SGt`` built through it
+(:class:`spgfem.spg.operators.SPGOperators`), so every parallel iteration writes only its own
+output. Entries whose kernel value is zero (one-sided pairs) are kept as explicit zeros.
+Storage: ``indptr`` int64 (n+1), ``indices`` int32, ``tpos`` int32, values S, Gx, Gy, Gz float64
+(and SGt (nnz, 4) float64 in the operators).
 
 Kernel (cubic B-spline, z ≥ 0)
 ------------------------------
@@ -33,6 +36,8 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit, prange
+
+from spgfem.errors import ModelError
 
 COND_MAX = 1.0e8
 """Largest accepted 1-norm condition number of the scaled moment matrix. A regular grid gives
@@ -193,25 +198,36 @@ def _transpose_positions(indptr, indices, tpos):
 def _levels(X, reach):
     """Grid levels for the gather: cell edges c_ℓ = r_max/2^ℓ; particle i goes to the finest level
     with c_ℓ ≥ its reach r_i, so its support lies in the 27 cells around it and the cells it scans
-    are at most twice its reach (a graded set no longer scans cells of the largest support)."""
+    are at most twice its reach (unless r_max/r_i > 2^MAX_LEVELS, or the finer grids would need more
+    cells than int64 keys hold: then it stays on the finest level there is). Levels no particle is on
+    are not binned."""
+    if not (reach.size and np.all(np.isfinite(reach)) and reach.max() > 0):
+        raise ModelError("neighbour search: the supports must be finite and not all zero "
+                         f"(largest reach {float(reach.max()) if reach.size else float('nan'):g} m)")
     lo = X.min(axis=0)
     ext = X.max(axis=0) - lo
     r_max = float(reach.max()) * (1.0 + 1e-12)
-    r_min = float(reach.min())
-    n_lv = 1 if r_min <= 0 else int(min(MAX_LEVELS, max(1, np.floor(np.log2(r_max / r_min)) + 1)))
+    pos = reach[reach > 0]
+    r_min = float(pos.min())
+    n_lv = int(min(MAX_LEVELS, max(1, np.floor(np.log2(r_max / r_min)) + 1)))
     cs = r_max / 2.0 ** np.arange(n_lv)
+    n_cells = lambda c: np.prod(np.maximum(ext / c, 0.0) + 1.0)  # noqa: E731
+    while n_lv > 1 and n_cells(cs[n_lv - 1]) > 4.0e18:   # keys would overflow int64: fewer levels
+        n_lv -= 1
+    cs = cs[:n_lv]
+    while n_cells(cs[0]) > 4.0e18:                        # a single grid: coarser cells (any size works)
+        cs = cs * 2.0
     level_of = np.zeros(X.shape[0], dtype=np.int64)
     for lv in range(1, n_lv):
         level_of[reach <= cs[lv]] = lv
+    used = np.bincount(level_of, minlength=n_lv) > 0
     n = X.shape[0]
-    dims = np.empty((n_lv, 3), dtype=np.int64)
-    skeys = np.empty((n_lv, n), dtype=np.int64)
-    items = np.empty((n_lv, n), dtype=np.int64)
+    dims = np.ones((n_lv, 3), dtype=np.int64)
+    skeys = np.zeros((n_lv, n), dtype=np.int64)
+    items = np.zeros((n_lv, n), dtype=np.int64)
     keys = np.empty(n, dtype=np.int64)
-    for lv in range(n_lv):
+    for lv in np.flatnonzero(used):
         d = np.maximum((ext / cs[lv]).astype(np.int64) + 1, 1)
-        if float(d[0]) * float(d[1]) * float(d[2]) > 4.0e18:  # keys would overflow int64
-            raise ValueError("neighbour search: the particle set is too spread out for its supports")
         dims[lv] = d
         _cell_keys(X, lo, float(cs[lv]), d, keys)
         order = np.argsort(keys, kind="stable")
@@ -246,6 +262,9 @@ def neighbour_search(X: np.ndarray, a: np.ndarray, sphere: bool):
     np.cumsum(indptr, out=indptr)
     indices = np.empty(indptr[-1], dtype=np.int32)
     _union_rows(gptr, gind, tptr, tind, indptr, indices, True)
+    if indptr[-1] >= 2 ** 31:
+        raise ModelError(f"neighbour search: {int(indptr[-1])} neighbour entries exceed the int32 positions "
+                         "of the pattern (2^31); coarsen the particles or lower the dilation")
     tpos = np.empty(indptr[-1], dtype=np.int32)
     _transpose_positions(indptr, indices, tpos)
     return indptr, indices, tpos
