@@ -21,9 +21,8 @@ checks that the rooted run is quasi-static (max KE/IE over the loading phase ≤
 
 Two seeds: 1 (the rig's default, on which the arm bracket was first compared, after the runs) and 4
 (blind: its bracket [100.2, 141.5] N was computed before its runs). Measured 2026-12-15 at the rig
-default 0.15 m/s (full defaults, root volume preserved, one thread each; seed 1 through
-``spgfem verify --case LAB_composite_box`` in an earlier form of this case, 1475 s for its two runs;
-seed 4 by the rig with the same Config):
+default 0.15 m/s (full defaults, root volume preserved, one thread; ``spgfem verify --case
+LAB_composite_box``, 2355 s for the four runs: 6 rows, 5 pass, the seed-4 lower row fails):
 
 * seed 1: KE/IE max 0.032; ΔF = 78.5 N at 17.7 mm cut depth, inside [73.4, 100.5] N (2 roots cut,
   4 of 4 arms slip; F_max roots 118.1 N, control 83.6 N; 2 eroded root elements);
