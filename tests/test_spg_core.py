@@ -89,6 +89,30 @@ def test_mesh_errors_name_the_entity():
 
 
 # ----------------------------------------------------------------------------- neighbours
+def _brute_pattern(X, a, sphere):
+    """Reference pattern, O(n²): (N, J) when X_N is in J's support or X_J in N's, self included."""
+    ad = np.abs(X[:, None, :] - X[None, :, :])
+    if sphere:
+        r = np.sqrt((ad ** 2).sum(axis=2))
+        ref = r < np.maximum(a[:, None, 0], a[None, :, 0])
+    else:
+        ref = np.all(ad < a[:, None, :], axis=2) | np.all(ad < a[None, :, :], axis=2)
+    np.fill_diagonal(ref, True)
+    return ref
+
+
+def _assert_search_matches_brute_force(X, a, sphere):
+    """The CSR of rk.neighbour_search is the brute-force pattern, tpos its transpose, rows sorted."""
+    n = X.shape[0]
+    ip, ind, tp = rk.neighbour_search(X, a, sphere)
+    got = np.zeros((n, n), dtype=bool)
+    rows = np.repeat(np.arange(n), np.diff(ip))
+    got[rows, ind] = True
+    assert np.array_equal(got, _brute_pattern(X, a, sphere))
+    assert np.all(ind[tp] == rows) and np.all(tp[tp] == np.arange(ind.size))
+    assert all(np.all(np.diff(ind[ip[i]:ip[i + 1]]) > 0) for i in range(n))
+
+
 @pytest.mark.parametrize("sphere", [False, True])
 def test_neighbour_search_matches_brute_force(sphere):
     rng = np.random.default_rng(4)
@@ -96,22 +120,7 @@ def test_neighbour_search_matches_brute_force(sphere):
     a = rng.uniform(0.05, 0.2, size=(400, 3))
     if sphere:
         a[:, 1] = a[:, 2] = a[:, 0]
-    ip, ind, tp = rk.neighbour_search(X, a, sphere)
-    D = X[:, None, :] - X[None, :, :]
-    if sphere:
-        r = np.linalg.norm(D, axis=2)
-        ref = (r < np.maximum(a[:, None, 0], a[None, :, 0]))
-    else:
-        ad = np.abs(D)
-        ref = np.all(ad < a[:, None, :], axis=2) | np.all(ad < a[None, :, :], axis=2)
-    np.fill_diagonal(ref, True)
-    got = np.zeros_like(ref)
-    rows = np.repeat(np.arange(400), np.diff(ip))
-    got[rows, ind] = True
-    assert np.array_equal(got, ref)
-    assert np.all(ind[tp] == rows) and np.all(tp[tp] == np.arange(ind.size))
-    for i in range(0, 400, 37):  # rows sorted
-        assert np.all(np.diff(ind[ip[i]:ip[i + 1]]) > 0)
+    _assert_search_matches_brute_force(X, a, sphere)
 
 
 @pytest.mark.parametrize("sphere", [False, True])
@@ -125,20 +134,7 @@ def test_neighbour_search_graded_supports_match_brute_force(sphere):
     if sphere:
         a[:, 1] = a[:, 2] = a[:, 0]
     assert rk._levels(X, a.max(axis=1))[1].size >= 5
-    ip, ind, tp = rk.neighbour_search(X, a, sphere)
-    ad = np.abs(X[:, None, :] - X[None, :, :])
-    if sphere:
-        r = np.sqrt((ad ** 2).sum(axis=2))
-        ref = r < np.maximum(a[:, None, 0], a[None, :, 0])
-    else:
-        ref = np.all(ad < a[:, None, :], axis=2) | np.all(ad < a[None, :, :], axis=2)
-    np.fill_diagonal(ref, True)
-    got = np.zeros_like(ref)
-    rows = np.repeat(np.arange(n), np.diff(ip))
-    got[rows, ind] = True
-    assert np.array_equal(got, ref)
-    assert np.all(ind[tp] == rows) and np.all(tp[tp] == np.arange(ind.size))
-    assert all(np.all(np.diff(ind[ip[i]:ip[i + 1]]) > 0) for i in range(n))
+    _assert_search_matches_brute_force(X, a, sphere)
 
 
 # ----------------------------------------------------------------------------- RK operators
@@ -422,17 +418,6 @@ def test_updated_reference_survives_an_inverted_cell_and_frees_isolated_particle
     assert np.abs((S @ np.ones(part.n))[rows] - 1).max() < 1e-12
 
 
-def _brute_pattern(X, a, sphere):
-    ad = np.abs(X[:, None, :] - X[None, :, :])
-    if sphere:
-        r = np.sqrt((ad ** 2).sum(axis=2))
-        ref = r < np.maximum(a[:, None, 0], a[None, :, 0])
-    else:
-        ref = np.all(ad < a[:, None, :], axis=2) | np.all(ad < a[None, :, :], axis=2)
-    np.fill_diagonal(ref, True)
-    return ref
-
-
 @pytest.mark.parametrize("sphere", [False, True])
 def test_neighbour_search_edge_cases(sphere):
     """One particle; duplicate positions; some zero supports; supports over more than 2^12 (the level
@@ -446,11 +431,6 @@ def test_neighbour_search_edge_cases(sphere):
     a[::17] = 0.0                                                # zero supports
     if sphere:
         a[:, 1] = a[:, 2] = a[:, 0]
-    ip, ind, tp = rk.neighbour_search(X, a, sphere)
-    got = np.zeros((200, 200), bool)
-    rows = np.repeat(np.arange(200), np.diff(ip))
-    got[rows, ind] = True
-    assert np.array_equal(got, _brute_pattern(X, a, sphere))
-    assert np.all(ind[tp] == rows) and np.all(tp[tp] == np.arange(ind.size))
+    _assert_search_matches_brute_force(X, a, sphere)
     with pytest.raises(ModelError, match="not all zero"):
         rk.neighbour_search(X, np.zeros_like(a), sphere)

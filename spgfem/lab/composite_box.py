@@ -46,7 +46,7 @@ L* = SIGY d/(4c) ≈ 140–160 mm).
 Speed (measured 2026-12-15, full defaults, root volume preserved, 1 thread): at 1 m/s (the default
 until then) the forces are inertia: the control's F_max is 118.6 N at 1 m/s and 58.1 N at 0.3 m/s
 (50 mm stroke), the rooted run's 232.4 vs 129.9 N, with KE/IE max 0.423 vs 0.084 (the KE is on the
-mass-scaled root nodes — the roots carry most of the 8 kg of added mass, 23 % of the model's mass,
+mass-scaled root nodes — the roots carry 7.95 of the 8.0 kg of added mass, 23 % of the model's mass,
 since their 1.3–1.8 mm elements of a 600 MPa, 265 kg/m³ card have steps near 3·10⁻⁷ s — while the
 control stays at KE/IE ≤ 0.03). At 0.15 m/s (the default since) the rooted run's KE/IE max is 0.032
 (seed 1) and 0.039 (seed 4): quasi-static by the project's criterion; 13 667 steps (80 mm).
@@ -191,15 +191,22 @@ class Config:
 
 
 # ---------------------------------------------------------------------------------------------
+def crossing_fraction(root, offset: float) -> float | None:
+    """Fraction f ∈ (0, 1) of the root's length from its start to where it crosses the plane
+    y = offset (None if it does not cross)."""
+    a, b = float(root.start[1]) - offset, float(root.end[1]) - offset
+    return None if a * b >= 0 else a / (a - b)
+
+
 def cut_roots(roots, offset: float, width: float, depth: float) -> list[int]:
     """Indices of the roots the blade cuts: crossing the plane y = offset at |x| < w/2, z > −depth."""
     out = []
     for i, r in enumerate(roots):
-        s, e = np.asarray(r.start, float), r.end
-        a, b = s[1] - offset, e[1] - offset
-        if a * b >= 0:
+        f = crossing_fraction(r, offset)
+        if f is None:
             continue
-        p = s + (e - s) * (a / (a - b))
+        s = np.asarray(r.start, float)
+        p = s + (np.asarray(r.end, float) - s) * f
         if abs(p[0]) < width / 2 and p[2] > -depth:
             out.append(i)
     return out
@@ -256,9 +263,8 @@ def anchorage(roots, cut, offset: float, sigy: float, cohesion: float) -> dict:
     arms = []
     for i in cut:
         r = roots[i]
-        s0, e0 = np.asarray(r.start, float), np.asarray(r.end, float)
-        f = (s0[1] - offset) / (s0[1] - e0[1])
-        length = float(np.linalg.norm(e0 - s0))
+        f = crossing_fraction(r, offset)
+        length = float(r.length)
         T = float(sigy) * r.area
         L_star = T / (math.pi * r.diameter * cohesion)
         for side, La in (("start", f * length), ("end", (1.0 - f) * length)):
