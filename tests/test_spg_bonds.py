@@ -129,6 +129,7 @@ def test_bookkeeping_after_breaks_matches_a_full_rebuild():
     n_marked = bonds.mark_broken_kernel(ops.indptr, ops.indices, ops.alive, part.X_ref, X + part.d,
                                         np.zeros(part.n), False, 0.0, True, 1.5, part._newly)
     assert n_marked == int(part._newly.sum()) > 0
+    part._newly[:] = 0                                     # the kernel's contract: all zero on entry
     part.post_step(st)
     assert part.free[0] == 1 and part._pending_keys          # keys not merged yet
     ops = part.ops
@@ -144,3 +145,28 @@ def test_bookkeeping_after_breaks_matches_a_full_rebuild():
     assert np.array_equal(part2.broken_keys, keys) and np.array_equal(part2.ops.alive, part.ops.alive)
     assert np.array_equal(part2.ops.SGt, np.column_stack([part2.ops.S, part2.ops.Gx, part2.ops.Gy,
                                                           part2.ops.Gz])[part2.ops.tpos])
+
+
+def test_mark_kernel_row_skip_is_exact_for_the_plastic_strain_criterion():
+    """Without STRETCH the kernel skips rows with ½(ε̄p_N + max ε̄p) < FS: the marks equal a brute
+    force over every entry, for strains below, around and above FS; nothing is marked when no
+    particle can reach FS, and the caller's clearing leaves the buffer all zero."""
+    from spgfem.spg import bonds
+
+    X, part, st = make(SPGOptions())
+    ops = part.ops
+    rows = np.repeat(np.arange(part.n), np.diff(ops.indptr))
+    cols = ops.indices
+    rng = np.random.default_rng(11)
+    for scale in (0.1, 0.3, 0.6):
+        eps = rng.uniform(0.0, scale, part.n)
+        eps[rng.integers(part.n)] = 0.55
+        newly = np.zeros(ops.nnz, dtype=np.uint8)
+        n = bonds.mark_broken_kernel(ops.indptr, ops.indices, ops.alive, part.X_ref, X, eps, True, 0.3, False, 1e10,
+                                     newly)
+        brute = (rows != cols) & (ops.alive != 0) & (0.5 * (eps[rows] + eps[cols]) >= 0.3)
+        assert n == int(brute.sum()) and np.array_equal(newly.astype(bool), brute)
+    eps = np.full(part.n, 0.29)
+    newly = np.zeros(ops.nnz, dtype=np.uint8)
+    assert bonds.mark_broken_kernel(ops.indptr, ops.indices, ops.alive, part.X_ref, X, eps, True, 0.3, False, 1e10,
+                                    newly) == 0 and not newly.any()

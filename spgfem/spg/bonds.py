@@ -22,14 +22,25 @@ from numba import njit, prange
 
 @njit(parallel=True, cache=True)
 def mark_broken_kernel(indptr, indices, alive, X_ref, x, eps_p, use_fs, fs, use_stretch, stretch, newly):
-    """newly[p] = 1 where the alive bond p = (N, J), J ≠ N, meets a criterion; returns how many."""
+    """newly[p] = 1 where the alive bond p = (N, J), J ≠ N, meets a criterion; returns how many.
+
+    ``newly`` must be all zero on entry (the caller clears the entries it used); only the broken
+    entries are written. Without STRETCH a row N is skipped when ½(ε̄p_N + max_J ε̄p_J) < FS: then no
+    bond of N can meet the IDAM criterion (floating-point addition is monotone, so the skip is
+    exact), and a step in which no particle is near FS touches no entry."""
     n = indptr.shape[0] - 1
     inv = 1.0 / stretch
+    eps_max = -np.inf
+    if use_fs and not use_stretch:
+        for i in range(n):
+            if eps_p[i] > eps_max:
+                eps_max = eps_p[i]
     total = 0
     for i in prange(n):
+        if use_fs and not use_stretch and 0.5 * (eps_p[i] + eps_max) < fs:
+            continue
         cnt = 0
         for p in range(indptr[i], indptr[i + 1]):
-            newly[p] = 0
             j = indices[p]
             if j == i or alive[p] == 0:
                 continue

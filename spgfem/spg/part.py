@@ -317,6 +317,7 @@ class SPGPart(ForceProvider):
         if n_new == 0:  # the usual step: no pass over the entries to find none
             return 0
         ent = np.flatnonzero(self._newly)
+        self._newly[ent] = 0  # the kernel writes only the broken entries
         self.break_entries(ent)
         return int(ent.size)
 
