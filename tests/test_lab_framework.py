@@ -154,8 +154,25 @@ def test_run_simulation_interrupt_saves_partial_outputs():
 
     with pytest.raises(KeyboardInterrupt):
         common.run_simulation(sim, 1.0, measure=measure, interval=2e-4, progress=False,
-                              on_interrupt=lambda s: saved.append(s.state.step))
-    assert saved and saved[0] == calls[2]
+                              on_interrupt=lambda s, status: saved.append((s.state.step, status)))
+    assert saved == [(calls[2], "interrupted")]
+
+
+def test_run_simulation_failure_saves_partial_outputs_with_the_failure_as_status():
+    """A SimulationError (e.g. a node pushed through a tool) still writes the rig's outputs."""
+    from spgfem.errors import SimulationError
+
+    sim = _spg_column()
+    saved = []
+
+    def measure(s):
+        if s.state.step >= 5:
+            raise SimulationError("tool 'blade': a node penetrated; step 5; node 3; quantity penetration")
+
+    with pytest.raises(SimulationError):
+        common.run_simulation(sim, 1.0, measure=measure, interval=2e-4, progress=False,
+                              on_interrupt=lambda s, status: saved.append(status))
+    assert len(saved) == 1 and saved[0].startswith("failed at step ") and "node 3" in saved[0]
 
 
 # ---------------------------------------------------------------------------------------------- CLI

@@ -26,7 +26,7 @@ from typing import Callable, Iterable
 
 import numpy as np
 
-from spgfem.errors import UserError
+from spgfem.errors import SimulationError, UserError
 
 __all__ = ["write_outputs", "run_simulation", "apply_values", "check", "counts", "quasi_static_check",
            "peak_rss_bytes"]
@@ -245,8 +245,10 @@ def run_simulation(sim, end_time: float, *, out=None, measure: Callable | None =
         when ``out.vtu``) at every ``vtu_every``-th measurement and at the end.
     progress : tqdm bar over the steps; ``postfix(sim) -> str`` shown on it every 50 steps.
     stop(sim) -> bool : ends the run early (status "stopped"); n_steps : step limit.
-    on_interrupt(sim) : on Ctrl-C, after the last measurement, the rig's partial outputs are
-        written by it (then ``out``'s history is closed and KeyboardInterrupt re-raised).
+    on_interrupt(sim, status) : on Ctrl-C (status "interrupted") or when the run fails with a
+        :class:`spgfem.errors.SimulationError` (status "failed at step N: <message>"), after the
+        last measurement, the rig's partial outputs are written by it; then ``out``'s history is
+        closed and the exception re-raised.
     """
     k = [0]
     last_written = [-1]
@@ -292,12 +294,13 @@ def run_simulation(sim, end_time: float, *, out=None, measure: Callable | None =
             status = "stopped"
         elif sim.state.t < end_time * (1 - 1e-9):
             status = "stopped (max_steps)"
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, SimulationError) as exc:
         if bar is not None:
             bar.close()
             bar = None
         if on_interrupt is not None:
-            on_interrupt(sim)
+            on_interrupt(sim, "interrupted" if isinstance(exc, KeyboardInterrupt)
+                         else f"failed at step {sim.state.step}: {exc}")
         if out is not None:
             out.history.close()
         raise

@@ -251,7 +251,7 @@ def run(cfg: Config, out_dir, progress: bool = True) -> dict:
         status = run_simulation(sim, end_time, out=out, measure=measure, interval=end_time / cfg.samples,
                                 progress=progress, desc=NAME, vtu_every=cfg.vtu_every,
                                 postfix=lambda s: f"F {cols['pull_force_N'][-1] if cols['pull_force_N'] else 0:7.2f} N",
-                                on_interrupt=lambda s: _finish(cfg, b, cols, sim, out_dir, "interrupted", t_wall))
+                                on_interrupt=lambda s, status: _finish(cfg, b, cols, sim, out_dir, status, t_wall))
     finally:
         out.history.close()
     return _finish(cfg, b, cols, sim, out_dir, status, t_wall)

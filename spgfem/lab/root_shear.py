@@ -226,8 +226,8 @@ def run(cfg: Config, out_dir, progress: bool = True) -> dict:
                             progress=progress, desc=NAME, vtu_every=cfg.vtu_every,
                             postfix=lambda s: f"F {curve.force[-1] if curve.force else 0:7.2f} N",
                             stop=lambda s: severed(),
-                            on_interrupt=lambda s: _finish(cfg, card, part, curve, sim, model, out_dir,
-                                                           "interrupted", t_wall, surf, severed()))
+                            on_interrupt=lambda s, status: _finish(cfg, card, part, curve, sim, model, out_dir,
+                                                                   status, t_wall, surf, severed()))
         status = "completed (root cut)" if st == "stopped" else st
     finally:
         out.history.close()

@@ -298,8 +298,8 @@ def run(cfg: Config, out_dir, progress: bool = True) -> dict:
                             progress=progress, desc=NAME, vtu_every=cfg.vtu_every,
                             postfix=lambda s: f"F {curve.force[-1] if curve.force else 0:7.2f} N",
                             stop=lambda s: severed() and broken(curve, cfg.break_fraction),
-                            on_interrupt=lambda s: _finish(cfg, card, part, curve, sim, out_dir, "interrupted",
-                                                           t_wall, E, nu, model, rise, severed()))
+                            on_interrupt=lambda s, status: _finish(cfg, card, part, curve, sim, out_dir, status,
+                                                                   t_wall, E, nu, model, rise, severed()))
         status = "completed (root broken)" if st == "stopped" else st
     finally:
         out.history.close()
