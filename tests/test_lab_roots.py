@@ -239,6 +239,8 @@ def test_anchorage_break_or_slip_per_arm():
     P = [math.pi * d * La * c for La in L]
     assert all(x["regime"] == "slip" and x["breaking_force_N"] == pytest.approx(T) for x in a["arms"])
     assert a["arms"][0]["anchorage_length_m"] == pytest.approx(sigy * d / (4 * c))
+    assert all(x["crossing_depth_m"] == pytest.approx(0.01) and x["tilt_from_vertical_deg"] == pytest.approx(90.0)
+               for x in a["arms"])                           # horizontal root 10 mm deep
     assert a["blade_sum_N"] == pytest.approx(sum(P))
     assert a["blade_bundle_N"] == pytest.approx(max(P[1], 2 * P[0]))
     assert a["blade_bundle_N"] <= a["blade_sum_N"]
@@ -320,3 +322,32 @@ def test_composite_box_case_rows_bracket_the_same_depth_gain():
     assert [r.passed for r in seed_rows(4, s1_low, s0, c1, c0, [])] == [True, False, True]
     s1_fast = dict(s1, quasi_static={"energy_ratio": {"ke_ie_max": 0.08, "limit": 0.05}})
     assert [r.passed for r in seed_rows(1, s1_fast, s0, c1, c0, [])] == [False, True, True]
+    # the two-speed precondition on ΔF itself: 75 N at v; at v/2 72 N (−4 %) passes, 60 N (−20 %) fails
+    s1_half = dict(s1, config={"speed": 0.075})
+    for f_half, ok in ((117.0, True), (105.0, False)):
+        c1_half = dict(c1, vertical_force_N=np.array([0.0, 50.0, f_half, 90.0]))
+        rows = seed_rows(1, s1, s0, c1, c0, [], half=(s1_half, s0, c1_half, c0))
+        assert len(rows) == 4 and "two-speed" in rows[1].quantity
+        assert rows[1].passed is ok and rows[1].reference == pytest.approx(75.0)
+        assert [r.passed for r in rows[2:]] == [True, True]
+
+
+def test_composite_box_case_reuses_only_a_completed_run_of_the_same_configuration(tmp_path, monkeypatch):
+    """run_or_reuse: same config (vtu aside) and completed → the stored summary; otherwise a new run."""
+    import dataclasses
+    import json
+
+    from spgfem.lab import composite_box as rig
+    from verification import LAB_composite_box as case
+
+    calls = []
+    monkeypatch.setattr(rig, "run", lambda cfg, out, progress=True: calls.append(cfg) or {"status": "completed", "new": True})
+    cfg = rig.Config(seed=4, vtu=False)
+    stored = {"status": "completed", "config": json.loads(json.dumps(dataclasses.asdict(rig.Config(seed=4, vtu=True))))}
+    (tmp_path / "composite_box.csv").write_text("x\n")
+    (tmp_path / "summary.json").write_text(json.dumps(stored))
+    assert case.run_or_reuse(cfg, tmp_path) == stored and not calls
+    assert case.run_or_reuse(rig.Config(seed=4, speed=0.075, vtu=False), tmp_path)["new"] and len(calls) == 1
+    assert not (tmp_path / "summary.json").exists()       # the other configuration's summary is gone
+    (tmp_path / "summary.json").write_text(json.dumps(dict(stored, status="interrupted")))
+    assert case.run_or_reuse(cfg, tmp_path)["new"] and len(calls) == 2

@@ -1,4 +1,4 @@
-"""LAB_composite_box — quasi-static, and the root gain of the blade force between the arm-bundle and arm-sum estimates.
+"""LAB_composite_box — quasi-static (KE/IE and two speeds), and the root gain of the blade force between the arm-bundle and arm-sum estimates.
 
 Rig :mod:`spgfem.lab.composite_box`: the 250 × 250 × 200 mm iron-box sample of the wheat root
 paper with a seeded random fibrous root system (FEM roots sharing nodes with the SPG soil), cut by
@@ -15,33 +15,60 @@ blade to the root's end) holds C_a = min(T_r, P_a), the lesser of the breaking f
 vertical). The earlier reference — the shear-plane estimates 1.2 max_k k T_(k) ≤ ΔF ≤ 1.2 Σ T_r
 with every root BREAKING — does not apply to this rig: a default root (d ≈ 3 mm, SIGY = 14.3 MPa)
 in the c = 68.5 kPa soil breaks only if both its arms are longer than L* = SIGY d/(4c) ≈ 140–160 mm,
-and no arm in the 250 mm box is (it is reported in the note, informative). A precondition row
-checks that the rooted run is quasi-static (max KE/IE over the loading phase ≤ 0.05,
-:func:`spgfem.quasistatic.energy_ratio_check`); the estimates are static.
+and no arm in the 250 mm box is (it is reported in the note, informative).
+
+Preconditions (project criteria, :mod:`spgfem.quasistatic`): the rooted run's max KE/IE over the
+loading phase ≤ 0.05, and the two-speed check on the compared quantity itself — the same pair of
+runs at half the speed gives a ΔF within 10 % of the default's (the tolerance of the shear test's
+two-speed check, E3). The estimates are static, so a gain that changes with the speed is not
+compared with them on equal terms.
 
 Two seeds: 1 (the rig's default, on which the arm bracket was first compared, after the runs) and 4
-(blind: its bracket [100.2, 141.5] N was computed before its runs). Measured 2026-12-15 at the rig
-default 0.15 m/s (full defaults, root volume preserved, one thread; ``spgfem verify --case
-LAB_composite_box``, 2355 s for the four runs: 6 rows, 5 pass, the seed-4 lower row fails):
+(blind: its bracket [100.2, 141.5] N was computed before its runs). Eight runs (roots, control, at
+0.15 and 0.075 m/s; full defaults, root volume preserved, one thread each); a finished run with the
+same configuration in the output directory is reused (:func:`run_or_reuse`). Measured 2026-12-15
+(``spgfem verify --case LAB_composite_box``; 8 rows, 5 pass, 3 fail):
 
-* seed 1: KE/IE max 0.032; ΔF = 78.5 N at 17.7 mm cut depth, inside [73.4, 100.5] N (2 roots cut,
-  4 of 4 arms slip; F_max roots 118.1 N, control 83.6 N; 2 eroded root elements);
-* seed 4: KE/IE max 0.039; ΔF = 69.5 N at 17.7 mm, BELOW ΔF_bundle = 100.2 N (3 roots cut, 6 of 6
-  arms slip; F_max roots 104.7 N, control 49.1 N; 1 eroded root element).
+=====  ========  ==========================  ====================  ==========================
+seed   KE/IE     ΔF at 0.15 → 0.075 m/s      two-speed (≤ 10 %)    [ΔF_bundle, ΔF_sum] at 0.15
+=====  ========  ==========================  ====================  ==========================
+1      0.032     78.5 → 68.6 N (17.7 mm)     −12.6 %, FAILS        [73.4, 100.5] N: inside
+4      0.039     69.5 → 58.9 N (17.7 mm)     −15.2 %, FAILS        [100.2, 141.5] N: BELOW
+=====  ========  ==========================  ====================  ==========================
 
-The case FAILS on the blind seed: the arm model does not predict the gain. In both seeds the gain
-peaks when the blade meets the FIRST root (17.7 mm) and the roots' contact force peaks there at
-73–81 N whatever the arms' capacities (seed 1: the first root, whose arms hold 2.4 + 36.7 N in the
-estimate, carries 80.6 N). Arms that leave the blade downwards are PUSHED into the soil (bending,
-bearing), not pulled out; and the root's lateral resistance in this soil mesh is that of a much
-wider body (Broms' lateral capacity of a free 3 mm rod in c = 68.5 kPa soil, with its plastic moment
-SIGY d³/6, is about 9 N per arm). A reference for roots pushed and dragged through soil, and a soil
-resolved at the root diameter along the blade path, are open.
+* seed 1: 2 roots cut, 4 of 4 arms slip; F_max roots 118.1 N (109.1 N at 0.075 m/s), control
+  83.6 N; 2 eroded root elements. The control at 0.075 m/s stopped at step 20 553 (59.7 mm) with a
+  soil particle pushed 1.85 mm into the blade (point contact, SFS = 1); its partial curve covers
+  the gain's peak (16.9 mm);
+* seed 4: 3 roots cut, 6 of 6 arms slip; F_max roots 104.7 N (97.7 N), control 49.1 N (49.9 N,
+  the soil alone does not depend on the speed); 1 eroded root element.
+
+What the two-speed rows show: the gain at the default speed is partly INERTIA of the mass-scaled
+roots. Mass scaling to the 40 µs step puts 7.95 of its 8.0 kg of added mass on the root nodes
+(their 1.3–1.8 mm elements of a 582 MPa card have steps near 3·10⁻⁷ s): a cut root weighs
+1.0–2.5 kg in the run against 3–5 g real, and the blade picks it up to its own speed within
+millimetres (m v²/δ ≈ 10–57 N for δ = 1 mm at 0.15 m/s). The whole-model KE/IE (0.03–0.04) does
+not see it: the root's kinetic energy is small, its pick-up force is not. Halving the speed
+removes 9.9 and 10.6 N of the gain; if that part scales as v², the static gain is about 65 N (seed 1) and
+55 N (seed 4) — seed 4 then lies further below the arm bundle, and seed 1 below it too (68.6 N at
+0.075 m/s < 73.4 N).
+
+Why the arm model still misses, with the inertia aside: the gain peaks when the blade meets the
+FIRST root (17.7 mm; the roots' contact force peaks at 73–81 N at 0.15 m/s). The arm bracket lets
+every cut arm hold together, but the blade meets the roots in turn (seed 4: at 11.8, 16.8 and
+54.0 mm; each arm's crossing depth and tilt are in the summary's ``anchorage``); and arms that
+leave the blade downwards are pushed into the soil (bending, bearing, axial push), not pulled out.
+The seed-1 first root's arms hold 2.4 + 36.7 N in the estimate and carry up to 75.0 N at 0.075 m/s
+(80.6 N at 0.15 m/s). A
+depth-aware reference for roots pushed and dragged through this soil (Mohr–Coulomb with φ = 25°,
+so a c-only limit load is no bound), the blade contact at lower speeds (SFS, SST) and root mass
+scaling that keeps the roots' translational inertia (selective mass scaling) are open.
 
 History of the case: at 1 m/s (the default until 2026-12-15) the forces were inertia (KE/IE max
 0.423) and the shear-plane bracket rows passed on them (189.4 N in [184.6, 200.2] N); at 0.3 m/s
 KE/IE max 0.084 (the precondition failed) and ΔF = 82.5 N.
-Quick variant: soil spacing 45 mm, stroke 50 mm, seed 1 only; full: the rig's defaults, seeds 1 and 4.
+Quick variant: soil spacing 45 mm, stroke 50 mm, seed 1 only, no half-speed pair; full: the rig's
+defaults, seeds 1 and 4.
 """
 from __future__ import annotations
 
@@ -49,8 +76,8 @@ import numpy as np
 
 from verification.harness import compare, not_run
 
-TITLE = "lab composite box: quasi-static, and the root gain of the blade force between the arm-bundle and arm-sum estimates"
-QUICK = False  # four runs (two seeds, roots + control) at the rig default speed, one thread each (full)
+TITLE = "lab composite box: quasi-static (KE/IE, two speeds), and the root gain of the blade force between the arm-bundle and arm-sum estimates"
+QUICK = False  # eight runs (two seeds; roots + control; 0.15 and 0.075 m/s), one thread each (full)
 SOURCE = ("each arm of a cut root holds min(breaking force SIGY·A, pull-out force π d L c) (Waldron & Dakessian "
           "1981; Pollen 2007), summed (all together) or fibre-bundle (in turn); spgfem.lab.composite_box.anchorage; "
           "sample: wheat-root-soil-DEM-calibration paper (250 × 250 × 200 mm iron box, 2 mm/s)")
@@ -58,15 +85,25 @@ SEEDS = (1, 4)
 QS_SOURCE = "project criterion (spgfem.quasistatic, CONTACT_AND_BOUNDARIES.md)"
 
 
-def seed_rows(seed: int, s1: dict, s0: dict, c1: dict, c0: dict, plots: list[str]) -> list:
-    """The three rows of one seed from the summaries (s1 roots, s0 control) and CSV columns (c1, c0)."""
-    from spgfem.lab import composite_box as rig
-
-    r1, r0 = s1["results"], s0["results"]
+def same_depth_gain(c1: dict, c0: dict) -> tuple[float, float]:
+    """ΔF = max_d [F_roots(d) − F_control(d)] over the common samples (N) and its cut depth (m)."""
     n = min(c1["vertical_force_N"].size, c0["vertical_force_N"].size)
     diff = c1["vertical_force_N"][:n] - c0["vertical_force_N"][:n]
     k = int(np.argmax(diff))
-    dF, depth_dF = float(diff[k]), float(c1["cut_depth_m"][k])
+    return float(diff[k]), float(c1["cut_depth_m"][k])
+
+
+def seed_rows(seed: int, s1: dict, s0: dict, c1: dict, c0: dict, plots: list[str], half: tuple | None = None) -> list:
+    """The rows of one seed from the summaries (s1 roots, s0 control) and CSV columns (c1, c0).
+
+    ``half`` = (s1, s0, c1, c0) of the same pair at half the speed: adds the two-speed precondition
+    on the compared quantity itself, |ΔF(v/2) − ΔF(v)| ≤ 10 % of ΔF(v) (the project's two-speed
+    tolerance, :data:`spgfem.quasistatic.FORCE_DIFF_MAX`)."""
+    from spgfem.lab import composite_box as rig
+    from spgfem.quasistatic import FORCE_DIFF_MAX
+
+    r1, r0 = s1["results"], s0["results"]
+    dF, depth_dF = same_depth_gain(c1, c0)
     lo, hi = r1["root_blade_bundle_N"], r1["root_blade_sum_N"]
     qs1 = s1["quasi_static"]["energy_ratio"].get("ke_ie_max", float("nan"))
     tag = f"seed {seed}: "
@@ -80,16 +117,69 @@ def seed_rows(seed: int, s1: dict, s0: dict, c1: dict, c0: dict, plots: list[str
             f"{s1['counts']['elements']} root tets, {s1['steps']} steps; eroded root elements "
             f"{r1['eroded_root_elements']}; KE/IE max {qs1:.3g}; mass scaling +{s1['mass_scaling']['fraction']:.0%}")
     qs_limit = s1["quasi_static"]["energy_ratio"].get("limit", 0.05)
-    return [
+    v = s1["config"]["speed"]
+    rows = [
         compare("LAB_composite_box", tag + "precondition: rooted run quasi-static, max KE/IE over the loading phase",
                 qs1, qs_limit, 0.0, mode="le", source=QS_SOURCE,
-                note=f"speed {s1['config']['speed']:g} m/s (real test {rig.REAL_SPEED * 1e3:g} mm/s); control KE/IE max "
-                     f"{s0['quasi_static']['energy_ratio'].get('ke_ie_max', float('nan')):.3g}", plots=plots),
+                note=f"speed {v:g} m/s (real test {rig.REAL_SPEED * 1e3:g} mm/s); control KE/IE max "
+                     f"{s0['quasi_static']['energy_ratio'].get('ke_ie_max', float('nan')):.3g}", plots=plots)]
+    if half is not None:
+        h1, h0, hc1, hc0 = half
+        dF_h, depth_h = same_depth_gain(hc1, hc0)
+        rows.append(compare(
+            "LAB_composite_box", tag + f"precondition: two-speed check of the root gain, ΔF at {h1['config']['speed']:g} "
+                                       f"vs {v:g} m/s (≤ {FORCE_DIFF_MAX:.0%})",
+            dF_h, dF, FORCE_DIFF_MAX, unit="N", source=QS_SOURCE,
+            note=f"ΔF = {dF_h:.1f} N at {depth_h * 1e3:.1f} mm at {h1['config']['speed']:g} m/s, {dF:.1f} N at "
+                 f"{depth_dF * 1e3:.1f} mm at {v:g} m/s; F_max roots {h1['results']['max_force_N']:.1f} vs "
+                 f"{r1['max_force_N']:.1f} N, control {h0['results']['max_force_N']:.1f} vs {r0['max_force_N']:.1f} N; "
+                 f"KE/IE max {h1['quasi_static']['energy_ratio'].get('ke_ie_max', float('nan')):.3g} at the lower speed"
+                 + "".join(f"; the {name} run at the lower speed {h['status']} (ΔF over the samples before it)"
+                           for name, h in (("rooted", h1), ("control", h0)) if h.get("status", "completed") != "completed"),
+            plots=plots))
+    rows += [
         compare("LAB_composite_box", tag + "same-depth root gain ΔF ≥ ΔF_bundle = max_k k C_(k), C_a = min(T_r, π d L_a c)",
                 dF, lo, 0.0, unit="N", mode="ge", source=SOURCE, note=note, plots=plots),
         compare("LAB_composite_box", tag + "same-depth root gain ΔF ≤ ΔF_sum = Σ_a min(T_r, π d L_a c) over the cut arms",
                 dF, hi, 0.0, unit="N", mode="le", source=SOURCE, note=note, plots=plots),
     ]
+    return rows
+
+
+_RUN_OUTPUT_FIELDS = ("vtu", "vtu_every")
+
+
+def run_or_reuse(cfg, out) -> dict:
+    """The rig's run of ``cfg`` in ``out``, or the summary of a finished run already there with the
+    same configuration (output settings ``vtu``/``vtu_every`` aside), as the E cases reuse theirs.
+
+    A run that stops with a :class:`spgfem.errors.SimulationError` has written its partial outputs
+    with the status "failed at step N: …" (:func:`spgfem.lab.common.run_simulation`); its summary is
+    returned (and reused: the runs are deterministic) so that the rows can say what failed."""
+    import dataclasses
+    import json
+
+    from spgfem.errors import SimulationError
+    from spgfem.lab import composite_box as rig
+
+    def key(d):
+        return json.dumps({k: v for k, v in d.items() if k not in _RUN_OUTPUT_FIELDS}, sort_keys=True, default=str)
+
+    want = key(json.loads(json.dumps(dataclasses.asdict(cfg), default=str)))
+    summ = out / "summary.json"
+    if summ.is_file() and (out / "composite_box.csv").is_file():
+        old = json.loads(summ.read_text())
+        status = str(old.get("status", ""))
+        if (status == "completed" or status.startswith("failed at step")) and key(old.get("config", {})) == want:
+            return old
+    if summ.is_file():  # another configuration or an unfinished run: never read its summary again
+        summ.unlink()
+    try:
+        return rig.run(cfg, out, progress=False)
+    except SimulationError:
+        if not summ.is_file():
+            raise
+        return json.loads(summ.read_text())
 
 
 def run(ctx):
@@ -105,13 +195,23 @@ def run(ctx):
     rows = []
     for seed in seeds:
         out = ctx.out_dir / "LAB_composite_box" / f"seed{seed}"
+        runs = {}
         with limited_threads(1):
-            s1 = rig.run(rig.Config(seed=seed, **kw), out / "roots", progress=False)
-            if s1["results"]["root_n_cut_roots"] == 0:
-                rows.append(not_run("LAB_composite_box", f"the blade cuts no root of seed {seed} (nothing to compare)"))
-                continue
-            s0 = rig.run(rig.Config(seed=seed, roots="none", **kw), out / "control", progress=False)
-        c1, c0 = read_csv(out / "roots" / "composite_box.csv"), read_csv(out / "control" / "composite_box.csv")
-        plots = [str(out / "roots" / "composite_box.png"), str(out / "control" / "composite_box.png")]
-        rows += seed_rows(seed, s1, s0, c1, c0, plots)
+            for tag, roots, factor in (("roots", "fibrous", 1.0), ("control", "none", 1.0),
+                                       ("roots_half_speed", "fibrous", 0.5), ("control_half_speed", "none", 0.5)):
+                if ctx.quick and factor != 1.0:
+                    continue
+                cfg = rig.Config(seed=seed, roots=roots, speed=factor * rig.Config.speed, **kw)
+                runs[tag] = run_or_reuse(cfg, out / tag)
+                if tag == "roots" and runs[tag]["results"]["root_n_cut_roots"] == 0:
+                    break
+        if runs["roots"]["results"]["root_n_cut_roots"] == 0:
+            rows.append(not_run("LAB_composite_box", f"the blade cuts no root of seed {seed} (nothing to compare)"))
+            continue
+        csv = {tag: read_csv(out / tag / "composite_box.csv") for tag in runs}
+        plots = [str(out / tag / "composite_box.png") for tag in runs]
+        half = None
+        if "roots_half_speed" in runs:
+            half = (runs["roots_half_speed"], runs["control_half_speed"], csv["roots_half_speed"], csv["control_half_speed"])
+        rows += seed_rows(seed, runs["roots"], runs["control"], csv["roots"], csv["control"], plots, half=half)
     return rows

@@ -51,10 +51,17 @@ since their 1.3–1.8 mm elements of a 600 MPa, 265 kg/m³ card have steps near 
 control stays at KE/IE ≤ 0.03). At 0.15 m/s (the default since) the rooted run's KE/IE max is 0.032
 (seed 1) and 0.039 (seed 4): quasi-static by the project's criterion; 13 667 steps (80 mm).
 What the roots add (LAB_composite_box, seeds 1 and 4): ΔF = 78.5 and 69.5 N, both at the first root
-the blade meets (17.7 mm), whose contact force peaks at 73–81 N whatever its arms' estimated
-capacity; the arm estimates bracket seed 1 ([73.4, 100.5] N) but not the blind seed 4
-([100.2, 141.5] N). The roots are pushed and dragged through the soil rather than cut (0–2 eroded
-root elements).
+the blade meets (17.7 mm), whose contact force peaks at 73–81 N; at half the speed (0.075 m/s)
+68.6 and 58.9 N (−12.6 %, −15.2 %: the two-speed check of the gain fails its 10 %). The gain at
+0.15 m/s is partly the inertia of the mass-scaled roots — a cut root weighs 1.0–2.5 kg in the run
+(3–5 g real) and is picked up to the blade's speed within millimetres — which the whole-model KE/IE
+does not see. The arm estimates bracket seed 1 at 0.15 m/s ([73.4, 100.5] N) but not the blind
+seed 4 ([100.2, 141.5] N). The roots are pushed and dragged through the soil rather than cut (0–2
+eroded root elements). At 0.075 m/s the seed-1 control stops at 59.7 mm: a soil particle pushed
+1.85 mm into the blade (point contact with SFS = 1); a failed run still writes its partial CSV,
+plot and summary (status "failed at step N: …").
+Default wall time (``spgfem lab composite_box``, 2 cores, 2026-12-15): 7 min 38 s and 8 min 44 s in two runs with identical results (13 667 steps,
+5 102 particles, 5 634 root tetrahedra; 26 ms per step before the blade meets a root).
 """
 from __future__ import annotations
 
@@ -267,9 +274,14 @@ def anchorage(roots, cut, offset: float, sigy: float, cohesion: float) -> dict:
         length = float(r.length)
         T = float(sigy) * r.area
         L_star = T / (math.pi * r.diameter * cohesion)
+        start, end = np.asarray(r.start, float), np.asarray(r.end, float)
+        crossing_depth = float(-(start + (end - start) * f)[2])
+        axis = (end - start) / np.linalg.norm(end - start)
+        tilt = math.degrees(math.acos(min(1.0, abs(float(axis[2])))))
         for side, La in (("start", f * length), ("end", (1.0 - f) * length)):
             P = math.pi * r.diameter * La * cohesion
             arms.append({"root": int(i), "side": side, "length_m": float(La), "diameter_m": float(r.diameter),
+                         "crossing_depth_m": crossing_depth, "tilt_from_vertical_deg": tilt,
                          "breaking_force_N": T, "pullout_force_N": float(P), "capacity_N": float(min(T, P)),
                          "anchorage_length_m": float(L_star), "regime": "break" if P >= T else "slip"})
     C = np.sort(np.array([a["capacity_N"] for a in arms], float))[::-1]
@@ -402,7 +414,7 @@ def run(cfg: Config, out_dir, progress: bool = True) -> dict:
         status = run_simulation(sim, end_time, out=out, measure=measure, interval=end_time / cfg.samples,
                                 progress=progress, desc=NAME, vtu_every=cfg.vtu_every,
                                 postfix=lambda s: f"F {b.blade.reaction[2]:7.1f} N",
-                                on_interrupt=lambda s: _finish(cfg, b, rec, share, sim, out_dir, "interrupted", t_wall))
+                                on_interrupt=lambda s, status: _finish(cfg, b, rec, share, sim, out_dir, status, t_wall))
     finally:
         out.history.close()
     return _finish(cfg, b, rec, share, sim, out_dir, status, t_wall)
