@@ -115,7 +115,9 @@ def seed_rows(seed: int, s1: dict, s0: dict, c1: dict, c0: dict, plots: list[str
             f"break-assumed shear-plane estimates (do not apply) ΔF_FBM = {r1['root_fibre_bundle_N']:.1f} N, "
             f"ΔF_WW = {r1['root_wu_waldron_N']:.1f} N; {s1['counts']['particles']} particles, "
             f"{s1['counts']['elements']} root tets, {s1['steps']} steps; eroded root elements "
-            f"{r1['eroded_root_elements']}; KE/IE max {qs1:.3g}; mass scaling +{s1['mass_scaling']['fraction']:.0%}")
+            f"{r1['eroded_root_elements']}; KE/IE max {qs1:.3g}; mass scaling +{s1['mass_scaling']['fraction']:.0%}"
+            + "".join(f"; the {name} run {x['status']} (ΔF over the samples before it)"
+                      for name, x in (("rooted", s1), ("control", s0)) if x.get("status", "completed") != "completed"))
     qs_limit = s1["quasi_static"]["energy_ratio"].get("limit", 0.05)
     v = s1["config"]["speed"]
     rows = [
