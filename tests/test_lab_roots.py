@@ -295,7 +295,8 @@ def test_root_tension_response_for_calibrate():
     (["pullout", "--length-mm", "120"], "longer than the box"),
     (["pullout", "--speed", "0"], "speed"),
     (["root_tension", "--diameter-mm", "0"], "diameter"),
-    (["composite_box", "--speed", "-1"], "speed")])
+    (["composite_box", "--speed", "-1"], "speed"),
+    (["composite_box", "--sfs", "0"], "contact_sfs")])
 def test_cli_refuses_bad_input_before_any_work(args, match, tmp_path):
     p = subprocess.run([sys.executable, "-m", "spgfem.cli", "lab", *args, "--out", str(tmp_path)],
                        capture_output=True, text=True, env=dict(os.environ, NUMBA_NUM_THREADS="1"), cwd=ROOT)
@@ -347,6 +348,12 @@ def test_composite_box_case_reuses_only_a_completed_run_of_the_same_configuratio
     (tmp_path / "composite_box.csv").write_text("x\n")
     (tmp_path / "summary.json").write_text(json.dumps(stored))
     assert case.run_or_reuse(cfg, tmp_path) == stored and not calls
+    older = dict(stored, config={k: v for k, v in stored["config"].items() if k != "contact_sfs"})
+    (tmp_path / "summary.json").write_text(json.dumps(older))   # stored before the field existed
+    assert case.run_or_reuse(cfg, tmp_path) == older and not calls
+    assert case.run_or_reuse(rig.Config(seed=4, contact_sfs=10.0, vtu=False), tmp_path)["new"] and len(calls) == 1
+    calls.clear()
+    (tmp_path / "summary.json").write_text(json.dumps(stored))
     assert case.run_or_reuse(rig.Config(seed=4, speed=0.075, vtu=False), tmp_path)["new"] and len(calls) == 1
     assert not (tmp_path / "summary.json").exists()       # the other configuration's summary is gone
     (tmp_path / "summary.json").write_text(json.dumps(dict(stored, status="interrupted")))

@@ -149,6 +149,7 @@ def seed_rows(seed: int, s1: dict, s0: dict, c1: dict, c0: dict, plots: list[str
 
 
 _RUN_OUTPUT_FIELDS = ("vtu", "vtu_every")
+_ADDED_LATER = {"contact_sfs": 1.0}   # Config fields added after runs were stored: their default = absent
 
 
 def run_or_reuse(cfg, out) -> dict:
@@ -165,7 +166,8 @@ def run_or_reuse(cfg, out) -> dict:
     from spgfem.lab import composite_box as rig
 
     def key(d):
-        return json.dumps({k: v for k, v in d.items() if k not in _RUN_OUTPUT_FIELDS}, sort_keys=True, default=str)
+        d = {k: v for k, v in d.items() if k not in _RUN_OUTPUT_FIELDS and not (k in _ADDED_LATER and v == _ADDED_LATER[k])}
+        return json.dumps(d, sort_keys=True, default=str)
 
     want = key(json.loads(json.dumps(dataclasses.asdict(cfg), default=str)))
     summ = out / "summary.json"

@@ -106,6 +106,9 @@ class Config:
         / its radius; growth : size increase per metre away from a root.
     speed : simulated blade speed, m/s; stroke : final cut depth, m (≤ 0.15); clearance : start gap, m.
     offset : the cutting plane y (m); friction_soil, friction_roots : blade friction coefficients.
+    contact_sfs : LS-DYNA SFS of the blade contact (penalty k = 0.1·SFS·K·V^{1/3}, both groups);
+        default 1. A particle pushed through the blade (the run stops with "a node penetrated …")
+        needs a larger SFS; the contact nodes' mass scaling follows the stiffer penalty.
     bond_fs : SPG bond failure FS; dt_target : step after mass scaling, s (None: the median soil
         particle step × TSSFAC — about 2.3e-5 s with roots, 2× slower); tau_min_depth : the peak τ
         is taken over d ≥ this depth, m.
@@ -138,6 +141,7 @@ class Config:
     offset: float = 0.0
     friction_soil: float = FRICTION["soil"]
     friction_roots: float = FRICTION["roots"]
+    contact_sfs: float = 1.0
     bond_fs: float = 0.3
     dt_target: float | None = 4e-5
     tssfac: float = 0.9
@@ -180,6 +184,7 @@ class Config:
             raise UserError(f"{NAME}: offset = {self.offset * 1e3:g} mm puts the blade outside the box")
         check(NAME, "friction_soil", self.friction_soil, 0.0, 2.0, lo_open=False)
         check(NAME, "friction_roots", self.friction_roots, 0.0, 2.0, lo_open=False)
+        check(NAME, "contact_sfs", self.contact_sfs, 0.0, 1e4)
         check(NAME, "failure_strain", self.failure_strain, 0.0, 10.0)
         check(NAME, "bond_fs", self.bond_fs, 0.0, None)
         check(NAME, "tssfac", self.tssfac, 0.0, 1.0)
@@ -354,11 +359,11 @@ def build(cfg: Config):
         if s_ids.size:
             vol = model.nodal_volume("roots")
             groups.append(ContactGroup("roots", s_ids, materials.get(rcard["model"]).bulk_modulus(rcard), vol[s_ids],
-                                       fs=cfg.friction_roots))
+                                       fs=cfg.friction_roots, sfs=cfg.contact_sfs))
             taken[s_ids] = True
     ids = ps.node_ids[reach[ps.node_ids] & ~taken[ps.node_ids]]
     vol = model.nodal_volume("soil")
-    groups.append(ContactGroup("soil", ids, K_soil, vol[ids], fs=cfg.friction_soil))
+    groups.append(ContactGroup("soil", ids, K_soil, vol[ids], fs=cfg.friction_soil, sfs=cfg.contact_sfs))
     blade = RigidTool(grid, groups, velocity=(0.0, 0.0, -cfg.speed), name="blade")
     providers.append(blade)
     cons = [FixedComponents(sets["z_min"], (0, 1, 2), name="box_bottom"),
@@ -486,6 +491,8 @@ def add_arguments(parser) -> None:
     g.add_argument("--soil-size-mm", type=float, default=Config.soil_size / MM, help="soil particle spacing, mm")
     g.add_argument("--speed", type=float, default=Config.speed, help="simulated blade speed, m/s (real: 0.002)")
     g.add_argument("--stroke-mm", type=float, default=Config.stroke / MM, help="final cut depth, mm")
+    g.add_argument("--sfs", type=float, default=Config.contact_sfs,
+                   help="penalty scale SFS of the blade contact (raise it when a particle is pushed through the blade)")
 
 
 def config_from_args(args) -> Config:
@@ -493,7 +500,8 @@ def config_from_args(args) -> Config:
     return Config(roots=args.roots, root_count=args.count, root_diameter_median=d,
                   root_diameter_min=min(Config.root_diameter_min, d), root_diameter_max=max(Config.root_diameter_max, d),
                   root_length_mean=args.length_mm * MM, seed=args.seed, soil_model=args.soil_model,
-                  soil_size=args.soil_size_mm * MM, speed=args.speed, stroke=args.stroke_mm * MM)
+                  soil_size=args.soil_size_mm * MM, speed=args.speed, stroke=args.stroke_mm * MM,
+                  contact_sfs=args.sfs)
 
 
 def response(values: dict) -> dict:
@@ -509,5 +517,5 @@ def response(values: dict) -> dict:
 
 
 response.parameters = ["root_count", "root_diameter_median", "seed", "speed", "soil_size", "friction_soil",
-                       "friction_roots", "bond_fs", "card.CVAL", "card.PHI", "card.GMOD"]
+                       "friction_roots", "contact_sfs", "bond_fs", "card.CVAL", "card.PHI", "card.GMOD"]
 response.responses = ["max_force_N", "peak_shear_stress_Pa"]
