@@ -58,8 +58,8 @@ the blade meets (17.7 mm), whose contact force peaks at 73–81 N; at half the s
 does not see. The arm estimates bracket seed 1 at 0.15 m/s ([73.4, 100.5] N) but not the blind
 seed 4 ([100.2, 141.5] N). The roots are pushed and dragged through the soil rather than cut (0–2
 eroded root elements). At 0.075 m/s the seed-1 control stops at 59.7 mm: a soil particle pushed
-1.85 mm into the blade (point contact with SFS = 1); a failed run still writes its partial CSV,
-plot and summary (status "failed at step N: …").
+1.85 mm into the blade (point contact with SFS = 1; ``contact_sfs = 10`` completes it); a failed
+run still writes its partial CSV, plot and summary (status "failed at step N: …").
 Default wall time (``spgfem lab composite_box``, 2 cores, 2026-12-15): 7 min 38 s and 8 min 44 s in two runs with identical results (13 667 steps,
 5 102 particles, 5 634 root tetrahedra; 26 ms per step before the blade meets a root).
 """
@@ -108,7 +108,10 @@ class Config:
     offset : the cutting plane y (m); friction_soil, friction_roots : blade friction coefficients.
     contact_sfs : LS-DYNA SFS of the blade contact (penalty k = 0.1·SFS·K·V^{1/3}, both groups);
         default 1. A particle pushed through the blade (the run stops with "a node penetrated …")
-        needs a larger SFS; the contact nodes' mass scaling follows the stiffer penalty.
+        needs a larger SFS; the contact nodes' mass scaling follows the stiffer penalty. Measured
+        (seed-1 control at 0.075 m/s, which stops at 59.7 mm with SFS = 1): SFS = 10 completes the
+        80 mm; over the common 59.5 mm the force changes by +2.5 % (max 53.5 vs 52.2 N) and +2.6 %
+        (mean 36.3 vs 35.3 N), and the added mass stays 0.205 kg.
     bond_fs : SPG bond failure FS; dt_target : step after mass scaling, s (None: the median soil
         particle step × TSSFAC — about 2.3e-5 s with roots, 2× slower); tau_min_depth : the peak τ
         is taken over d ≥ this depth, m.
