@@ -93,6 +93,12 @@ def same_depth_gain(c1: dict, c0: dict) -> tuple[float, float]:
     return float(diff[k]), float(c1["cut_depth_m"][k])
 
 
+def _unfinished_note(s1: dict, s0: dict, where: str) -> str:
+    """"; the <rooted|control> run<where> <status> …" for each of the pair that did not complete."""
+    return "".join(f"; the {name} run{where} {x['status']} (ΔF over the samples before it)"
+                   for name, x in (("rooted", s1), ("control", s0)) if x.get("status", "completed") != "completed")
+
+
 def seed_rows(seed: int, s1: dict, s0: dict, c1: dict, c0: dict, plots: list[str], half: tuple | None = None) -> list:
     """The rows of one seed from the summaries (s1 roots, s0 control) and CSV columns (c1, c0).
 
@@ -116,8 +122,7 @@ def seed_rows(seed: int, s1: dict, s0: dict, c1: dict, c0: dict, plots: list[str
             f"ΔF_WW = {r1['root_wu_waldron_N']:.1f} N; {s1['counts']['particles']} particles, "
             f"{s1['counts']['elements']} root tets, {s1['steps']} steps; eroded root elements "
             f"{r1['eroded_root_elements']}; KE/IE max {qs1:.3g}; mass scaling +{s1['mass_scaling']['fraction']:.0%}"
-            + "".join(f"; the {name} run {x['status']} (ΔF over the samples before it)"
-                      for name, x in (("rooted", s1), ("control", s0)) if x.get("status", "completed") != "completed"))
+            + _unfinished_note(s1, s0, ""))
     qs_limit = s1["quasi_static"]["energy_ratio"].get("limit", 0.05)
     v = s1["config"]["speed"]
     rows = [
@@ -136,8 +141,7 @@ def seed_rows(seed: int, s1: dict, s0: dict, c1: dict, c0: dict, plots: list[str
                  f"{depth_dF * 1e3:.1f} mm at {v:g} m/s; F_max roots {h1['results']['max_force_N']:.1f} vs "
                  f"{r1['max_force_N']:.1f} N, control {h0['results']['max_force_N']:.1f} vs {r0['max_force_N']:.1f} N; "
                  f"KE/IE max {h1['quasi_static']['energy_ratio'].get('ke_ie_max', float('nan')):.3g} at the lower speed"
-                 + "".join(f"; the {name} run at the lower speed {h['status']} (ΔF over the samples before it)"
-                           for name, h in (("rooted", h1), ("control", h0)) if h.get("status", "completed") != "completed"),
+                 + _unfinished_note(h1, h0, " at the lower speed"),
             plots=plots))
     rows += [
         compare("LAB_composite_box", tag + "same-depth root gain ΔF ≥ ΔF_bundle = max_k k C_(k), C_a = min(T_r, π d L_a c)",

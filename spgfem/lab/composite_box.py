@@ -213,16 +213,21 @@ def crossing_fraction(root, offset: float) -> float | None:
     return None if a * b >= 0 else a / (a - b)
 
 
+def crossing_point(root, offset: float) -> np.ndarray | None:
+    """Where the root crosses the plane y = offset (m), None if it does not."""
+    f = crossing_fraction(root, offset)
+    if f is None:
+        return None
+    s = np.asarray(root.start, float)
+    return s + (np.asarray(root.end, float) - s) * f
+
+
 def cut_roots(roots, offset: float, width: float, depth: float) -> list[int]:
     """Indices of the roots the blade cuts: crossing the plane y = offset at |x| < w/2, z > −depth."""
     out = []
     for i, r in enumerate(roots):
-        f = crossing_fraction(r, offset)
-        if f is None:
-            continue
-        s = np.asarray(r.start, float)
-        p = s + (np.asarray(r.end, float) - s) * f
-        if abs(p[0]) < width / 2 and p[2] > -depth:
+        p = crossing_point(r, offset)
+        if p is not None and abs(p[0]) < width / 2 and p[2] > -depth:
             out.append(i)
     return out
 
@@ -282,10 +287,9 @@ def anchorage(roots, cut, offset: float, sigy: float, cohesion: float) -> dict:
         length = float(r.length)
         T = float(sigy) * r.area
         L_star = T / (math.pi * r.diameter * cohesion)
-        start, end = np.asarray(r.start, float), np.asarray(r.end, float)
-        crossing_depth = float(-(start + (end - start) * f)[2])
-        axis = (end - start) / np.linalg.norm(end - start)
-        tilt = math.degrees(math.acos(min(1.0, abs(float(axis[2])))))
+        crossing_depth = float(-crossing_point(r, offset)[2])
+        axis = np.asarray(r.end, float) - np.asarray(r.start, float)
+        tilt = math.degrees(math.acos(min(1.0, abs(float(axis[2])) / float(np.linalg.norm(axis)))))
         for side, La in (("start", f * length), ("end", (1.0 - f) * length)):
             P = math.pi * r.diameter * La * cohesion
             arms.append({"root": int(i), "side": side, "length_m": float(La), "diameter_m": float(r.diameter),
