@@ -69,6 +69,34 @@ def velocity_update(v, f, inv_mass, dt_avg, alpha, active):
 
 
 @njit(cache=True)
+def velocity_update_acc(v, acc, dt_avg, alpha, active):
+    """As :func:`velocity_update` with the acceleration M⁻¹f given (non-diagonal mass, IMSCL = 1)."""
+    c1 = 1.0 - 0.5 * alpha * dt_avg
+    c2 = 1.0 / (1.0 + 0.5 * alpha * dt_avg)
+    for i in range(v.shape[0]):
+        if not active[i]:
+            continue
+        for k in range(3):
+            v[i, k] = (c1 * v[i, k] + dt_avg * acc[i, k]) * c2
+
+
+@njit(cache=True)
+def diagonal_acc(f, inv_mass, acc):
+    """acc = f / m node by node (the rows of the selective-mass nodes are overwritten afterwards)."""
+    for i in range(f.shape[0]):
+        for k in range(3):
+            acc[i, k] = f[i, k] * inv_mass[i]
+
+
+@njit(cache=True)
+def mean_pair(a, b, out):
+    """out = (a + b) / 2."""
+    for i in range(a.shape[0]):
+        for k in range(3):
+            out[i, k] = 0.5 * (a[i, k] + b[i, k])
+
+
+@njit(cache=True)
 def weighted_sq(v, mass, active):
     s = 0.0
     for i in range(v.shape[0]):
@@ -147,13 +175,17 @@ class Simulation:
     dt : fixed user time step (s); refused above the stable bound unless ``allow_unstable_dt``.
     damping : mass-proportional damping α (1/s).
     dt_update_interval : recompute the stable time step every this many steps.
+    selective_mass : :class:`spgfem.mass_scaling.SelectiveMassScaling` (IMSCL = 1): added mass in the
+        elements' deformation modes only; the mass matrix becomes D + M_s and each step solves for
+        the acceleration on its nodes (energies use the full matrix). Elements touching a
+        constrained node are moved to conventional (lumped) scaling first.
     """
 
     def __init__(self, state: State, providers: Sequence[ForceProvider],
                  constraints: Sequence[Constraint] = (), *, tssfac: float = 0.9,
                  dt: float | None = None, allow_unstable_dt: bool = False, damping: float = 0.0,
                  dt_update_interval: int = 1, added_mass: np.ndarray | None = None,
-                 check_interval: int = 1):
+                 check_interval: int = 1, selective_mass=None):
         if not (0.0 < tssfac <= 1.0):
             raise UserError(f"tssfac = {tssfac:g} is outside the allowed range (0, 1]")
         if damping < 0 or not math.isfinite(damping):
@@ -177,6 +209,18 @@ class Simulation:
             p.add_mass(state.mass)
         if added_mass is not None:
             state.mass += added_mass
+        self.selective_mass = selective_mass
+        if selective_mass is not None:
+            cons_nodes = []
+            for c in self.constraints:
+                ids = getattr(c, "node_ids", None)
+                if ids is None:
+                    raise UserError(f"selective mass scaling: constraint {c.name!r} has no node_ids, so the "
+                                    "coupled nodes cannot be kept free of it")
+                cons_nodes.append(np.asarray(ids, dtype=np.int64).ravel())
+            if cons_nodes:
+                selective_mass.lump_constrained(np.concatenate(cons_nodes), state.mass)
+            selective_mass.factorize(state.mass)
         self.active = state.mass > 0.0
         self.inv_mass = np.zeros(n)
         self.inv_mass[self.active] = 1.0 / state.mass[self.active]
@@ -185,12 +229,18 @@ class Simulation:
         self.f = np.zeros((n, 3))
         self.f_k = [np.zeros((n, 3)) for _ in self.providers]
         self.v_free = np.zeros((n, 3))
+        if selective_mass is not None:
+            self.acc = np.zeros((n, 3))
+            self._vbar = np.zeros((n, 3))
+            self._vbar_free = np.zeros((n, 3))
         self.u_prev = state.u.copy()
         self.v_prev = state.v.copy()
         self.energies = Energies(provider={p.name: 0.0 for p in self.providers})
         self.dt_prev = 0.0
         self.dt = self._stable_dt()
         self.energies.kinetic0 = 0.5 * weighted_sq(state.v, state.mass, self.active)
+        if selective_mass is not None:
+            self.energies.kinetic0 += 0.5 * selective_mass.quadratic(state.v, state.v)
         self.energies.kinetic = self.energies.kinetic0
         self.wall_time = 0.0
         self.steps_done = 0
@@ -252,13 +302,27 @@ class Simulation:
             bad = first_nonfinite(f)
             if bad >= 0:
                 self._fail("non-finite force", bad // 3, "force", bad % 3)
-        velocity_update(st.v, f, self.inv_mass, dt_avg, self.damping, self.active)
+        sms = self.selective_mass
+        if sms is None:
+            velocity_update(st.v, f, self.inv_mass, dt_avg, self.damping, self.active)
+        else:
+            diagonal_acc(f, self.inv_mass, self.acc)
+            sms.solve(f, self.acc)
+            velocity_update_acc(st.v, self.acc, dt_avg, self.damping, self.active)
         self.v_free[:] = st.v
         if self.constraints:
             t_half = st.t + 0.5 * dt
             for c in self.constraints:
                 c.apply(st, st.v, t_half)
         ke, wc, dd = step_energies(self.v_prev, self.v_free, st.v, st.mass, dt_avg, self.damping)
+        if sms is not None:
+            # the added matrix's share: ½ v₊ᵀM_s v₊ and αΔt v̄_freeᵀ M_s v̄ (no constrained node is coupled,
+            # so the constraint work needs no share)
+            ke += 0.5 * sms.quadratic(st.v, st.v)
+            if self.damping > 0.0:
+                mean_pair(st.v, self.v_prev, self._vbar)
+                mean_pair(self.v_free, self.v_prev, self._vbar_free)
+                dd += self.damping * dt_avg * sms.quadratic(self._vbar_free, self._vbar)
         E = self.energies
         E.kinetic = ke
         E.constraint_work += wc

@@ -1,21 +1,30 @@
-"""Selective mass scaling: added mass that lifts small elements/particles to a target time step.
+"""Mass scaling: added mass that lifts small elements/particles to a target time step.
 
 The critical step of an element scales with the square root of its mass (Δt ∝ ℓ √(ρ/M) = ℓ √(m/(V M))),
 so an element (or SPG particle) whose critical step Δt_e is below the target Δt* reaches it when its
-mass becomes m_e (Δt*/Δt_e)² (LS-DYNA *CONTROL_TIMESTEP DT2MS):
+mass becomes m_e (Δt*/Δt_e)² (LS-DYNA *CONTROL_TIMESTEP DT2MS < 0: only where needed):
 
     Δm_e = m_e · max(0, (Δt*/Δt_e)² − 1)                         (kg)
 
-For an FEM element the added mass is lumped equally onto its n_e nodes (Δm_e / n_e each); every node
-of the element then carries at least (m_e + Δm_e)/n_e, so the element-by-element bound gives the
-element the step Δt* (the FEM part is told the factor √((m_e + Δm_e)/m_e) so that its ``stable_dt``
-reports the scaled step). For SPG particles (per-node critical steps) Δm_I goes to the node itself.
+Conventional scaling (IMSCL = 0, :func:`added_mass_for_dt`): for an FEM element the added mass is
+lumped equally onto its n_e nodes (Δm_e / n_e each); every node of the element then carries at
+least (m_e + Δm_e)/n_e, so the element-by-element bound gives the element the step Δt* (the FEM
+part is told the factor √((m_e + Δm_e)/m_e) so that its ``stable_dt`` reports the scaled step). For
+SPG particles (per-node critical steps) Δm_I goes to the node itself. The added mass is real
+translational mass: a scaled part is heavier as a whole.
+
+Selective scaling (IMSCL = 1, :class:`SelectiveMassScaling`): the same Δm_e enters a non-diagonal
+element matrix that is zero on rigid translation, so the element reaches the same step while the
+part's translational mass stays physical.
+
 Δt* is the critical step BEFORE TSSFAC (the integrator multiplies by TSSFAC as usual).
 
-Returns the global added-mass array (pass it to ``Simulation(..., added_mass=...)``) and a report:
-``target_dt``, ``total_added`` (kg), ``total_mass`` (kg, of the scaled parts), ``fraction`` (added /
-total), ``elements_affected`` (elements + particles with Δm > 0), ``max_factor`` (largest mass factor).
-Mass scaling changes the dynamics: keep ``fraction`` small (quasi-static runs; the driver reports it).
+:func:`added_mass_for_dt` returns the global added-mass array (pass it to
+``Simulation(..., added_mass=...)``) and a report: ``target_dt``, ``total_added`` (kg),
+``total_mass`` (kg, of the scaled parts), ``fraction`` (added / total), ``elements_affected``
+(elements + particles with Δm > 0), ``max_factor`` (largest mass factor). Mass scaling changes the
+dynamics: keep ``fraction`` small, or its translational part with IMSCL = 1 (quasi-static runs;
+the driver reports it).
 """
 from __future__ import annotations
 
@@ -23,6 +32,7 @@ import math
 from typing import Iterable, Sequence
 
 import numpy as np
+from numba import njit
 
 from .errors import UserError
 
@@ -85,3 +95,224 @@ def added_mass_for_dt(target_dt: float, n_nodes: int, fem_parts: Iterable = (),
               "fraction": tot_add / total if total > 0 else 0.0, "elements_affected": affected,
               "max_factor": max_factor}
     return added, report
+
+
+# ---------------------------------------------------------------------------------------------
+# Selective mass scaling (LS-DYNA *CONTROL_TIMESTEP IMSCL = 1; Olovsson, Simonsson & Unosson 2005)
+# ---------------------------------------------------------------------------------------------
+@njit(cache=True)
+def _csc_lower_solve(indptr, indices, data, diag, x):
+    """x ← L⁻¹ x in place, L lower triangular in CSC (diagonal given in ``diag``)."""
+    n = x.shape[0]
+    for j in range(n):
+        xj = x[j] / diag[j]
+        x[j] = xj
+        if xj != 0.0:
+            for p in range(indptr[j], indptr[j + 1]):
+                i = indices[p]
+                if i > j:
+                    x[i] -= data[p] * xj
+
+
+@njit(cache=True)
+def _csc_upper_solve(indptr, indices, data, diag, x):
+    """x ← U⁻¹ x in place, U upper triangular in CSC (diagonal given in ``diag``)."""
+    n = x.shape[0]
+    for j in range(n - 1, -1, -1):
+        xj = x[j] / diag[j]
+        x[j] = xj
+        if xj != 0.0:
+            for p in range(indptr[j], indptr[j + 1]):
+                i = indices[p]
+                if i < j:
+                    x[i] -= data[p] * xj
+
+
+@njit(cache=True)
+def _sms_solve(f, acc, nodes, perm_r, perm_c, Lp, Li, Lx, Ld, Up, Ui, Ux, Ud, w):
+    """acc[nodes] = A⁻¹ f[nodes] for the three components, with Pr A Pc = L U (SuperLU)."""
+    n = nodes.shape[0]
+    for c in range(3):
+        for i in range(n):
+            w[perm_r[i]] = f[nodes[i], c]
+        _csc_lower_solve(Lp, Li, Lx, Ld, w)
+        _csc_upper_solve(Up, Ui, Ux, Ud, w)
+        for i in range(n):
+            acc[nodes[i], c] = w[perm_c[i]]
+
+
+@njit(cache=True)
+def _sms_quadratic(a, b, cells, dm_node):
+    """Σ_e (Δm_e/n) Σ_{i∈e} (a_i − ā_e)·(b_i − b̄_e): the added matrix's bilinear form aᵀ M_s b (J/(m/s)²·...)."""
+    s = 0.0
+    ne, nn = cells.shape
+    for e in range(ne):
+        w = dm_node[e]
+        if w == 0.0:
+            continue
+        for k in range(3):
+            ma = 0.0
+            mb = 0.0
+            for q in range(nn):
+                ma += a[cells[e, q], k]
+                mb += b[cells[e, q], k]
+            ma /= nn
+            mb /= nn
+            for q in range(nn):
+                s += w * (a[cells[e, q], k] - ma) * (b[cells[e, q], k] - mb)
+    return s
+
+
+class SelectiveMassScaling:
+    """Added mass that scales an element's deformation modes but not its translation (IMSCL = 1).
+
+    Conventional mass scaling lumps Δm_e onto the element's nodes: it lifts the element's step to
+    Δt* but also makes the part Δm_e heavier in translation — a root of a few grams weighs kilograms
+    and its inertia enters the tool force. Selective mass scaling (Olovsson, Simonsson & Unosson,
+    IJNME 63, 2005) adds instead, per element e of n nodes with lumped node masses m_e/n,
+
+        M_s,e = (Δm_e / n) (I_n − 1 1ᵀ / n)      (kg, the same for x, y and z)
+
+    which is zero on a rigid translation (1ᵀ M_s,e = 0) and (Δm_e/n) on every mode orthogonal to
+    it. The element's stiffness K_e annihilates translations, so every deformation mode sees the
+    mass (m_e + Δm_e)/n per node: the element-by-element bound gives exactly the step of
+    conventional scaling with the same Δm_e (Δt* = Δt_e √((m_e + Δm_e)/m_e)), while the part's
+    translational mass — and so the force to accelerate it as a whole — stays physical. Rotations
+    of an element do carry the added mass (a bending wave of length λ over elements of size h has
+    its inertia raised by about Δm_e/m_e (h/λ)², not Δm_e/m_e).
+
+    The mass matrix is no longer diagonal: on the nodes R of the scaled elements the integrator
+    solves (D_R + M_s) a_R = f_R each step (D the lumped diagonal, including any lumped added mass);
+    the matrix is constant and factorised once (SuperLU, ``scipy.sparse.linalg.splu``), each step
+    is a forward and a backward sparse triangular solve per component (numba, no allocation).
+    Kinetic energy ½ vᵀ(D + M_s)v includes the added part (:meth:`quadratic`). An eroded element
+    keeps its added mass, as eroded elements keep their nodal mass (the matrix stays constant; a
+    smaller stiffness with the same mass never lowers the stable step). Constrained nodes must not
+    be in R (the constraint would overwrite one row of a coupled solve): :meth:`lump_constrained`
+    moves the elements that touch them back to conventional scaling.
+
+    Only tetrahedral parts (equal lumped node masses m_e/4, for which the bound above is exact).
+    """
+
+    def __init__(self, n_nodes: int, cells: np.ndarray, dm: np.ndarray, part_names: Sequence[str] = ()):
+        cells = np.ascontiguousarray(cells, dtype=np.int64)
+        dm = np.asarray(dm, dtype=np.float64)
+        if cells.ndim != 2 or dm.shape != (cells.shape[0],):
+            raise UserError(f"selective mass scaling: cells {cells.shape} and added masses {dm.shape} do not match")
+        if dm.size and (not np.all(np.isfinite(dm)) or dm.min() < 0):
+            raise UserError("selective mass scaling: added element masses must be finite and ≥ 0 kg")
+        keep = dm > 0.0
+        self.n_nodes = int(n_nodes)
+        self.cells = np.ascontiguousarray(cells[keep])
+        self.dm = dm[keep]
+        self.dm_node = self.dm / max(1, cells.shape[1])
+        self.part_names = list(part_names)
+        self.lumped_back = 0.0
+        self._factor = None
+
+    @classmethod
+    def for_dt(cls, target_dt: float, n_nodes: int, fem_parts: Iterable) -> tuple["SelectiveMassScaling", dict]:
+        """The selective added mass that lifts every element of ``fem_parts`` to the step ``target_dt``
+        (Δm_e as :func:`element_added_mass`); the parts' ``stable_dt`` is told the scaled steps."""
+        if not (isinstance(target_dt, (int, float)) and math.isfinite(target_dt) and target_dt > 0):
+            raise UserError(f"mass scaling target_dt = {target_dt!r} must be a positive time step in s")
+        cells, dms, names = [], [], []
+        total = 0.0
+        affected = 0
+        max_factor = 1.0
+        for part in fem_parts:
+            if part.cell_type != "tetra":
+                raise UserError(f"selective mass scaling (IMSCL = 1): part {part.name!r} has {part.cell_type} cells; "
+                                "it is implemented for tetra parts only (use conventional mass scaling, IMSCL = 0)")
+            m_el = part.rho * part.vol
+            dt_el = np.where(part.active, part.dt_el / part.dt_scale, np.inf)
+            dm = element_added_mass(target_dt, dt_el, m_el)
+            part.set_mass_scaling(np.sqrt((m_el + dm) / m_el))
+            cells.append(part.cells)
+            dms.append(dm)
+            names.append(part.name)
+            total += float(m_el.sum())
+            affected += int(np.count_nonzero(dm > 0))
+            if dm.size:
+                max_factor = max(max_factor, float(np.max((m_el + dm) / m_el)))
+        if not cells:
+            raise UserError("selective mass scaling (IMSCL = 1): no FEM part to scale")
+        sms = cls(n_nodes, np.vstack(cells), np.concatenate(dms), names)
+        report = {"target_dt": float(target_dt), "total_added": float(sms.dm.sum()), "total_mass": total,
+                  "elements_affected": affected, "max_factor": max_factor}
+        return sms, report
+
+    @property
+    def nodes(self) -> np.ndarray:
+        """Global ids of the nodes R coupled by the added matrix."""
+        return np.unique(self.cells)
+
+    @property
+    def total_added(self) -> float:
+        """Σ Δm_e (kg) still in the selective matrix (none of it in translation)."""
+        return float(self.dm.sum())
+
+    def lump_constrained(self, constrained: np.ndarray, mass: np.ndarray) -> int:
+        """Move the elements with a node in ``constrained`` to conventional scaling: their Δm_e/n is
+        added to ``mass`` (the lumped diagonal, in place). Returns the number of elements moved."""
+        if self._factor is not None:
+            raise RuntimeError("selective mass scaling: lump_constrained after factorize")
+        flag = np.zeros(self.n_nodes, dtype=bool)
+        flag[np.asarray(constrained, dtype=np.int64)] = True
+        touch = flag[self.cells].any(axis=1)
+        if touch.any():
+            nn = self.cells.shape[1]
+            np.add.at(mass, self.cells[touch].ravel(), np.repeat(self.dm_node[touch], nn))
+            self.lumped_back += float(self.dm[touch].sum())
+            self.cells = np.ascontiguousarray(self.cells[~touch])
+            self.dm = self.dm[~touch]
+            self.dm_node = self.dm_node[~touch]
+        return int(np.count_nonzero(touch))
+
+    def factorize(self, mass: np.ndarray) -> None:
+        """Assemble A = D_R + Σ_e M_s,e on the nodes R (``mass`` the lumped diagonal, kg) and factorise it."""
+        import scipy.sparse as sp
+        from scipy.sparse.linalg import splu
+
+        nodes = self.nodes
+        if nodes.size == 0:
+            self._factor = ()
+            return
+        d = np.asarray(mass, dtype=np.float64)[nodes]
+        if np.any(d <= 0):
+            bad = int(nodes[np.flatnonzero(d <= 0)[0]])
+            raise UserError(f"selective mass scaling: node {bad} has no lumped mass (it belongs to no part)")
+        loc = np.full(self.n_nodes, -1, dtype=np.int64)
+        loc[nodes] = np.arange(nodes.size)
+        c = loc[self.cells]
+        nn = c.shape[1]
+        rows = np.repeat(c, nn, axis=1).ravel()
+        cols = np.tile(c, (1, nn)).ravel()
+        w = self.dm_node[:, None, None] * (np.eye(nn)[None] - 1.0 / nn)
+        A = sp.csc_matrix((w.ravel(), (rows, cols)), shape=(nodes.size, nodes.size)) + sp.diags(d, format="csc")
+        lu = splu(A.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+        L, U = lu.L.tocsc(), lu.U.tocsc()
+        L.sort_indices()
+        U.sort_indices()
+        self._factor = (nodes, lu.perm_r.astype(np.int64), lu.perm_c.astype(np.int64),
+                        L.indptr.astype(np.int64), L.indices.astype(np.int64), L.data, L.diagonal().copy(),
+                        U.indptr.astype(np.int64), U.indices.astype(np.int64), U.data, U.diagonal().copy(),
+                        np.zeros(nodes.size))
+        self.nnz_factor = int(L.nnz + U.nnz)
+        self.matrix = A
+
+    def solve(self, f: np.ndarray, acc: np.ndarray) -> None:
+        """acc[R] = (D_R + M_s)⁻¹ f[R] (m/s²); the other rows of ``acc`` are left as they are."""
+        if self._factor is None:
+            raise RuntimeError("selective mass scaling: solve before factorize")
+        if self._factor:
+            _sms_solve(f, acc, *self._factor)
+
+    def quadratic(self, a: np.ndarray, b: np.ndarray) -> float:
+        """aᵀ M_s b over the three components (kg·[a][b])."""
+        return float(_sms_quadratic(a, b, self.cells, self.dm_node)) if self.cells.size else 0.0
+
+    def summary(self) -> dict:
+        return {"imscl": 1, "selective_added": self.total_added, "lumped_back_constrained": self.lumped_back,
+                "parts": self.part_names, "coupled_nodes": int(self.nodes.size),
+                "factor_nonzeros": int(getattr(self, "nnz_factor", 0))}

@@ -445,30 +445,45 @@ class MassScalingPlan:
     dt_target: float
     tssfac: float
     report: dict
+    selective: object | None = None   # SelectiveMassScaling of the IMSCL = 1 parts
 
     def simulation_kwargs(self) -> dict:
         # the providers' stable_dt do not know the added SPG/contact mass, so the step is fixed here
         # after the bound was checked node by node / element by element
-        return {"added_mass": self.added_mass, "dt": self.tssfac * self.dt_target, "allow_unstable_dt": True,
-                "tssfac": self.tssfac}
+        kw = {"added_mass": self.added_mass, "dt": self.tssfac * self.dt_target, "allow_unstable_dt": True,
+              "tssfac": self.tssfac}
+        if self.selective is not None:
+            kw["selective_mass"] = self.selective
+        return kw
 
     def summary(self) -> dict:
-        return dict(self.report, dt=self.tssfac * self.dt_target, tssfac=self.tssfac)
+        out = dict(self.report, dt=self.tssfac * self.dt_target, tssfac=self.tssfac)
+        if self.selective is not None:  # after the Simulation lumped the constrained elements back
+            out.update(self.selective.summary())
+            out["translational_added"] = float(self.added_mass.sum()) + self.selective.lumped_back
+        return out
 
 
-def _mass_scaling(cfg, model, providers, spg_parts, region) -> MassScalingPlan:
-    """Selective mass scaling to the critical step Δt* (before TSSFAC), :mod:`spgfem.mass_scaling`.
+def _mass_scaling(cfg, model, providers, spg_parts, region, imscl: int = 0) -> MassScalingPlan:
+    """Mass scaling to the critical step Δt* (before TSSFAC), :mod:`spgfem.mass_scaling`.
 
     Critical steps: SPG particles ℓ_I/c (:func:`spgfem.quasistatic.provider_node_dt`), FEM elements
     their own ``dt_el``, and every node in contact with a rigid tool 2√(m_I/k_I) with k_I the
     bulk-modulus penalty term (the mass term is scaled to the step by construction). Default Δt*:
-    the median particle step of the inner soil.
+    the median particle step of the inner soil. Particles and contact nodes get lumped added mass;
+    the FEM elements too with ``imscl = 0``, with ``imscl = 1`` (LS-DYNA *CONTROL_TIMESTEP IMSCL)
+    selective mass scaling that leaves their translational mass physical
+    (:class:`spgfem.mass_scaling.SelectiveMassScaling`). ``total_added`` counts both kinds;
+    ``selective_added`` the part not in translation.
     """
     from .contact import RigidTool
     from .fem import FEMPart
     from .integrator import new_state
-    from .mass_scaling import added_mass_for_dt
+    from .mass_scaling import SelectiveMassScaling, added_mass_for_dt
     from .quasistatic import provider_node_dt
+
+    if imscl not in (0, 1):
+        raise UserError(f"IMSCL = {imscl!r} is outside the allowed values 0 (conventional) and 1 (selective mass scaling)")
 
     state = new_state(model.X)
     mass = np.zeros(model.n_nodes)
@@ -488,13 +503,27 @@ def _mass_scaling(cfg, model, providers, spg_parts, region) -> MassScalingPlan:
             nodal.append((p.ids, 2.0 * np.sqrt(m / p.k_bulk), m))
     target = cfg.dt_target / cfg.tssfac if cfg.dt_target is not None else float(np.median(soil_dt))
     fem_parts = [p for p in providers if isinstance(p, FEMPart)]
+    selective = None
+    if imscl == 1 and fem_parts:
+        selective, srep = SelectiveMassScaling.for_dt(target, model.n_nodes, fem_parts)
+        fem_parts = []
     added, report = added_mass_for_dt(target, model.n_nodes, fem_parts=fem_parts, nodal=nodal)
+    if selective is not None:
+        report.update({"total_added": report["total_added"] + srep["total_added"],
+                       "total_mass": report["total_mass"] + srep["total_mass"],
+                       "elements_affected": report["elements_affected"] + srep["elements_affected"],
+                       "max_factor": max(report["max_factor"], srep["max_factor"])})
+        report["fraction"] = report["total_added"] / report["total_mass"] if report["total_mass"] > 0 else 0.0
     reg = np.asarray(region, dtype=bool)
     phys = float(mass.sum())
-    report.update({"physical_mass": phys, "added_fraction_of_model": float(added.sum()) / phys,
-                   "added_mass_in_blade_region": float(added[reg].sum()),
-                   "region_fraction_of_added": float(added[reg].sum() / added.sum()) if added.sum() > 0 else 0.0})
-    return MassScalingPlan(added, target, cfg.tssfac, report)
+    in_region = float(added[reg].sum())
+    if selective is not None:
+        in_region += float(selective.dm[reg[selective.cells].all(axis=1)].sum())
+    report.update({"imscl": int(imscl), "physical_mass": phys,
+                   "added_fraction_of_model": report["total_added"] / phys,
+                   "added_mass_in_blade_region": in_region,
+                   "region_fraction_of_added": in_region / report["total_added"] if report["total_added"] > 0 else 0.0})
+    return MassScalingPlan(added, target, cfg.tssfac, report, selective)
 
 
 def _confining_wall_sdf(radius: float, height: float, spacing: float = 2.0 * MM):

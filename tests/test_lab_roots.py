@@ -255,7 +255,8 @@ def test_anchorage_break_or_slip_per_arm():
 @pytest.mark.parametrize("kw,match", [
     (dict(speed=0.0), "speed"), (dict(speed=-1.0), "speed"), (dict(root_diameter_median=0.0), "root_diameter_median"),
     (dict(root_diameter_min=-1e-3), "root_diameter_min"), (dict(root_length_mean=0.3), "longer than the box"),
-    (dict(roots="maybe"), "roots"), (dict(stroke=0.3), "stroke"), (dict(offset=0.2), "outside the box")])
+    (dict(roots="maybe"), "roots"), (dict(stroke=0.3), "stroke"), (dict(offset=0.2), "outside the box"),
+    (dict(smstep=0), "smstep"), (dict(smstep=2.5), "smstep"), (dict(imscl=2), "imscl")])
 def test_composite_box_refuses_bad_input(kw, match):
     from spgfem.lab import composite_box as cb
 
@@ -272,6 +273,22 @@ def test_composite_box_example_tiny(tmp_path):
     assert s["results"]["max_force_N"] > 0
     assert s["quasi_static"]["loading_rate"]["v_real"] == pytest.approx(0.002)
     assert len(s["roots"]["roots"]) == 2
+
+
+def test_composite_box_selective_mass_scaling_keeps_the_roots_light(tmp_path):
+    """IMSCL = 1: the roots' added mass leaves translation (the same step, the same mesh)."""
+    from spgfem.lab import composite_box as cb
+
+    kw = dict(seed=1, root_count=2, soil_size=50e-3, stroke=4e-3, dt_target=6e-5, samples=10, vtu=False)
+    s = cb.run(cb.Config(imscl=1, **kw), tmp_path / "sms", progress=False)
+    ms = s["mass_scaling"]
+    assert s["status"] == "completed" and np.isfinite(s["results"]["max_force_N"])
+    assert ms["imscl"] == 1 and ms["parts"] == ["roots"] and ms["coupled_nodes"] > 0
+    assert ms["selective_added"] > 20 * ms["translational_added"]
+    assert ms["total_added"] == pytest.approx(ms["selective_added"] + ms["translational_added"], rel=1e-9)
+    b = cb.build(cb.Config(imscl=0, **kw))
+    assert b.mass_scaling.report["total_added"] == pytest.approx(ms["total_added"], rel=1e-9)
+    assert s["dt"] == pytest.approx(b.mass_scaling.summary()["dt"])
 
 
 # ------------------------------------------------------------------ calibration responses, CLI refusals
@@ -296,7 +313,8 @@ def test_root_tension_response_for_calibrate():
     (["pullout", "--speed", "0"], "speed"),
     (["root_tension", "--diameter-mm", "0"], "diameter"),
     (["composite_box", "--speed", "-1"], "speed"),
-    (["composite_box", "--sfs", "0"], "contact_sfs")])
+    (["composite_box", "--sfs", "0"], "contact_sfs"),
+    (["composite_box", "--smstep", "0"], "smstep")])
 def test_cli_refuses_bad_input_before_any_work(args, match, tmp_path):
     p = subprocess.run([sys.executable, "-m", "spgfem.cli", "lab", *args, "--out", str(tmp_path)],
                        capture_output=True, text=True, env=dict(os.environ, NUMBA_NUM_THREADS="1"), cwd=ROOT)
@@ -314,7 +332,7 @@ def test_composite_box_case_rows_bracket_the_same_depth_gain():
            "root_n_cut_roots": 2, "root_slipping_arms": 4, "root_arms": 4, "root_fibre_bundle_N": 184.0,
            "root_wu_waldron_N": 200.0, "eroded_root_elements": 0}
     s1 = {"results": res, "quasi_static": {"energy_ratio": {"ke_ie_max": 0.03, "limit": 0.05}}, "config": {"speed": 0.15},
-          "counts": {"particles": 10, "elements": 5}, "steps": 3, "mass_scaling": {"fraction": 0.2}}
+          "counts": {"particles": 10, "elements": 5}, "steps": 3, "mass_scaling": {"fraction": 0.2}, "dt": 4e-5}
     s0 = {"results": {"max_force_N": 60.0}, "quasi_static": {"energy_ratio": {"ke_ie_max": 0.01}}}
     rows = seed_rows(1, s1, s0, c1, c0, [])
     assert [r.passed for r in rows] == [True, True, True]
@@ -323,14 +341,20 @@ def test_composite_box_case_rows_bracket_the_same_depth_gain():
     assert [r.passed for r in seed_rows(4, s1_low, s0, c1, c0, [])] == [True, False, True]
     s1_fast = dict(s1, quasi_static={"energy_ratio": {"ke_ie_max": 0.08, "limit": 0.05}})
     assert [r.passed for r in seed_rows(1, s1_fast, s0, c1, c0, [])] == [False, True, True]
-    # the two-speed precondition on ΔF itself: 75 N at v; at v/2 72 N (−4 %) passes, 60 N (−20 %) fails
-    s1_half = dict(s1, config={"speed": 0.075})
+    # the two-speed precondition on ΔF itself: 75 N at v; at v/2 72 N (−4 %) passes, 60 N (−20 %) fails;
+    # with SMSTEP doubled (same travel per reference update: inertia) and unchanged (half the travel)
+    s1_same = dict(s1, config={"speed": 0.075, "smstep": 30})
+    s1_half = dict(s1, config={"speed": 0.075, "smstep": 15})
     for f_half, ok in ((117.0, True), (105.0, False)):
         c1_half = dict(c1, vertical_force_N=np.array([0.0, 50.0, f_half, 90.0]))
-        rows = seed_rows(1, s1, s0, c1, c0, [], half=(s1_half, s0, c1_half, c0))
-        assert len(rows) == 4 and "two-speed" in rows[1].quantity
+        rows = seed_rows(1, s1, s0, c1, c0, [], same_reset=(s1_same, s0, c1_half, c0))
+        assert len(rows) == 4 and "two-speed" in rows[1].quantity and "SMSTEP 30" in rows[1].quantity
         assert rows[1].passed is ok and rows[1].reference == pytest.approx(75.0)
+        assert "travel per reference update 90 vs 90 µm" in rows[1].note
         assert [r.passed for r in rows[2:]] == [True, True]
+        rows = seed_rows(1, s1, s0, c1, c0, [], half=(s1_half, s0, c1, c0), same_reset=(s1_same, s0, c1_half, c0))
+        assert len(rows) == 5 and "half the travel" in rows[2].quantity and rows[2].passed
+        assert "travel per reference update 45 vs 90 µm" in rows[2].note and rows[1].passed is ok
 
 
 def test_composite_box_case_reuses_only_a_completed_run_of_the_same_configuration(tmp_path, monkeypatch):
@@ -348,10 +372,15 @@ def test_composite_box_case_reuses_only_a_completed_run_of_the_same_configuratio
     (tmp_path / "composite_box.csv").write_text("x\n")
     (tmp_path / "summary.json").write_text(json.dumps(stored))
     assert case.run_or_reuse(cfg, tmp_path) == stored and not calls
-    older = dict(stored, config={k: v for k, v in stored["config"].items() if k != "contact_sfs"})
+    older = dict(stored, config={k: v for k, v in stored["config"].items() if k not in ("contact_sfs", "imscl", "smstep")})
     (tmp_path / "summary.json").write_text(json.dumps(older))   # stored before the field existed
     assert case.run_or_reuse(cfg, tmp_path) == older and not calls
     assert case.run_or_reuse(rig.Config(seed=4, contact_sfs=10.0, vtu=False), tmp_path)["new"] and len(calls) == 1
+    calls.clear()
+    control = {"status": "completed", "config": json.loads(json.dumps(dataclasses.asdict(rig.Config(seed=4, roots="none"))))}
+    (tmp_path / "summary.json").write_text(json.dumps(control))  # IMSCL does nothing without roots
+    assert case.run_or_reuse(rig.Config(seed=4, roots="none", imscl=1, vtu=False), tmp_path) == control and not calls
+    assert case.run_or_reuse(rig.Config(seed=4, roots="none", smstep=30, vtu=False), tmp_path)["new"] and len(calls) == 1
     calls.clear()
     (tmp_path / "summary.json").write_text(json.dumps(stored))
     assert case.run_or_reuse(rig.Config(seed=4, speed=0.075, vtu=False), tmp_path)["new"] and len(calls) == 1

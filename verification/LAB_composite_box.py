@@ -99,12 +99,17 @@ def _unfinished_note(s1: dict, s0: dict, where: str) -> str:
                    for name, x in (("rooted", s1), ("control", s0)) if x.get("status", "completed") != "completed")
 
 
-def seed_rows(seed: int, s1: dict, s0: dict, c1: dict, c0: dict, plots: list[str], half: tuple | None = None) -> list:
+def seed_rows(seed: int, s1: dict, s0: dict, c1: dict, c0: dict, plots: list[str], half: tuple | None = None,
+              same_reset: tuple | None = None) -> list:
     """The rows of one seed from the summaries (s1 roots, s0 control) and CSV columns (c1, c0).
 
-    ``half`` = (s1, s0, c1, c0) of the same pair at half the speed: adds the two-speed precondition
-    on the compared quantity itself, |ΔF(v/2) − ΔF(v)| ≤ 10 % of ΔF(v) (the project's two-speed
-    tolerance, :data:`spgfem.quasistatic.FORCE_DIFF_MAX`)."""
+    ``same_reset`` = (s1, s0, c1, c0) of the pair at half the speed with SMSTEP doubled (the same
+    blade travel per SPG reference update): the two-speed precondition on the compared quantity
+    itself, |ΔF(v/2) − ΔF(v)| ≤ 10 % of ΔF(v) (the project's two-speed tolerance,
+    :data:`spgfem.quasistatic.FORCE_DIFF_MAX`) — only the inertia differs between the two runs.
+    ``half`` = the pair at half the speed with the default SMSTEP (half the travel per update): the
+    same tolerance on the dependence of ΔF on the travel per update (the SPG stabilisation acts on
+    the displacement since the last update, so its force grows with v·Δt·SMSTEP)."""
     from spgfem.lab import composite_box as rig
     from spgfem.quasistatic import FORCE_DIFF_MAX
 
@@ -125,22 +130,30 @@ def seed_rows(seed: int, s1: dict, s0: dict, c1: dict, c0: dict, plots: list[str
             + _unfinished_note(s1, s0, ""))
     qs_limit = s1["quasi_static"]["energy_ratio"].get("limit", 0.05)
     v = s1["config"]["speed"]
+    n_upd = s1["config"].get("smstep", 15)
     rows = [
         compare("LAB_composite_box", tag + "precondition: rooted run quasi-static, max KE/IE over the loading phase",
                 qs1, qs_limit, 0.0, mode="le", source=QS_SOURCE,
                 note=f"speed {v:g} m/s (real test {rig.REAL_SPEED * 1e3:g} mm/s); control KE/IE max "
                      f"{s0['quasi_static']['energy_ratio'].get('ke_ie_max', float('nan')):.3g}", plots=plots)]
-    if half is not None:
-        h1, h0, hc1, hc0 = half
+    for pair, what in ((same_reset, "two-speed check of the root gain (inertia; SMSTEP doubled, the same travel per "
+                                    "SPG reference update)"),
+                       (half, "root gain at half the travel per SPG reference update (half the speed, SMSTEP "
+                              "unchanged: the stabilisation's rate effect)")):
+        if pair is None:
+            continue
+        h1, h0, hc1, hc0 = pair
         dF_h, depth_h = same_depth_gain(hc1, hc0)
+        vh, nh = h1["config"]["speed"], h1["config"].get("smstep", 15)
         rows.append(compare(
-            "LAB_composite_box", tag + f"precondition: two-speed check of the root gain, ΔF at {h1['config']['speed']:g} "
-                                       f"vs {v:g} m/s (≤ {FORCE_DIFF_MAX:.0%})",
+            "LAB_composite_box", tag + f"precondition: {what}, ΔF at {vh:g} m/s, SMSTEP {nh} vs {v:g} m/s, "
+                                       f"SMSTEP {n_upd} (≤ {FORCE_DIFF_MAX:.0%})",
             dF_h, dF, FORCE_DIFF_MAX, unit="N", source=QS_SOURCE,
-            note=f"ΔF = {dF_h:.1f} N at {depth_h * 1e3:.1f} mm at {h1['config']['speed']:g} m/s, {dF:.1f} N at "
-                 f"{depth_dF * 1e3:.1f} mm at {v:g} m/s; F_max roots {h1['results']['max_force_N']:.1f} vs "
-                 f"{r1['max_force_N']:.1f} N, control {h0['results']['max_force_N']:.1f} vs {r0['max_force_N']:.1f} N; "
-                 f"KE/IE max {h1['quasi_static']['energy_ratio'].get('ke_ie_max', float('nan')):.3g} at the lower speed"
+            note=f"ΔF = {dF_h:.1f} N at {depth_h * 1e3:.1f} mm vs {dF:.1f} N at {depth_dF * 1e3:.1f} mm; blade travel "
+                 f"per reference update {vh * h1['dt'] * nh * 1e6:.0f} vs {v * s1['dt'] * n_upd * 1e6:.0f} µm; F_max roots "
+                 f"{h1['results']['max_force_N']:.1f} vs {r1['max_force_N']:.1f} N, control "
+                 f"{h0['results']['max_force_N']:.1f} vs {r0['max_force_N']:.1f} N; KE/IE max "
+                 f"{h1['quasi_static']['energy_ratio'].get('ke_ie_max', float('nan')):.3g} at the lower speed"
                  + _unfinished_note(h1, h0, " at the lower speed"),
             plots=plots))
     rows += [
@@ -153,7 +166,8 @@ def seed_rows(seed: int, s1: dict, s0: dict, c1: dict, c0: dict, plots: list[str
 
 
 _RUN_OUTPUT_FIELDS = ("vtu", "vtu_every")
-_ADDED_LATER = {"contact_sfs": 1.0}   # Config fields added after runs were stored: their default = absent
+_ADDED_LATER = {"contact_sfs": 1.0, "imscl": 0, "smstep": 15}   # Config fields added after runs were stored: the value they had
+_NO_EFFECT_WITHOUT_ROOTS = ("imscl",)               # the control has no FEM part to scale
 
 
 def run_or_reuse(cfg, out) -> dict:
@@ -170,7 +184,8 @@ def run_or_reuse(cfg, out) -> dict:
     from spgfem.lab import composite_box as rig
 
     def key(d):
-        d = {k: v for k, v in d.items() if k not in _RUN_OUTPUT_FIELDS and not (k in _ADDED_LATER and v == _ADDED_LATER[k])}
+        d = {k: v for k, v in d.items() if k not in _RUN_OUTPUT_FIELDS and not (k in _ADDED_LATER and v == _ADDED_LATER[k])
+             and not (d.get("roots") == "none" and k in _NO_EFFECT_WITHOUT_ROOTS)}
         return json.dumps(d, sort_keys=True, default=str)
 
     want = key(json.loads(json.dumps(dataclasses.asdict(cfg), default=str)))
@@ -190,9 +205,27 @@ def run_or_reuse(cfg, out) -> dict:
         return json.loads(summ.read_text())
 
 
+RUNS = (("roots", "fibrous", 1.0, 1), ("control", "none", 1.0, 1),
+        ("roots_half_speed", "fibrous", 0.5, 1), ("control_half_speed", "none", 0.5, 1),
+        ("roots_half_speed_same_reset", "fibrous", 0.5, 2), ("control_half_speed_same_reset", "none", 0.5, 2))
+"""(tag, roots, speed factor, SMSTEP factor): the default pair; at half the speed with the default SMSTEP
+(half the displacement per SPG reference update); at half the speed with SMSTEP doubled (the same
+displacement per update: only the inertia differs)."""
+
+
+def seed_configs(seed: int, kw: dict, quick: bool = False):
+    """(tag, Config) of the runs of one seed (:data:`RUNS`; the quick variant: the default pair only)."""
+    from spgfem.lab import composite_box as rig
+
+    for tag, roots, v_factor, n_factor in RUNS:
+        if quick and v_factor != 1.0:
+            continue
+        yield tag, rig.Config(seed=seed, roots=roots, speed=v_factor * rig.Config.speed,
+                              smstep=n_factor * rig.Config.smstep, **kw)
+
+
 def run(ctx):
     from spgfem.fem.threads import limited_threads
-    from spgfem.lab import composite_box as rig
     from spgfem.lab.common import read_csv
 
     kw = dict(vtu=False)
@@ -205,11 +238,7 @@ def run(ctx):
         out = ctx.out_dir / "LAB_composite_box" / f"seed{seed}"
         runs = {}
         with limited_threads(1):
-            for tag, roots, factor in (("roots", "fibrous", 1.0), ("control", "none", 1.0),
-                                       ("roots_half_speed", "fibrous", 0.5), ("control_half_speed", "none", 0.5)):
-                if ctx.quick and factor != 1.0:
-                    continue
-                cfg = rig.Config(seed=seed, roots=roots, speed=factor * rig.Config.speed, **kw)
+            for tag, cfg in seed_configs(seed, kw, ctx.quick):
                 runs[tag] = run_or_reuse(cfg, out / tag)
                 if tag == "roots" and runs[tag]["results"]["root_n_cut_roots"] == 0:
                     break
@@ -218,8 +247,10 @@ def run(ctx):
             continue
         csv = {tag: read_csv(out / tag / "composite_box.csv") for tag in runs}
         plots = [str(out / tag / "composite_box.png") for tag in runs]
-        half = None
-        if "roots_half_speed" in runs:
-            half = (runs["roots_half_speed"], runs["control_half_speed"], csv["roots_half_speed"], csv["control_half_speed"])
-        rows += seed_rows(seed, runs["roots"], runs["control"], csv["roots"], csv["control"], plots, half=half)
+        pairs = {}
+        for name in ("half_speed", "half_speed_same_reset"):
+            if f"roots_{name}" in runs:
+                pairs[name] = (runs[f"roots_{name}"], runs[f"control_{name}"], csv[f"roots_{name}"], csv[f"control_{name}"])
+        rows += seed_rows(seed, runs["roots"], runs["control"], csv["roots"], csv["control"], plots,
+                          half=pairs.get("half_speed"), same_reset=pairs.get("half_speed_same_reset"))
     return rows

@@ -145,6 +145,8 @@ class Config:
     friction_soil: float = FRICTION["soil"]
     friction_roots: float = FRICTION["roots"]
     contact_sfs: float = 1.0
+    imscl: int = 0
+    smstep: int = 15
     bond_fs: float = 0.3
     dt_target: float | None = 4e-5
     tssfac: float = 0.9
@@ -188,6 +190,13 @@ class Config:
         check(NAME, "friction_soil", self.friction_soil, 0.0, 2.0, lo_open=False)
         check(NAME, "friction_roots", self.friction_roots, 0.0, 2.0, lo_open=False)
         check(NAME, "contact_sfs", self.contact_sfs, 0.0, 1e4)
+        if (isinstance(self.smstep, bool) or not isinstance(self.smstep, (int, float))
+                or not float(self.smstep).is_integer() or not 1 <= self.smstep <= 10000):
+            raise UserError(f"{NAME}: smstep = {self.smstep!r} (steps between SPG reference updates, LS-DYNA SMSTEP) "
+                            "must be an integer in [1, 10000]")
+        if self.imscl not in (0, 1):
+            raise UserError(f"{NAME}: imscl = {self.imscl!r} is outside the allowed values 0 (conventional mass "
+                            "scaling of the roots) and 1 (selective mass scaling)")
         check(NAME, "failure_strain", self.failure_strain, 0.0, 10.0)
         check(NAME, "bond_fs", self.bond_fs, 0.0, None)
         check(NAME, "tssfac", self.tssfac, 0.0, 1.0)
@@ -343,7 +352,8 @@ def build(cfg: Config):
     X = model.X
     ps = model.parts["soil"]
     soil = SPGPart(X, ps.node_ids, ps.cells, ps.cell_type, ps.material, name="soil",
-                   options=SPGOptions(kernel_update="updated", update_interval=15, bond_failure=1, fs=cfg.bond_fs))
+                   options=SPGOptions(kernel_update="updated", update_interval=int(cfg.smstep), bond_failure=1,
+                                      fs=cfg.bond_fs))
     providers = [soil]
     rootp = None
     if with_roots:
@@ -377,7 +387,7 @@ def build(cfg: Config):
             FixedComponents(np.union1d(sets["x_min"], sets["x_max"]), (0,), name="box_walls_x"),
             FixedComponents(np.union1d(sets["y_min"], sets["y_max"]), (1,), name="box_walls_y")]
     ms = _mass_scaling(SimpleNamespace(dt_target=cfg.dt_target, tssfac=cfg.tssfac), model, providers,
-                       {"inner_soil": soil}, reach)
+                       {"inner_soil": soil}, reach, imscl=int(cfg.imscl) if with_roots else 0)
     cut = cut_roots(roots, cfg.offset, bp.width, cfg.stroke)
     T_r = [float(rcard["SIGY"]) * roots[i].area for i in cut]
     anchor = anchorage(roots, cut, cfg.offset, float(rcard["SIGY"]), soil_cohesion(scard))
@@ -500,6 +510,11 @@ def add_arguments(parser) -> None:
     g.add_argument("--stroke-mm", type=float, default=Config.stroke / MM, help="final cut depth, mm")
     g.add_argument("--sfs", type=float, default=Config.contact_sfs,
                    help="penalty scale SFS of the blade contact (raise it when a particle is pushed through the blade)")
+    g.add_argument("--smstep", type=int, default=Config.smstep,
+                   help="steps between SPG reference updates (LS-DYNA SMSTEP; the stabilisation acts on the "
+                        "displacement since the last one)")
+    g.add_argument("--imscl", type=int, default=Config.imscl, choices=(0, 1),
+                   help="mass scaling of the root elements: 1 selective (translational mass physical), 0 conventional")
 
 
 def config_from_args(args) -> Config:
@@ -508,7 +523,7 @@ def config_from_args(args) -> Config:
                   root_diameter_min=min(Config.root_diameter_min, d), root_diameter_max=max(Config.root_diameter_max, d),
                   root_length_mean=args.length_mm * MM, seed=args.seed, soil_model=args.soil_model,
                   soil_size=args.soil_size_mm * MM, speed=args.speed, stroke=args.stroke_mm * MM,
-                  contact_sfs=args.sfs)
+                  contact_sfs=args.sfs, imscl=args.imscl, smstep=args.smstep)
 
 
 def response(values: dict) -> dict:

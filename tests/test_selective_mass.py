@@ -1,0 +1,176 @@
+"""Selective mass scaling (IMSCL = 1): the solve, translational mass kept physical, the stable step
+equal to conventional scaling's, energy balance, constrained elements lumped back, bad input."""
+from __future__ import annotations
+
+import numba
+import numpy as np
+import pytest
+import scipy.sparse as sp
+import scipy.sparse.linalg as sla
+
+from spgfem.errors import UserError
+from spgfem.fem import FEMPart
+from spgfem.fem.static import stiffness
+from spgfem.integrator import Simulation, new_state
+from spgfem.mass_scaling import SelectiveMassScaling, added_mass_for_dt
+from spgfem.model import box_mesh
+from spgfem.providers import FixedComponents
+
+ELASTIC = {"model": "elastic", "RO": 1000.0, "E": 1e6, "PR": 0.3}
+
+
+@pytest.fixture(autouse=True)
+def one_thread():
+    n = numba.get_num_threads()
+    numba.set_num_threads(1)
+    yield
+    numba.set_num_threads(n)
+
+
+def bar(div=(6, 2, 2), size=(0.3, 0.1, 0.1), jitter=0.004, seed=3):
+    X, cells, _ = box_mesh(size, div, cell_type="tetra")
+    rng = np.random.default_rng(seed)
+    return X + rng.uniform(-jitter, jitter, X.shape), cells
+
+
+def scaled_bar(factor=4.0):
+    X, cells = bar()
+    p = FEMPart(X, cells, "tetra", ELASTIC)
+    target = factor * p.stable_dt()
+    sms, rep = SelectiveMassScaling.for_dt(target, X.shape[0], [p])
+    return X, cells, p, sms, rep, target
+
+
+def test_solve_equals_sparse_direct_solve():
+    X, cells, p, sms, _, _ = scaled_bar()
+    mass = np.zeros(X.shape[0])
+    p.add_mass(mass)
+    sms.factorize(mass)
+    rng = np.random.default_rng(0)
+    f = rng.normal(size=X.shape)
+    acc = np.full_like(f, np.nan)
+    sms.solve(f, acc)
+    ref = sla.spsolve(sms.matrix.tocsc(), f[sms.nodes])
+    assert np.allclose(acc[sms.nodes], ref, rtol=1e-10, atol=0)
+    # the quadratic form is the added matrix's: vᵀ(A − D)v
+    v = rng.normal(size=X.shape)
+    A = sms.matrix.toarray() - np.diag(mass[sms.nodes])
+    q = sum(v[sms.nodes, k] @ A @ v[sms.nodes, k] for k in range(3))
+    assert sms.quadratic(v, v) == pytest.approx(q, rel=1e-10)
+
+
+def test_translation_keeps_the_physical_mass():
+    """A uniform acceleration needs the physical force D g (M_s 1 = 0); conventional scaling needs
+    (D + Δm) g — the root-inertia effect that IMSCL removes."""
+    X, cells, p, sms, rep, _ = scaled_bar(factor=10.0)
+    mass = np.zeros(X.shape[0])
+    p.add_mass(mass)
+    sms.factorize(mass)
+    g = np.array([0.3, -1.0, 2.0])
+    f = mass[:, None] * g
+    acc = np.zeros_like(f)
+    sms.solve(f, acc)
+    assert np.allclose(acc, g, rtol=1e-9, atol=0)
+    assert rep["total_added"] > 50 * mass.sum()  # the scaling is heavy, yet translation is unchanged
+
+
+def _generalized_max_w2(K, nd, Mdiag_nodes, Ms_nodes=None):
+    """Largest ω² of K φ = ω² M φ, M = diag (n,) per component (+ scalar Ms (n, n) per component)."""
+    n = Mdiag_nodes.size
+    M = sp.lil_matrix(K.shape)
+    base = sp.diags(Mdiag_nodes) if Ms_nodes is None else sp.diags(Mdiag_nodes) + Ms_nodes
+    base = sp.csr_matrix(base)
+    for c in range(3):
+        idx = nd[c]
+        M[np.ix_(idx, idx)] = base.toarray()
+    M = sp.csr_matrix(M)
+    w2 = sla.eigsh(K, k=1, M=M, sigma=None, which="LA")[0][0]
+    assert n == Mdiag_nodes.size
+    return w2
+
+
+def test_stable_step_equals_conventional_scaling_and_reaches_target():
+    X, cells = bar()
+    K, nd = stiffness(X, cells, "tetra", ELASTIC["E"], ELASTIC["PR"])
+    pc = FEMPart(X, cells, "tetra", ELASTIC)
+    target = 4.0 * pc.stable_dt()
+    added, _ = added_mass_for_dt(target, X.shape[0], fem_parts=[pc])
+    mass = np.zeros(X.shape[0])
+    pc.add_mass(mass)
+    w2_conv = _generalized_max_w2(K, nd, mass + added)
+    ps = FEMPart(X, cells, "tetra", ELASTIC)
+    sms, _ = SelectiveMassScaling.for_dt(target, X.shape[0], [ps])
+    sms.factorize(mass)
+    assert np.array_equal(sms.nodes, np.arange(X.shape[0]))
+    Ms = sms.matrix - sp.diags(mass)
+    w2_sel = _generalized_max_w2(K, nd, mass, Ms)
+    # the element-by-element bound with ℓ/c element steps: each element's own (lumped-mass) estimate
+    # is at most a few % above its true step, and under IMSCL no neighbour lends it mass, so the
+    # system's step is measured at 0.97 Δt* (conventional scaling, whose lumped masses are shared by
+    # the neighbours: ≥ Δt*) — above the TSSFAC·Δt* = 0.9 Δt* that the runs use
+    print("true step / target: selective", 2.0 / np.sqrt(w2_sel) / target, "conventional", 2.0 / np.sqrt(w2_conv) / target)
+    assert 2.0 / np.sqrt(w2_sel) >= 0.95 * target
+    assert 2.0 / np.sqrt(w2_conv) >= target
+    # unscaled: the bound is the element step, well below the target (the test can fail)
+    assert 2.0 / np.sqrt(_generalized_max_w2(K, nd, mass)) < 0.5 * target
+    assert ps.stable_dt() == pytest.approx(target, rel=1e-12)
+
+
+def test_explicit_run_is_stable_and_conserves_energy():
+    X, cells, p, sms, _, target = scaled_bar(factor=6.0)
+    st = new_state(X)
+    st.v[:, 1] = 0.05 * np.sin(np.pi * X[:, 0] / 0.3)  # a bending velocity field
+    st.v[:, 0] = 0.01                                # plus a rigid drift
+    sim = Simulation(st, [p], dt=0.9 * target, allow_unstable_dt=True, selective_mass=sms)
+    e0 = sim.energies.kinetic
+    sim.run(n_steps=3000)
+    E = sim.energies
+    assert np.all(np.isfinite(st.u))
+    assert E.balance_error() < 1e-6
+    assert E.kinetic + E.internal == pytest.approx(e0, rel=1e-6)
+    # the momentum of the free bar is conserved (the added matrix carries none)
+    mass = st.mass
+    assert (mass[:, None] * st.v).sum(axis=0) == pytest.approx(mass.sum() * np.array([0.01, 0.0, 0.0]) +
+                                                              (mass * 0.05 * np.sin(np.pi * X[:, 0] / 0.3)).sum()
+                                                              * np.array([0.0, 1.0, 0.0]), abs=1e-12)
+
+
+def test_damped_run_books_the_damping_of_the_added_matrix():
+    X, cells, p, sms, _, target = scaled_bar(factor=6.0)
+    st = new_state(X)
+    st.v[:, 2] = 0.05 * np.sin(np.pi * X[:, 0] / 0.3)
+    sim = Simulation(st, [p], dt=0.9 * target, allow_unstable_dt=True, damping=20.0, selective_mass=sms)
+    sim.run(n_steps=2000)
+    assert sim.energies.damping > 0.5 * sim.energies.kinetic0
+    assert sim.energies.balance_error() < 1e-6
+
+
+def test_elements_on_constrained_nodes_go_back_to_lumped_scaling():
+    X, cells, p, sms, rep, target = scaled_bar(factor=4.0)
+    fixed = np.flatnonzero(X[:, 0] < 1e-3 + X[:, 0].min() + 0.004)
+    st = new_state(X)
+    st.v[:, 1] = 0.02 * (X[:, 0] - X[:, 0].min()) / 0.3
+    st.v[fixed] = 0.0
+    sim = Simulation(st, [p], [FixedComponents(fixed, (0, 1, 2))], dt=0.9 * target, allow_unstable_dt=True,
+                     selective_mass=sms)
+    assert not np.isin(fixed, sms.nodes).any()
+    assert sms.lumped_back > 0
+    assert sms.total_added + sms.lumped_back == pytest.approx(rep["total_added"], rel=1e-12)
+    phys = np.zeros(X.shape[0])
+    p.add_mass(phys)
+    assert st.mass.sum() == pytest.approx(phys.sum() + sms.lumped_back, rel=1e-12)
+    sim.run(n_steps=1500)
+    assert np.all(np.isfinite(st.u)) and sim.energies.balance_error() < 1e-6
+
+
+def test_bad_input_is_refused():
+    X, cells = bar()
+    with pytest.raises(UserError, match="tetra parts only"):
+        Xh, ch, _ = box_mesh((0.3, 0.1, 0.1), (3, 1, 1), cell_type="hexahedron")
+        SelectiveMassScaling.for_dt(1e-3, Xh.shape[0], [FEMPart(Xh, ch, "hexahedron", ELASTIC)])
+    with pytest.raises(UserError, match="target_dt"):
+        SelectiveMassScaling.for_dt(-1.0, X.shape[0], [FEMPart(X, cells, "tetra", ELASTIC)])
+    with pytest.raises(UserError, match="no FEM part"):
+        SelectiveMassScaling.for_dt(1e-3, X.shape[0], [])
+    with pytest.raises(UserError, match="do not match"):
+        SelectiveMassScaling(X.shape[0], cells, np.ones(3))
