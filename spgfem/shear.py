@@ -93,6 +93,11 @@ class ShearConfig:
         40–60 mm; with VDC = 20 KE/IE 0.137 and the internal energy stays positive (max force
         181.0 N vs 176.3 N). With the default bond_fs = 0.3 almost no bond breaks and VDC = 0.
     cut_band_size : soil mesh size in a ±10 mm band around the cutting plane, m (None: no band).
+    imscl : mass scaling of the FEM stubble (stem and roots): 0 conventional (lumped added mass, the
+        stubble is heavier in translation), 1 selective (LS-DYNA IMSCL; the added mass acts on the
+        elements' deformation modes only, :class:`spgfem.mass_scaling.SelectiveMassScaling`).
+        Default 0 (the verified runs); measured on the composite box (seed 1, 25 mm): the same
+        root gain within 1 % (76.0 vs 76.5 N) and KE/IE 0.0085 instead of 0.032.
     soil : overrides of the inner-soil card ``maize_inner_soil`` (``fhwa_soil``), LS-DYNA field names
         and SI units, e.g. ``{"COH": 1.2e5, "PHIMAX": 0.5}`` — what a calibration study varies. Outer
         soil particles (``outer_soil = "particles"``) use the same card, as in the paper's simulation;
@@ -123,6 +128,7 @@ class ShearConfig:
     contact_sst: float | None = None
     contact_vdc: float = 0.0
     cut_band_size: float | None = None
+    imscl: int = 0
     damping: float = 0.0
     output_every: float = 5.0 * MM
     checkpoint_every: float = 10.0 * MM
@@ -168,6 +174,8 @@ class ShearConfig:
             bad("contact_sfs", self.contact_sfs, "(0, 1e4]")
         if not (0 <= self.contact_vdc <= 100):
             bad("contact_vdc", self.contact_vdc, "[0, 100] % of critical")
+        if self.imscl not in (0, 1):
+            bad("imscl", self.imscl, "0 (conventional mass scaling) or 1 (selective)")
         if not (0 <= self.contact_sst_factor <= 2):
             bad("contact_sst_factor", self.contact_sst_factor, "[0, 2]")
         if self.contact_sst is not None and not (0 <= self.contact_sst <= 0.02):
@@ -231,6 +239,8 @@ class ShearConfig:
             d.pop(k)
         if d.get("contact_sst") is None:  # added later: unset, runs and checkpoints from before still match
             d.pop("contact_sst", None)
+        if d.get("imscl") == 0:            # added later, as contact_sst
+            d.pop("imscl", None)
         return d
 
 
@@ -429,7 +439,7 @@ def build(cfg: ShearConfig) -> ShearModel:
         info["outer_wall_radius"] = R_in
 
     # ---- mass scaling to the target step (SPG particles per node, FEM elements, tool contact nodes)
-    ms = _mass_scaling(cfg, model, providers, spg_parts, reach)
+    ms = _mass_scaling(cfg, model, providers, spg_parts, reach, imscl=cfg.imscl)
     info.update({"mesh_seconds": t_mesh, "build_seconds": time.perf_counter() - t0,
                  "mesh_quality": mesh.quality, "blade_start_edge_z": edge_z0, "highest_material_z": top,
                  "contact_groups": {g.name: int(np.size(g.node_ids)) for g in groups}})

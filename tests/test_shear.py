@@ -79,6 +79,7 @@ def test_resume_from_another_case_is_refused(tmp_path, mesh_cache):
     (dict(contact_sst_factor=3.0), r"contact_sst_factor = 3.0 is outside the allowed range \[0, 2\]"),
     (dict(contact_vdc=150.0), r"contact_vdc = 150.0 is outside the allowed range \[0, 100\]"),
     (dict(contact_sst=-1e-3), r"contact_sst = -0.001 is outside the allowed range \[0, 0.02\] m"),
+    (dict(imscl=2), r"imscl = 2 is outside the allowed range 0 \(conventional"),
 ])
 def test_bad_input_is_refused_before_any_work(kw, match):
     with pytest.raises(UserError, match=match):
@@ -150,3 +151,14 @@ def test_soil_work_stays_positive_while_the_blade_cuts(tmp_path, mesh_cache):
     assert ie[-1] > 0 and ie.min() >= -1e-6 * ie.max()
     assert s["energies"]["balance_error"] < 1e-6
     assert s["results"]["max_force_N"] > 0
+
+
+def test_site_with_selective_mass_scaling_of_the_stubble(tmp_path, mesh_cache):
+    """IMSCL = 1 on the stem and roots: same step, added mass out of translation, the run completes."""
+    s = run(tiny(mesh_cache, site="II", imscl=1, vtu=False, max_steps=40), tmp_path, progress=False)
+    ms = s["mass_scaling"]
+    assert ms["imscl"] == 1 and ms["selective_added"] > 0 and len(ms["parts"]) >= 1
+    assert ms["translational_added"] < ms["total_added"]
+    assert np.isfinite(s["results"]["max_force_N"])
+    assert ShearConfig(imscl=0).fingerprint_inputs() == {k: v for k, v in ShearConfig(imscl=1).fingerprint_inputs().items()
+                                                         if k != "imscl"}

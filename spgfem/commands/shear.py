@@ -30,6 +30,9 @@ def register(sub) -> None:
     p.add_argument("--sst-mm", type=float, default=None,
                    help="contact thickness of the soil particles against the blade as one length for all, mm "
                         "(LS-DYNA SST; overrides --sst-factor)")
+    p.add_argument("--imscl", type=int, default=None, choices=(0, 1),
+                   help="mass scaling of the FEM stubble: 1 selective (LS-DYNA IMSCL; its translational mass stays "
+                        "physical), 0 conventional (default)")
     p.add_argument("--cut-band-mm", type=float, default=None,
                    help="soil mesh size (mm) in a ±10 mm band around the cutting plane (default: none)")
     p.add_argument("--soil", action="append", default=[], metavar="FIELD=VALUE",
@@ -61,6 +64,8 @@ def config_from_args(args):
         kw["contact_sst_factor"] = args.sst_factor
     if args.sst_mm is not None:
         kw["contact_sst"] = args.sst_mm * 1e-3
+    if args.imscl is not None:
+        kw["imscl"] = args.imscl
     if args.cut_band_mm is not None:
         kw["cut_band_size"] = args.cut_band_mm * 1e-3
     soil = {}
