@@ -219,7 +219,8 @@ class Simulation:
                                     "coupled nodes cannot be kept free of it")
                 cons_nodes.append(np.asarray(ids, dtype=np.int64).ravel())
             if cons_nodes:
-                selective_mass.lump_constrained(np.concatenate(cons_nodes), state.mass)
+                selective_mass.lump_constrained(np.concatenate(cons_nodes))
+            state.mass += selective_mass.lumped
             selective_mass.factorize(state.mass)
         self.active = state.mass > 0.0
         self.inv_mass = np.zeros(n)

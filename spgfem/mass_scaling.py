@@ -189,7 +189,8 @@ class SelectiveMassScaling:
     keeps its added mass, as eroded elements keep their nodal mass (the matrix stays constant; a
     smaller stiffness with the same mass never lowers the stable step). Constrained nodes must not
     be in R (the constraint would overwrite one row of a coupled solve): :meth:`lump_constrained`
-    moves the elements that touch them back to conventional scaling.
+    moves the elements that touch them back to conventional scaling (:attr:`lumped`), which the
+    integrator adds to the lumped diagonal.
 
     Only tetrahedral parts (equal lumped node masses m_e/4, for which the bound above is exact).
     """
@@ -208,6 +209,7 @@ class SelectiveMassScaling:
         self.dm_node = self.dm / max(1, cells.shape[1])
         self.part_names = list(part_names)
         self.lumped_back = 0.0
+        self.lumped = np.zeros(self.n_nodes)
         self._factor = None
 
     @classmethod
@@ -252,21 +254,21 @@ class SelectiveMassScaling:
         """Σ Δm_e (kg) still in the selective matrix (none of it in translation)."""
         return float(self.dm.sum())
 
-    def lump_constrained(self, constrained: np.ndarray, mass: np.ndarray) -> int:
-        """Move the elements with a node in ``constrained`` to conventional scaling: their Δm_e/n is
-        added to ``mass`` (the lumped diagonal, in place). Returns the number of elements moved."""
-        if self._factor is not None:
-            raise RuntimeError("selective mass scaling: lump_constrained after factorize")
+    def lump_constrained(self, constrained: np.ndarray) -> int:
+        """Move the elements with a node in ``constrained`` to conventional scaling: their Δm_e/n goes
+        to :attr:`lumped` (kg per node, to be added to the lumped diagonal; it accumulates, so a
+        second Simulation on the same object sees the same mass). Returns the number of elements moved."""
         flag = np.zeros(self.n_nodes, dtype=bool)
         flag[np.asarray(constrained, dtype=np.int64)] = True
         touch = flag[self.cells].any(axis=1)
         if touch.any():
             nn = self.cells.shape[1]
-            np.add.at(mass, self.cells[touch].ravel(), np.repeat(self.dm_node[touch], nn))
+            np.add.at(self.lumped, self.cells[touch].ravel(), np.repeat(self.dm_node[touch], nn))
             self.lumped_back += float(self.dm[touch].sum())
             self.cells = np.ascontiguousarray(self.cells[~touch])
             self.dm = self.dm[~touch]
             self.dm_node = self.dm_node[~touch]
+            self._factor = None
         return int(np.count_nonzero(touch))
 
     def factorize(self, mass: np.ndarray) -> None:

@@ -174,3 +174,13 @@ def test_bad_input_is_refused():
         SelectiveMassScaling.for_dt(1e-3, X.shape[0], [])
     with pytest.raises(UserError, match="do not match"):
         SelectiveMassScaling(X.shape[0], cells, np.ones(3))
+
+
+def test_a_second_simulation_on_the_same_scaling_has_the_same_mass():
+    X, cells, p, sms, _, target = scaled_bar(factor=4.0)
+    fixed = np.flatnonzero(X[:, 0] < X[:, 0].min() + 0.005)
+    cons = [FixedComponents(fixed, (0, 1, 2))]
+    a = Simulation(new_state(X), [p], cons, dt=0.9 * target, allow_unstable_dt=True, selective_mass=sms)
+    m_a = a.state.mass.copy()
+    b = Simulation(new_state(X), [p], cons, dt=0.9 * target, allow_unstable_dt=True, selective_mass=sms)
+    assert np.array_equal(b.state.mass, m_a) and sms.lumped.sum() == pytest.approx(sms.lumped_back)
