@@ -256,7 +256,8 @@ def test_anchorage_break_or_slip_per_arm():
     (dict(speed=0.0), "speed"), (dict(speed=-1.0), "speed"), (dict(root_diameter_median=0.0), "root_diameter_median"),
     (dict(root_diameter_min=-1e-3), "root_diameter_min"), (dict(root_length_mean=0.3), "longer than the box"),
     (dict(roots="maybe"), "roots"), (dict(stroke=0.3), "stroke"), (dict(offset=0.2), "outside the box"),
-    (dict(smstep=0), "smstep"), (dict(smstep=2.5), "smstep"), (dict(imscl=2), "imscl")])
+    (dict(smstep=0), "smstep"), (dict(smstep=2.5), "smstep"), (dict(imscl=2), "imscl"),
+    (dict(stabilization_eta=-0.1), "stabilization_eta")])
 def test_composite_box_refuses_bad_input(kw, match):
     from spgfem.lab import composite_box as cb
 

@@ -166,7 +166,7 @@ def seed_rows(seed: int, s1: dict, s0: dict, c1: dict, c0: dict, plots: list[str
 
 
 _RUN_OUTPUT_FIELDS = ("vtu", "vtu_every")
-_ADDED_LATER = {"contact_sfs": 1.0, "imscl": 0, "smstep": 15}   # Config fields added after runs were stored: the value they had
+_ADDED_LATER = {"contact_sfs": 1.0, "imscl": 0, "smstep": 15, "stabilization_eta": 0.05}   # Config fields added after runs were stored: the value they had
 _NO_EFFECT_WITHOUT_ROOTS = ("imscl",)               # the control has no FEM part to scale
 
 

@@ -147,6 +147,7 @@ class Config:
     contact_sfs: float = 1.0
     imscl: int = 0
     smstep: int = 15
+    stabilization_eta: float = 0.05
     bond_fs: float = 0.3
     dt_target: float | None = 4e-5
     tssfac: float = 0.9
@@ -194,6 +195,7 @@ class Config:
                 or not float(self.smstep).is_integer() or not 1 <= self.smstep <= 10000):
             raise UserError(f"{NAME}: smstep = {self.smstep!r} (steps between SPG reference updates, LS-DYNA SMSTEP) "
                             "must be an integer in [1, 10000]")
+        check(NAME, "stabilization_eta", self.stabilization_eta, 0.0, 10.0, lo_open=False)
         if self.imscl not in (0, 1):
             raise UserError(f"{NAME}: imscl = {self.imscl!r} is outside the allowed values 0 (conventional mass "
                             "scaling of the roots) and 1 (selective mass scaling)")
@@ -353,7 +355,7 @@ def build(cfg: Config):
     ps = model.parts["soil"]
     soil = SPGPart(X, ps.node_ids, ps.cells, ps.cell_type, ps.material, name="soil",
                    options=SPGOptions(kernel_update="updated", update_interval=int(cfg.smstep), bond_failure=1,
-                                      fs=cfg.bond_fs))
+                                      fs=cfg.bond_fs, stabilization_eta=cfg.stabilization_eta))
     providers = [soil]
     rootp = None
     if with_roots:
@@ -513,6 +515,9 @@ def add_arguments(parser) -> None:
     g.add_argument("--smstep", type=int, default=Config.smstep,
                    help="steps between SPG reference updates (LS-DYNA SMSTEP; the stabilisation acts on the "
                         "displacement since the last one)")
+    g.add_argument("--eta", type=float, default=Config.stabilization_eta,
+                   help="η of the SPG displacement-smoothing stabilisation (its force grows with the blade travel "
+                        "per reference update: see the module docstring)")
     g.add_argument("--imscl", type=int, default=Config.imscl, choices=(0, 1),
                    help="mass scaling of the root elements: 1 selective (translational mass physical), 0 conventional")
 
@@ -523,7 +528,8 @@ def config_from_args(args) -> Config:
                   root_diameter_min=min(Config.root_diameter_min, d), root_diameter_max=max(Config.root_diameter_max, d),
                   root_length_mean=args.length_mm * MM, seed=args.seed, soil_model=args.soil_model,
                   soil_size=args.soil_size_mm * MM, speed=args.speed, stroke=args.stroke_mm * MM,
-                  contact_sfs=args.sfs, imscl=args.imscl, smstep=args.smstep)
+                  contact_sfs=args.sfs, imscl=args.imscl, smstep=args.smstep,
+                  stabilization_eta=args.eta)
 
 
 def response(values: dict) -> dict:

@@ -107,7 +107,7 @@ structured hex mesh, same numbers). With roots:
   MXEPS = ``failure_strain``, as :mod:`spgfem.lab.composite_box`). The box halves, the plate and
   the load act on the same node sets as above (the root end faces belong to the top and bottom
   sets); the shear force adds the roots' x force on the upper box to the soil's;
-* time step: selective mass scaling (:func:`spgfem.shear._mass_scaling`) to ``dt_target`` (default
+* time step: mass scaling where needed (conventional, IMSCL = 0) (:func:`spgfem.shear._mass_scaling`) to ``dt_target`` (default
   the median soil particle step, 1.32e-5 s after TSSFAC at the defaults); the small stiff root
   tetrahedra get the added mass (+156 % of the model's mass at the defaults, 98 % of it on the root
   nodes — 180× their own mass —, +2.6 % on the soil-only particles); the quasi-static check stays
@@ -238,7 +238,7 @@ class Config:
     preserve_root_volume : mesh each root with its nominal volume (radius scaled until the meshed
         volume is within 1 % of π d²/4 · length; :func:`geometry.fibrous_roots._mesh_fragment`),
         default True; False: the inscribed mesh, 12–13 % below.
-    dt_target : time step after selective mass scaling, s (None: the median soil particle step).
+    dt_target : time step after mass scaling, s (None: the median soil particle step).
     control : the rooted mesh with the root tetrahedra given to the soil (no roots; the reference
         of the root gain). run_control : :func:`run` runs the control after each rooted load.
     """
@@ -659,7 +659,7 @@ def build(cfg: Config, sigma_n: float) -> Specimen:
 
 
 def _add_roots(cfg: Config, sp: Specimen, root_of, mesh_info) -> None:
-    """FEM root part (unless control), selective mass scaling, the root counts and references."""
+    """FEM root part (unless control), mass scaling (conventional), the root counts and references."""
     from types import SimpleNamespace
 
     from spgfem.fem import FEMOptions, FEMPart

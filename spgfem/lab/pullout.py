@@ -20,7 +20,7 @@ c cos φ for ψ = 0). A given ``interface_strength`` overrides it.
 Boundary conditions: soil bottom fixed, the four sides held normal to themselves (smooth rigid box
 walls), the ground surface free; the root's top end face (the grip) moves with v = (0, 0, v_pull),
 ramped over max(5 L/c_soil, 0.2 · stroke/v_pull) (the mass-scaled root must not be jerked: its
-inertia would add to the grip force). Selective mass scaling to the median soil particle step (the root's small,
+inertia would add to the grip force). Mass scaling where needed (conventional, IMSCL = 0) to the median soil particle step (the root's small,
 stiff tetrahedra would otherwise set a ~50× smaller step; :func:`spgfem.shear._mass_scaling`).
 
 Measured: pull force F = −Σ_grip f_int,z of the root part (N) vs grip displacement; the soil's
