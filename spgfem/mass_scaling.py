@@ -175,9 +175,13 @@ class SelectiveMassScaling:
 
     which is zero on a rigid translation (1ᵀ M_s,e = 0) and (Δm_e/n) on every mode orthogonal to
     it. The element's stiffness K_e annihilates translations, so every deformation mode sees the
-    mass (m_e + Δm_e)/n per node: the element-by-element bound gives exactly the step of
-    conventional scaling with the same Δm_e (Δt* = Δt_e √((m_e + Δm_e)/m_e)), while the part's
-    translational mass — and so the force to accelerate it as a whole — stays physical. Rotations
+    mass (m_e + Δm_e)/n per node: the element's frequencies drop by √((m_e + Δm_e)/m_e), as under
+    conventional scaling with the same Δm_e, and the element-by-element bound gives Δt*, while the
+    part's translational mass — and so the force to accelerate it as a whole — stays physical.
+    Conventional scaling has some extra margin (a node's lumped added mass also slows the
+    neighbouring elements); measured on a jittered tetrahedral bar scaled 4×, the true step
+    2/ω_max is 0.97 Δt* selective and 1.08 Δt* conventional, both above the TSSFAC·Δt* = 0.9 Δt*
+    that is used (tests/test_selective_mass.py). Rotations
     of an element do carry the added mass (a bending wave of length λ over elements of size h has
     its inertia raised by about Δm_e/m_e (h/λ)², not Δm_e/m_e).
 

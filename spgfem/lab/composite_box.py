@@ -28,8 +28,9 @@ arc edge; rigid), its width along x and its thickness along y, in the middle pla
 moving in −z at ``speed`` from ``clearance`` above the ground to ``stroke`` below it; friction
 soil–blade 0.313, roots–blade 0.6 (primary paper Table 2). Loading-rate scaling: the real test runs
 at 2 mm/s, the simulation at ``speed`` (default 0.15 m/s; :mod:`spgfem.shear` uses 0.5 m/s; no rate
-effects in the cards), with selective mass scaling (:func:`spgfem.shear._mass_scaling`) to
-``dt_target``; both are reported with the quasi-static energy check.
+effects in the cards), with mass scaling (:func:`spgfem.shear._mass_scaling`; conventional, or
+selective for the roots with ``imscl = 1``) to ``dt_target``; both are reported with the
+quasi-static energy check.
 
 Measured (as :mod:`spgfem.shear`): vertical blade force F (the mean over each output interval,
 :meth:`spgfem.contact.RigidTool.mean_reaction`; the shares of soil and roots are sampled) vs blade
@@ -50,16 +51,38 @@ mass-scaled root nodes — the roots carry 7.95 of the 8.0 kg of added mass, 23 
 since their 1.3–1.8 mm elements of a 600 MPa, 265 kg/m³ card have steps near 3·10⁻⁷ s — while the
 control stays at KE/IE ≤ 0.03). At 0.15 m/s (the default since) the rooted run's KE/IE max is 0.032
 (seed 1) and 0.039 (seed 4): quasi-static by the project's criterion; 13 667 steps (80 mm).
+
+Mass scaling of the roots: ``imscl = 1`` (LS-DYNA IMSCL) puts the roots' added mass into their
+elements' deformation modes only (:class:`spgfem.mass_scaling.SelectiveMassScaling`): of the 8.0 kg
+added, 0.18 kg is then translational (soil particles and contact nodes) instead of 8.0 kg. Measured
+(seed 1, 25 mm stroke, 0.15 m/s, 1 thread): KE/IE max 0.0085 instead of 0.032, wall time 188 vs 186 s
+(2264 coupled nodes, 43 948 factor nonzeros), but the same root gain: ΔF = 76.0 vs 76.5 N. The
+roots' translational inertia is therefore NOT what makes the gain depend on the speed (an earlier
+reading of the two-speed failure, 2026-12-15, that this measurement refutes). The default stays 0,
+the configuration of the stored verification runs.
+
+What does depend on the speed — the SPG stabilisation: with ``kernel_update = "updated"`` it acts on
+the displacement since the last reference update (every SMSTEP steps, SPG.md §4), which in a steady
+cut grows as v·t and is dropped at each update; its mean force is that of a viscosity
+c = W (I − S)ᵀ(I − S) · SMSTEP·Δt/2 on the non-smooth part of the velocity — proportional to the
+simulated speed, so loading-rate scaling (75× here) inflates it. Measured (seed 1, IMSCL 1, 25 mm):
+F_max of the rooted run 121.8 N at 0.15 m/s with SMSTEP 15 (90 µm of blade travel per update), 107.6 N
+at 0.075 m/s with SMSTEP 15 (45 µm), 120.3 N at 0.075 m/s with SMSTEP 30 (90 µm again); with
+η = 0 91.7 N at 0.15 m/s and 89.9 N at 0.075 m/s (−1.9 %), with η = 0.01 100.7 N. So about 30 N of
+the rooted run's 122 N (and 15 N of its 76 N root gain: 61.1 N with η = 0) is stabilisation force that
+would be ~75× smaller at the real 2 mm/s; the soil alone is less affected (control F_max over the
+first 25 mm 39.0 N with η = 0). ``stabilization_eta`` (``--eta``) and ``smstep`` (``--smstep``)
+are exposed; the verification case (LAB_composite_box) separates the two effects: at half the speed
+with SMSTEP doubled only the inertia differs (seed 1: ΔF 78.5 → 72.0 N, −8.3 %; F_max 118.1 →
+115.1 N), at half the speed with SMSTEP unchanged the travel per update halves too (78.5 → 68.6 N,
+−12.6 %).
 What the roots add (LAB_composite_box, seeds 1 and 4): ΔF = 78.5 and 69.5 N, both at the first root
-the blade meets (17.7 mm), whose contact force peaks at 73–81 N; at half the speed (0.075 m/s)
-68.6 and 58.9 N (−12.6 %, −15.2 %: the two-speed check of the gain fails its 10 %). The gain at
-0.15 m/s is partly the inertia of the mass-scaled roots — a cut root weighs 1.0–2.5 kg in the run
-(3–5 g real) and is picked up to the blade's speed within millimetres — which the whole-model KE/IE
-does not see. The arm estimates bracket seed 1 at 0.15 m/s ([73.4, 100.5] N) but not the blind
-seed 4 ([100.2, 141.5] N). The roots are pushed and dragged through the soil rather than cut (0–2
-eroded root elements). At 0.075 m/s the seed-1 control stops at 59.7 mm: a soil particle pushed
-1.85 mm into the blade (point contact with SFS = 1; ``contact_sfs = 10`` completes it); a failed
-run still writes its partial CSV, plot and summary (status "failed at step N: …").
+the blade meets (17.7 mm), whose contact force peaks at 73–81 N. The arm estimates bracket seed 1
+at 0.15 m/s ([73.4, 100.5] N) but not the blind seed 4 ([100.2, 141.5] N). The roots are pushed
+and dragged through the soil rather than cut (0–2 eroded root elements). At 0.075 m/s the seed-1
+control stops at 59.7 mm: a soil particle pushed 1.85 mm into the blade (point contact with
+SFS = 1; ``contact_sfs = 10`` completes it); a failed run still writes its partial CSV, plot and
+summary (status "failed at step N: …").
 Default wall time (``spgfem lab composite_box``, 2 cores, 2026-12-15): 7 min 38 s and 8 min 44 s in two runs with identical results (13 667 steps,
 5 102 particles, 5 634 root tetrahedra; 26 ms per step before the blade meets a root).
 """

@@ -12,7 +12,9 @@ integration         (ours)                 ``dni`` (direct nodal integration) | 
 kernel_update       KERNEL 0 (ours)        ``lagrangian`` (operators on the initial reference, default) |
                                            ``updated`` (reference reset every ``update_interval`` steps)
 update_interval     SMSTEP                 steps between reference updates; 15 (SMSTEP default for
-                                           KERNEL 0); integer ≥ 1
+                                           KERNEL 0); integer ≥ 1. With ``updated`` the stabilisation
+                                           then acts like a viscosity ∝ update_interval·Δt (measured:
+                                           SPGPart.update_reference)
 carry_stabilization (ours)                 keep the stabilisation force of each reset as a constant
                                            nodal force afterwards; default False: the stabilisation acts
                                            on the displacement since the last reset (SPG.md §4) — see

@@ -289,6 +289,15 @@ class SPGPart(ForceProvider):
         did work on the separating soil: internal energy −27.8 J and kinetic energy 39.8 J at the
         end of the stroke (energy created), against internal +7.06 J, kinetic 0.35 J with η = 0
         and +7.20 J, 0.36 J Lagrangian. Hence the default follows the spec.
+
+        Consequence (measured 2026-12-15): dropped at every update, the stabilisation is a rate
+        term. In a steady deformation d grows as v·t between updates, so its mean force is that of a
+        viscosity (I − S)ᵀ W (I − S) · update_interval·Δt/2 on the non-smooth part of the velocity:
+        proportional to the simulated loading rate and to the update interval. It matters where the
+        displacement field is rough at the particle scale — roots pushed through soil (composite
+        box, seed 1: rooted F_max 121.8 N at 0.15 m/s, 107.6 N at 0.075 m/s, 120.3 N at 0.075 m/s
+        with the interval doubled, 91.7 / 89.9 N at 0.15 / 0.075 m/s with η = 0;
+        :mod:`spgfem.lab.composite_box`) — and little in soil-only cutting (the energies above).
         """
         if self.options.carry_stabilization:
             S = self.ops.matrices()[0]
