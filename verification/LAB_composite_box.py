@@ -1,4 +1,4 @@
-"""LAB_composite_box — quasi-static (KE/IE and two speeds), and the root gain of the blade force between the arm-bundle and arm-sum estimates.
+"""LAB_composite_box — quasi-static (KE/IE, two speeds, travel per SPG reference update), and the root gain of the blade force between the arm-bundle and arm-sum estimates.
 
 Rig :mod:`spgfem.lab.composite_box`: the 250 × 250 × 200 mm iron-box sample of the wheat root
 paper with a seeded random fibrous root system (FEM roots sharing nodes with the SPG soil), cut by
@@ -18,55 +18,70 @@ in the c = 68.5 kPa soil breaks only if both its arms are longer than L* = SIGY 
 and no arm in the 250 mm box is (it is reported in the note, informative).
 
 Preconditions (project criteria, :mod:`spgfem.quasistatic`): the rooted run's max KE/IE over the
-loading phase ≤ 0.05, and the two-speed check on the compared quantity itself — the same pair of
-runs at half the speed gives a ΔF within 10 % of the default's (the tolerance of the shear test's
-two-speed check, E3). The estimates are static, so a gain that changes with the speed is not
-compared with them on equal terms.
+loading phase ≤ 0.05, and two checks on the compared quantity itself, each with the project's
+two-speed tolerance (ΔF within 10 %, E3):
+
+* two-speed (inertia): the pair at half the speed with SMSTEP doubled — the same blade travel per
+  SPG reference update, so that only the inertia differs;
+* travel per reference update: the pair at half the speed with SMSTEP unchanged. With
+  ``kernel_update = "updated"`` the SPG stabilisation acts on the displacement since the last
+  update and is dropped at each one, so its mean force is a viscosity ∝ SMSTEP·Δt on the
+  non-smooth part of the velocity: proportional to the simulated speed (loading-rate scaling, 75×
+  here; :meth:`spgfem.spg.SPGPart.update_reference`). The estimates are static.
 
 Two seeds: 1 (the rig's default, on which the arm bracket was first compared, after the runs) and 4
-(blind: its bracket [100.2, 141.5] N was computed before its runs). Eight runs (roots, control, at
-0.15 and 0.075 m/s; full defaults, root volume preserved, one thread each); a finished run with the
-same configuration in the output directory is reused (:func:`run_or_reuse`). Measured 2026-12-15
-(``spgfem verify --case LAB_composite_box``; 8 rows, 5 pass, 3 fail):
+(blind: its bracket [100.2, 141.5] N was computed before its runs). Twelve runs (roots, control; at
+0.15 m/s, at 0.075 m/s with SMSTEP 15 and with SMSTEP 30; full defaults, root volume preserved, one
+thread each); a finished run with the same configuration in the output directory is reused
+(:func:`run_or_reuse`). Measured 2026-12-15 (``spgfem verify --case LAB_composite_box``; 10 rows,
+7 pass, 3 fail):
 
-=====  ========  ==========================  ====================  ==========================
-seed   KE/IE     ΔF at 0.15 → 0.075 m/s      two-speed (≤ 10 %)    [ΔF_bundle, ΔF_sum] at 0.15
-=====  ========  ==========================  ====================  ==========================
-1      0.032     78.5 → 68.6 N (17.7 mm)     −12.6 %, FAILS        [73.4, 100.5] N: inside
-4      0.039     69.5 → 58.9 N (17.7 mm)     −15.2 %, FAILS        [100.2, 141.5] N: BELOW
-=====  ========  ==========================  ====================  ==========================
+=====  ========  ======================  =========================  ==========================
+seed   KE/IE     ΔF, 0.15 → 0.075 m/s,   ΔF, 0.15 → 0.075 m/s,      [ΔF_bundle, ΔF_sum]
+                 SMSTEP 15 → 30          SMSTEP 15 → 15             at 0.15 m/s
+                 (inertia)               (half the travel/update)
+=====  ========  ======================  =========================  ==========================
+1      0.032     78.5 → 72.0 N, −8.2 %   78.5 → 68.6 N, −12.5 %     [73.4, 100.5] N: inside
+                 passes                  FAILS
+4      0.039     69.5 → 66.8 N, −3.8 %   69.5 → 58.9 N, −15.2 %     [100.2, 141.5] N: BELOW
+                 passes                  FAILS
+=====  ========  ======================  =========================  ==========================
 
-* seed 1: 2 roots cut, 4 of 4 arms slip; F_max roots 118.1 N (109.1 N at 0.075 m/s), control
-  83.6 N; 2 eroded root elements. The control at 0.075 m/s stopped at step 20 553 (59.7 mm) with a
-  soil particle pushed 1.85 mm into the blade (point contact, SFS = 1); its partial curve covers
-  the gain's peak (16.9 mm);
-* seed 4: 3 roots cut, 6 of 6 arms slip; F_max roots 104.7 N (97.7 N), control 49.1 N (49.9 N,
-  the soil alone does not depend on the speed); 1 eroded root element.
+* seed 1: 2 roots cut, 4 of 4 arms slip; F_max roots 118.1 N (115.1 N at 0.075 m/s with SMSTEP 30,
+  109.1 N with SMSTEP 15), control 83.6 N; 2 eroded root elements. The control at 0.075 m/s with
+  SMSTEP 15 stopped at step 20 553 (59.7 mm) with a soil particle pushed 1.85 mm into the blade
+  (point contact, SFS = 1); its partial curve covers the gain's peak (16.9 mm);
+* seed 4: 3 roots cut, 6 of 6 arms slip; F_max roots 104.7 N (99.2 N, 97.7 N), control 49.1 N
+  (48.8 N, 49.9 N); 1 eroded root element.
 
-What the two-speed rows show: the gain at the default speed is partly INERTIA of the mass-scaled
-roots. Mass scaling to the 40 µs step puts 7.95 of its 8.0 kg of added mass on the root nodes
-(their 1.3–1.8 mm elements of a 582 MPa card have steps near 3·10⁻⁷ s): a cut root weighs
-1.0–2.5 kg in the run against 3–5 g real, and the blade picks it up to its own speed within
-millimetres (m v²/δ ≈ 10–57 N for δ = 1 mm at 0.15 m/s). The whole-model KE/IE (0.03–0.04) does
-not see it: the root's kinetic energy is small, its pick-up force is not. Halving the speed
-removes 9.9 and 10.6 N of the gain; if that part scales as v², the static gain is about 65 N (seed 1) and
-55 N (seed 4) — seed 4 then lies further below the arm bundle, and seed 1 below it too (68.6 N at
-0.075 m/s < 73.4 N).
+What the rows show. The gain does not depend on the inertia (the same-travel pairs pass), and the
+roots' translational inertia in particular is not the cause of the speed dependence, as read on
+2026-12-15 before these runs: selective mass scaling (IMSCL = 1, the roots' 7.8 kg of added mass
+out of translation) gives the same gain, 76.0 vs 76.5 N (seed 1, 25 mm stroke, 0.15 m/s), with
+KE/IE 0.0085 instead of 0.032. What the gain depends on is the travel per reference update, i.e.
+the stabilisation viscosity: seed 1, 25 mm, IMSCL 1 — rooted F_max 121.8 N (0.15 m/s, 90 µm per
+update), 107.6 N (0.075 m/s, 45 µm), 120.3 N (0.075 m/s, SMSTEP 30: 90 µm); with η = 0 91.7 and
+89.9 N (−1.9 %), with η = 0.01 100.7 and 100.2 N (−0.5 %); root gain 61.1 N with η = 0 against 76.0 N.
+With η = 0.01 (full stroke, seed 1, 0.15 m/s) ΔF = 68.2 N and F_max 104.0 N, control 66.4 N — the
+gain then lies below the arm bundle (73.4 N) as well, as it does at half the travel with η = 0.05
+(68.6 N). So at the default η = 0.05 about 10–15 N of the ~70–80 N gain is stabilisation force that
+the real 2 mm/s test would not have, and without it neither seed reaches ΔF_bundle.
 
-Why the arm model still misses, with the inertia aside: the gain peaks when the blade meets the
-FIRST root (17.7 mm; the roots' contact force peaks at 73–81 N at 0.15 m/s). The arm bracket lets
-every cut arm hold together, but the blade meets the roots in turn (seed 4: at 11.8, 16.8 and
-54.0 mm; each arm's crossing depth and tilt are in the summary's ``anchorage``); and arms that
-leave the blade downwards are pushed into the soil (bending, bearing, axial push), not pulled out.
-The seed-1 first root's arms hold 2.4 + 36.7 N in the estimate and carry up to 75.0 N at 0.075 m/s
-(80.6 N at 0.15 m/s). A
-depth-aware reference for roots pushed and dragged through this soil (Mohr–Coulomb with φ = 25°,
-so a c-only limit load is no bound), the blade contact at lower speeds (SFS, SST) and root mass
-scaling that keeps the roots' translational inertia (selective mass scaling) are open.
+Why the arm model misses: the gain peaks when the blade meets the FIRST root (17.7 mm; the roots'
+contact force peaks at 73–81 N). The arm bracket lets every cut arm hold together, but the blade
+meets the roots in turn (seed 4: at 11.8, 16.8 and 54.0 mm; each arm's crossing depth and tilt are
+in the summary's ``anchorage``); and arms that leave the blade downwards are pushed into the soil
+(bending, bearing, axial push), not pulled out. The seed-1 first root's arms hold 2.4 + 36.7 N in
+the estimate and carry up to 75.0 N at 0.075 m/s (80.6 N at 0.15 m/s). Open: a depth-aware
+reference for roots pushed and dragged through this soil (Mohr–Coulomb with φ = 25°, so a c-only
+limit load is no bound); a stabilisation that is not a rate term in the updated kernel (or a
+smaller η for this rig, verified: η = 0.01 is measured rate-independent above); the blade contact
+at lower speeds (SFS, SST).
 
 History of the case: at 1 m/s (the default until 2026-12-15) the forces were inertia (KE/IE max
 0.423) and the shear-plane bracket rows passed on them (189.4 N in [184.6, 200.2] N); at 0.3 m/s
-KE/IE max 0.084 (the precondition failed) and ΔF = 82.5 N.
+KE/IE max 0.084 (the precondition failed) and ΔF = 82.5 N. Until the SMSTEP-doubled pairs were
+added, the single half-speed pair was read as a two-speed (inertia) check and failed.
 Quick variant: soil spacing 45 mm, stroke 50 mm, seed 1 only, no half-speed pair; full: the rig's
 defaults, seeds 1 and 4.
 """
@@ -76,8 +91,8 @@ import numpy as np
 
 from verification.harness import compare, not_run
 
-TITLE = "lab composite box: quasi-static (KE/IE, two speeds), and the root gain of the blade force between the arm-bundle and arm-sum estimates"
-QUICK = False  # eight runs (two seeds; roots + control; 0.15 and 0.075 m/s), one thread each (full)
+TITLE = "lab composite box: quasi-static (KE/IE, two speeds, travel per SPG update), and the root gain of the blade force between the arm-bundle and arm-sum estimates"
+QUICK = False  # twelve runs (two seeds; roots + control; 0.15 m/s, 0.075 m/s with SMSTEP 15 and 30), one thread each
 SOURCE = ("each arm of a cut root holds min(breaking force SIGY·A, pull-out force π d L c) (Waldron & Dakessian "
           "1981; Pollen 2007), summed (all together) or fibre-bundle (in turn); spgfem.lab.composite_box.anchorage; "
           "sample: wheat-root-soil-DEM-calibration paper (250 × 250 × 200 mm iron box, 2 mm/s)")
