@@ -1,4 +1,4 @@
-"""Explicit central-difference integrator over force providers (lumped mass).
+"""Explicit central-difference integrator over force providers (lumped mass, or lumped + selective).
 
 With f_n = Σ_k f_k(u_n, v_{n−½}) the force on the nodes at t_n (each provider ADDS its part),
 mass-proportional damping α (1/s, 0 = off) and Δt_{n} = (Δt_{n−½} + Δt_{n+½}) / 2:
@@ -6,6 +6,10 @@ mass-proportional damping α (1/s, 0 = off) and Δt_{n} = (Δt_{n−½} + Δt_{n
     v_{n+½} = [ (1 − αΔt_{n}/2) v_{n−½} + Δt_{n} f_n / m ] / (1 + αΔt_{n}/2)
     v_{n+½} ← constraints (fixed, SPC, prescribed velocity)
     u_{n+1} = u_n + Δt_{n+½} v_{n+½}
+
+With selective mass scaling (``selective_mass``, IMSCL = 1) the mass matrix is D + M_s (D lumped,
+M_s the constant non-diagonal added matrix of :class:`spgfem.mass_scaling.SelectiveMassScaling`):
+f_n / m becomes (D + M_s)⁻¹ f_n on the nodes M_s couples, and every energy term below uses vᵀ(D + M_s)v.
 
 Stable step: Δt = TSSFAC · min_k Δt_crit,k (providers return their critical estimate without TSSFAC).
 A user time step above that bound is refused unless ``allow_unstable_dt=True``.
