@@ -125,6 +125,10 @@ def test_killed_study_resumes_without_rerunning_finished_points(client, tmp_path
     # restart on the cluster: only the unfinished points run
     log2 = tmp_path / "calls2.log"
     monkeypatch.setenv("SPGFEM_CALIB_LOG", str(log2))
+    # the worker-death test before kills workers and their nannies restart them: wait until both
+    # are back, or the log variable reaches only the one that is up and the rerun may go to the
+    # other (then nothing is logged; failed 2 of 3 times on a loaded machine)
+    client.wait_for_workers(2, timeout=300)
     client.run(lambda p: os.environ.__setitem__("SPGFEM_CALIB_LOG", p), str(log2))
     recs = run_points(pts, PythonRunner("python:test_calibrate_dask:counting_model", {"ucs": {}}), ["ucs"], table,
                       client=client, progress=False)
