@@ -62,9 +62,10 @@ KE/IE 0.0085 instead of 0.032. What the gain depends on is the travel per refere
 the stabilisation viscosity: seed 1, 25 mm, IMSCL 1 — rooted F_max 121.8 N (0.15 m/s, 90 µm per
 update), 107.6 N (0.075 m/s, 45 µm), 120.3 N (0.075 m/s, SMSTEP 30: 90 µm); with η = 0 91.7 and
 89.9 N (−1.9 %), with η = 0.01 100.7 and 100.2 N (−0.5 %); root gain 61.1 N with η = 0 against 76.0 N.
-With η = 0.01 (full stroke, seed 1, 0.15 m/s) ΔF = 68.2 N and F_max 104.0 N, control 66.4 N — the
-gain then lies below the arm bundle (73.4 N) as well, as it does at half the travel with η = 0.05
-(68.6 N). So at the default η = 0.05 about 10–15 N of the ~70–80 N gain is stabilisation force that
+With η = 0.01 (full stroke, 0.15 m/s): seed 1 ΔF = 68.2 N, and 65.7 N at half the travel (−3.7 %:
+the travel check would pass), F_max 104.0 N, KE/IE max 0.038; seed 4 ΔF = 64.9 N, F_max 85.6 N,
+KE/IE max 0.065 (the energy precondition would fail). Both gains lie below their arm bundles (73.4,
+100.2 N), as does seed 1's at half the travel with η = 0.05 (68.6 N). So at the default η = 0.05 about 10–15 N of the ~70–80 N gain is stabilisation force that
 the real 2 mm/s test would not have, and without it neither seed reaches ΔF_bundle.
 
 Why the arm model misses: the gain peaks when the blade meets the FIRST root (17.7 mm; the roots'
@@ -74,9 +75,9 @@ in the summary's ``anchorage``); and arms that leave the blade downwards are pus
 (bending, bearing, axial push), not pulled out. The seed-1 first root's arms hold 2.4 + 36.7 N in
 the estimate and carry up to 75.0 N at 0.075 m/s (80.6 N at 0.15 m/s). Open: a depth-aware
 reference for roots pushed and dragged through this soil (Mohr–Coulomb with φ = 25°, so a c-only
-limit load is no bound); a stabilisation that is not a rate term in the updated kernel (or a
-smaller η for this rig, verified: η = 0.01 is measured rate-independent above); the blade contact
-at lower speeds (SFS, SST).
+limit load is no bound); a stabilisation that is not a rate term in the updated kernel (a smaller
+η for this rig trades the rate term for kinetic energy: η = 0.01 above); the blade contact at lower
+speeds (SFS, SST).
 
 History of the case: at 1 m/s (the default until 2026-12-15) the forces were inertia (KE/IE max
 0.423) and the shear-plane bracket rows passed on them (189.4 N in [184.6, 200.2] N); at 0.3 m/s

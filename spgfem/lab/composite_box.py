@@ -75,8 +75,10 @@ first 25 mm 39.0 N with η = 0). ``stabilization_eta`` (``--eta``) and ``smstep`
 are exposed; the verification case (LAB_composite_box) separates the two effects: at half the speed
 with SMSTEP doubled only the inertia differs (ΔF seed 1 78.5 → 72.0 N, −8.2 %; seed 4 69.5 →
 66.8 N, −3.8 %: pass), at half the speed with SMSTEP unchanged the travel per update halves too
-(78.5 → 68.6 N, −12.5 %; 69.5 → 58.9 N, −15.2 %: fail). With η = 0.01 (seed 1, full stroke,
-0.15 m/s) ΔF = 68.2 N, F_max 104.0 N, control 66.4 N.
+(78.5 → 68.6 N, −12.5 %; 69.5 → 58.9 N, −15.2 %: fail). With η = 0.01 (full stroke, 0.15 m/s):
+seed 1 ΔF = 68.2 N (65.7 N at half the travel, −3.7 %), F_max 104.0 N, KE/IE max 0.038; seed 4
+ΔF = 64.9 N, F_max 85.6 N, but KE/IE max 0.065 (> 0.05: with less stabilisation the particles
+carry more kinetic energy) — so η = 0.01 is not yet a default.
 What the roots add (LAB_composite_box, seeds 1 and 4): ΔF = 78.5 and 69.5 N, both at the first root
 the blade meets (17.7 mm), whose contact force peaks at 73–81 N. The arm estimates bracket seed 1
 at 0.15 m/s ([73.4, 100.5] N) but not the blind seed 4 ([100.2, 141.5] N). The roots are pushed
