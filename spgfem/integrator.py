@@ -73,18 +73,6 @@ def velocity_update(v, f, inv_mass, dt_avg, alpha, active):
 
 
 @njit(cache=True)
-def velocity_update_acc(v, acc, dt_avg, alpha, active):
-    """As :func:`velocity_update` with the acceleration M⁻¹f given (non-diagonal mass, IMSCL = 1)."""
-    c1 = 1.0 - 0.5 * alpha * dt_avg
-    c2 = 1.0 / (1.0 + 0.5 * alpha * dt_avg)
-    for i in range(v.shape[0]):
-        if not active[i]:
-            continue
-        for k in range(3):
-            v[i, k] = (c1 * v[i, k] + dt_avg * acc[i, k]) * c2
-
-
-@njit(cache=True)
 def diagonal_acc(f, inv_mass, acc):
     """acc = f / m node by node (the rows of the selective-mass nodes are overwritten afterwards)."""
     for i in range(f.shape[0]):
@@ -236,6 +224,7 @@ class Simulation:
         self.v_free = np.zeros((n, 3))
         if selective_mass is not None:
             self.acc = np.zeros((n, 3))
+            self._unit = np.ones(n)    # velocity_update with the acceleration (D + M_s)⁻¹ f for f / m
             self._vbar = np.zeros((n, 3))
             self._vbar_free = np.zeros((n, 3))
         self.u_prev = state.u.copy()
@@ -313,7 +302,7 @@ class Simulation:
         else:
             diagonal_acc(f, self.inv_mass, self.acc)
             sms.solve(f, self.acc)
-            velocity_update_acc(st.v, self.acc, dt_avg, self.damping, self.active)
+            velocity_update(st.v, self.acc, self._unit, dt_avg, self.damping, self.active)
         self.v_free[:] = st.v
         if self.constraints:
             t_half = st.t + 0.5 * dt

@@ -47,6 +47,48 @@ def element_added_mass(target_dt: float, dt_el: np.ndarray, m_el: np.ndarray) ->
     return m_el * fac
 
 
+def _check_target(target_dt) -> None:
+    if not (isinstance(target_dt, (int, float)) and math.isfinite(target_dt) and target_dt > 0):
+        raise UserError(f"mass scaling target_dt = {target_dt!r} must be a positive time step in s")
+
+
+def _fem_added_mass(target_dt: float, part, apply: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """(m_e, Δm_e) per element of an FEM part (kg); eroded elements get none. With ``apply`` the
+    part's ``stable_dt`` is told the element factor √((m_e + Δm_e)/m_e)."""
+    m_el = part.rho * part.vol
+    # unscaled element steps (a previous call's factor removed), so repeated calls do not compound
+    dt_el = np.where(part.active, part.dt_el / part.dt_scale, np.inf)
+    dm = element_added_mass(target_dt, dt_el, m_el)
+    if apply:
+        part.set_mass_scaling(np.sqrt((m_el + dm) / m_el))
+    return m_el, dm
+
+
+def _report(target_dt: float) -> dict:
+    return {"target_dt": float(target_dt), "total_added": 0.0, "total_mass": 0.0, "fraction": 0.0,
+            "elements_affected": 0, "max_factor": 1.0}
+
+
+def _tally(report: dict, m: np.ndarray, dm: np.ndarray) -> None:
+    """Add entities of mass ``m`` with added mass ``dm`` (kg) to a report (module docstring)."""
+    report["total_added"] += float(dm.sum())
+    report["total_mass"] += float(m.sum())
+    report["elements_affected"] += int(np.count_nonzero(dm > 0))
+    if dm.size:
+        report["max_factor"] = max(report["max_factor"], float(np.max((m + dm) / np.where(m > 0, m, np.inf))))
+    report["fraction"] = report["total_added"] / report["total_mass"] if report["total_mass"] > 0 else 0.0
+
+
+def combine_reports(a: dict, b: dict) -> dict:
+    """The report of two scalings to the same step (e.g. lumped and selective) taken together."""
+    out = dict(a)
+    for k in ("total_added", "total_mass", "elements_affected"):
+        out[k] = a[k] + b[k]
+    out["max_factor"] = max(a["max_factor"], b["max_factor"])
+    out["fraction"] = out["total_added"] / out["total_mass"] if out["total_mass"] > 0 else 0.0
+    return out
+
+
 def added_mass_for_dt(target_dt: float, n_nodes: int, fem_parts: Iterable = (),
                       nodal: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray]] = (),
                       apply: bool = True) -> tuple[np.ndarray, dict]:
@@ -58,27 +100,16 @@ def added_mass_for_dt(target_dt: float, n_nodes: int, fem_parts: Iterable = (),
     nodal : ``(node_ids, dt_node, mass_node)`` triples for parts with per-node critical steps (SPG):
         Δm_I = m_I max(0, (Δt*/Δt_I)² − 1) on node I.
     """
-    if not (isinstance(target_dt, (int, float)) and math.isfinite(target_dt) and target_dt > 0):
-        raise UserError(f"mass scaling target_dt = {target_dt!r} must be a positive time step in s")
+    _check_target(target_dt)
     if int(n_nodes) <= 0:
         raise UserError(f"mass scaling n_nodes = {n_nodes!r} must be ≥ 1")
     added = np.zeros(int(n_nodes))
-    total = 0.0
-    affected = 0
-    max_factor = 1.0
+    report = _report(target_dt)
     for part in fem_parts:
-        m_el = part.rho * part.vol
-        # unscaled element steps (a previous call's factor removed), so repeated calls do not compound
-        dt_el = np.where(part.active, part.dt_el / part.dt_scale, np.inf)
-        dm = element_added_mass(target_dt, dt_el, m_el)
+        m_el, dm = _fem_added_mass(target_dt, part, apply)
         nn = part.cells.shape[1]
         np.add.at(added, part.cells.ravel(), np.repeat(dm / nn, nn))
-        total += float(m_el.sum())
-        affected += int(np.count_nonzero(dm > 0))
-        if dm.size:
-            max_factor = max(max_factor, float(np.max((m_el + dm) / m_el)))
-        if apply:
-            part.set_mass_scaling(np.sqrt((m_el + dm) / m_el))
+        _tally(report, m_el, dm)
     for ids, dt_node, m_node in nodal:
         ids = np.asarray(ids, dtype=np.int64)
         m_node = np.asarray(m_node, dtype=np.float64)
@@ -86,14 +117,9 @@ def added_mass_for_dt(target_dt: float, n_nodes: int, fem_parts: Iterable = (),
             raise UserError("mass scaling: node_ids, dt_node and mass_node must have the same shape")
         dm = element_added_mass(target_dt, dt_node, m_node)
         added[ids] += dm
-        total += float(m_node.sum())
-        affected += int(np.count_nonzero(dm > 0))
-        if dm.size:
-            max_factor = max(max_factor, float(np.max((m_node + dm) / np.where(m_node > 0, m_node, np.inf))))
-    tot_add = float(added.sum())
-    report = {"target_dt": float(target_dt), "total_added": tot_add, "total_mass": total,
-              "fraction": tot_add / total if total > 0 else 0.0, "elements_affected": affected,
-              "max_factor": max_factor}
+        _tally(report, m_node, dm)
+    report["total_added"] = float(added.sum())
+    report["fraction"] = report["total_added"] / report["total_mass"] if report["total_mass"] > 0 else 0.0
     return added, report
 
 
@@ -212,41 +238,35 @@ class SelectiveMassScaling:
         self.dm = dm[keep]
         self.dm_node = self.dm / max(1, cells.shape[1])
         self.part_names = list(part_names)
-        self.lumped_back = 0.0
         self.lumped = np.zeros(self.n_nodes)
+        self.matrix = None        # D_R + M_s (scipy CSC) after factorize
+        self.nnz_factor = 0
         self._factor = None
+
+    @property
+    def lumped_back(self) -> float:
+        """Σ Δm_e (kg) of the elements moved back to lumped scaling by :meth:`lump_constrained`."""
+        return float(self.lumped.sum())
 
     @classmethod
     def for_dt(cls, target_dt: float, n_nodes: int, fem_parts: Iterable) -> tuple["SelectiveMassScaling", dict]:
         """The selective added mass that lifts every element of ``fem_parts`` to the step ``target_dt``
         (Δm_e as :func:`element_added_mass`); the parts' ``stable_dt`` is told the scaled steps."""
-        if not (isinstance(target_dt, (int, float)) and math.isfinite(target_dt) and target_dt > 0):
-            raise UserError(f"mass scaling target_dt = {target_dt!r} must be a positive time step in s")
+        _check_target(target_dt)
         cells, dms, names = [], [], []
-        total = 0.0
-        affected = 0
-        max_factor = 1.0
+        report = _report(target_dt)
         for part in fem_parts:
             if part.cell_type != "tetra":
                 raise UserError(f"selective mass scaling (IMSCL = 1): part {part.name!r} has {part.cell_type} cells; "
                                 "it is implemented for tetra parts only (use conventional mass scaling, IMSCL = 0)")
-            m_el = part.rho * part.vol
-            dt_el = np.where(part.active, part.dt_el / part.dt_scale, np.inf)
-            dm = element_added_mass(target_dt, dt_el, m_el)
-            part.set_mass_scaling(np.sqrt((m_el + dm) / m_el))
+            m_el, dm = _fem_added_mass(target_dt, part)
             cells.append(part.cells)
             dms.append(dm)
             names.append(part.name)
-            total += float(m_el.sum())
-            affected += int(np.count_nonzero(dm > 0))
-            if dm.size:
-                max_factor = max(max_factor, float(np.max((m_el + dm) / m_el)))
+            _tally(report, m_el, dm)
         if not cells:
             raise UserError("selective mass scaling (IMSCL = 1): no FEM part to scale")
-        sms = cls(n_nodes, np.vstack(cells), np.concatenate(dms), names)
-        report = {"target_dt": float(target_dt), "total_added": float(sms.dm.sum()), "total_mass": total,
-                  "elements_affected": affected, "max_factor": max_factor}
-        return sms, report
+        return cls(n_nodes, np.vstack(cells), np.concatenate(dms), names), report
 
     @property
     def nodes(self) -> np.ndarray:
@@ -268,7 +288,6 @@ class SelectiveMassScaling:
         if touch.any():
             nn = self.cells.shape[1]
             np.add.at(self.lumped, self.cells[touch].ravel(), np.repeat(self.dm_node[touch], nn))
-            self.lumped_back += float(self.dm[touch].sum())
             self.cells = np.ascontiguousarray(self.cells[~touch])
             self.dm = self.dm[~touch]
             self.dm_node = self.dm_node[~touch]
@@ -321,4 +340,4 @@ class SelectiveMassScaling:
     def summary(self) -> dict:
         return {"imscl": 1, "selective_added": self.total_added, "lumped_back_constrained": self.lumped_back,
                 "parts": self.part_names, "coupled_nodes": int(self.nodes.size),
-                "factor_nonzeros": int(getattr(self, "nnz_factor", 0))}
+                "factor_nonzeros": self.nnz_factor}

@@ -489,7 +489,7 @@ def _mass_scaling(cfg, model, providers, spg_parts, region, imscl: int = 0) -> M
     from .contact import RigidTool
     from .fem import FEMPart
     from .integrator import new_state
-    from .mass_scaling import SelectiveMassScaling, added_mass_for_dt
+    from .mass_scaling import SelectiveMassScaling, added_mass_for_dt, combine_reports
     from .quasistatic import provider_node_dt
 
     if imscl not in (0, 1):
@@ -519,11 +519,7 @@ def _mass_scaling(cfg, model, providers, spg_parts, region, imscl: int = 0) -> M
         fem_parts = []
     added, report = added_mass_for_dt(target, model.n_nodes, fem_parts=fem_parts, nodal=nodal)
     if selective is not None:
-        report.update({"total_added": report["total_added"] + srep["total_added"],
-                       "total_mass": report["total_mass"] + srep["total_mass"],
-                       "elements_affected": report["elements_affected"] + srep["elements_affected"],
-                       "max_factor": max(report["max_factor"], srep["max_factor"])})
-        report["fraction"] = report["total_added"] / report["total_mass"] if report["total_mass"] > 0 else 0.0
+        report = combine_reports(report, srep)
     reg = np.asarray(region, dtype=bool)
     phys = float(mass.sum())
     in_region = float(added[reg].sum())

@@ -18,14 +18,7 @@ ELASTIC = {"model": "elastic", "RO": 1000.0, "E": 1e6, "PR": 0.3}
 ROOT = {"model": "isotropic_plastic", "RO": 264.98, "G": 223.85e6, "SIGY": 14.3e6, "ETAN": 0.65e6, "BULK": 485e6}
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    """Small meshes: one thread avoids barrier waits on a loaded 2-core machine (results do not
-    depend on the thread count, see test_thread_count_independence)."""
-    n = numba.get_num_threads()
-    numba.set_num_threads(1)
-    yield
-    numba.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 def jittered_box(cell_type, div=(3, 2, 4), size=(1.0, 1.3, 0.7), jitter=0.05, seed=1):

@@ -2,7 +2,6 @@
 both masses and both forces on shared nodes; the fast C verification cases."""
 from __future__ import annotations
 
-import numba
 import numpy as np
 import pytest
 
@@ -14,12 +13,7 @@ ELASTIC = {"model": "elastic", "RO": 1000.0, "E": 1e6, "PR": 0.3}
 SOIL = {"model": "elastic", "RO": 2000.0, "E": 5e6, "PR": 0.3}
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    n = numba.get_num_threads()
-    numba.set_num_threads(1)
-    yield
-    numba.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 def split_block(div=(6, 3, 3)):

@@ -2,7 +2,6 @@
 equal to conventional scaling's, energy balance, constrained elements lumped back, bad input."""
 from __future__ import annotations
 
-import numba
 import numpy as np
 import pytest
 import scipy.sparse as sp
@@ -19,12 +18,7 @@ from spgfem.providers import FixedComponents
 ELASTIC = {"model": "elastic", "RO": 1000.0, "E": 1e6, "PR": 0.3}
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    n = numba.get_num_threads()
-    numba.set_num_threads(1)
-    yield
-    numba.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 def bar(div=(6, 2, 2), size=(0.3, 0.1, 0.1), jitter=0.004, seed=3):
@@ -75,18 +69,13 @@ def test_translation_keeps_the_physical_mass():
 
 
 def _generalized_max_w2(K, nd, Mdiag_nodes, Ms_nodes=None):
-    """Largest ω² of K φ = ω² M φ, M = diag (n,) per component (+ scalar Ms (n, n) per component)."""
-    n = Mdiag_nodes.size
-    M = sp.lil_matrix(K.shape)
+    """Largest ω² of K φ = ω² M φ; M per component = diag(Mdiag_nodes) (+ the scalar Ms_nodes, (n, n))."""
     base = sp.diags(Mdiag_nodes) if Ms_nodes is None else sp.diags(Mdiag_nodes) + Ms_nodes
-    base = sp.csr_matrix(base)
-    for c in range(3):
-        idx = nd[c]
-        M[np.ix_(idx, idx)] = base.toarray()
-    M = sp.csr_matrix(M)
-    w2 = sla.eigsh(K, k=1, M=M, sigma=None, which="LA")[0][0]
-    assert n == Mdiag_nodes.size
-    return w2
+    base = sp.coo_matrix(base)
+    rows = np.concatenate([nd[c][base.row] for c in range(3)])
+    cols = np.concatenate([nd[c][base.col] for c in range(3)])
+    M = sp.csr_matrix((np.tile(base.data, 3), (rows, cols)), shape=K.shape)
+    return sla.eigsh(K, k=1, M=M, which="LA")[0][0]
 
 
 def test_stable_step_equals_conventional_scaling_and_reaches_target():
@@ -108,7 +97,6 @@ def test_stable_step_equals_conventional_scaling_and_reaches_target():
     # is at most a few % above its true step, and under IMSCL no neighbour lends it mass, so the
     # system's step is measured at 0.97 Δt* (conventional scaling, whose lumped masses are shared by
     # the neighbours: ≥ Δt*) — above the TSSFAC·Δt* = 0.9 Δt* that the runs use
-    print("true step / target: selective", 2.0 / np.sqrt(w2_sel) / target, "conventional", 2.0 / np.sqrt(w2_conv) / target)
     assert 2.0 / np.sqrt(w2_sel) >= 0.95 * target
     assert 2.0 / np.sqrt(w2_conv) >= target
     # unscaled: the bound is the element step, well below the target (the test can fail)
@@ -177,10 +165,11 @@ def test_bad_input_is_refused():
 
 
 def test_a_second_simulation_on_the_same_scaling_has_the_same_mass():
-    X, cells, p, sms, _, target = scaled_bar(factor=4.0)
+    X, cells, p, sms, rep, target = scaled_bar(factor=4.0)
     fixed = np.flatnonzero(X[:, 0] < X[:, 0].min() + 0.005)
     cons = [FixedComponents(fixed, (0, 1, 2))]
     a = Simulation(new_state(X), [p], cons, dt=0.9 * target, allow_unstable_dt=True, selective_mass=sms)
     m_a = a.state.mass.copy()
     b = Simulation(new_state(X), [p], cons, dt=0.9 * target, allow_unstable_dt=True, selective_mass=sms)
-    assert np.array_equal(b.state.mass, m_a) and sms.lumped.sum() == pytest.approx(sms.lumped_back)
+    assert np.array_equal(b.state.mass, m_a) and sms.lumped_back > 0
+    assert sms.total_added + sms.lumped_back == pytest.approx(rep["total_added"], rel=1e-12)  # moved once
