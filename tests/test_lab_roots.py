@@ -252,6 +252,56 @@ def test_anchorage_break_or_slip_per_arm():
     assert cb.soil_cohesion({"model": "fhwa", "COH": 7.0}) == 7.0
 
 
+def test_met_in_turn_groups_roots_by_crossing_depth():
+    """Roots whose crossing depths lie within the largest mobilisation travel load together; the
+    lower estimate is the largest group's bundle, not the bundle of every arm."""
+    from spgfem.lab import composite_box as cb
+
+    def arm(root, depth, cap, length=0.05, d=3e-3, tilt=0.0):
+        return {"root": root, "crossing_depth_m": depth, "capacity_N": cap, "length_m": length, "diameter_m": d,
+                "tilt_from_vertical_deg": tilt}
+
+    E = 5.8e8
+    travel = cb.mobilisation_travel(arm(0, 0.0, 40.0), E)
+    assert travel == pytest.approx(40.0 * 0.05 / (2 * E * math.pi * 9e-6 / 4))
+    assert cb.mobilisation_travel(arm(0, 0.0, 40.0, tilt=60.0), E) == pytest.approx(2 * travel)
+    assert cb.mobilisation_travel(arm(0, 0.0, 40.0, tilt=90.0), E) == pytest.approx(10 * travel)   # cos θ floored
+    arms = [arm(0, 0.010, 40.0), arm(0, 0.010, 5.0),             # root 0 at 10 mm
+            arm(1, 0.0101, 30.0), arm(1, 0.0101, 30.0),          # root 1 0.1 mm deeper: with root 0
+            arm(2, 0.050, 35.0), arm(2, 0.050, 1.0)]             # root 2 far below: alone
+    out = cb.met_in_turn(arms, E)
+    assert [g["roots"] for g in out["groups"]] == [[0, 1], [2]]
+    assert out["groups"][0]["bundle_N"] == pytest.approx(cb.bundle_strength([40.0, 5.0, 30.0, 30.0]))
+    assert out["groups"][0]["bundle_N"] == pytest.approx(90.0) and out["groups"][1]["bundle_N"] == pytest.approx(35.0)
+    assert out["blade_sequence_N"] == pytest.approx(90.0)
+    assert out["blade_sequence_N"] <= cb.bundle_strength([a["capacity_N"] for a in arms]) + 1e-12
+    assert all(a["mobilisation_travel_m"] > 0 for a in arms)
+    assert cb.met_in_turn([], E)["blade_sequence_N"] == 0.0
+    assert cb.bundle_strength([]) == 0.0 and cb.bundle_strength([10.0, 30.0, 20.0]) == pytest.approx(40.0)
+
+
+def test_composite_box_blade_force_per_root(tmp_path):
+    """The blade's force on each root it touches: disjoint node masks inside the roots' contact
+    group, one CSV column per root, the cut flag and peak in the summary."""
+    from spgfem.lab import composite_box as cb
+    from spgfem.lab.common import read_csv
+
+    cfg = _tiny_box(seed=4, root_count=4, stroke=14e-3, samples=10, vtu=False)
+    b = cb.build(cfg)
+    assert b.per_root_contact
+    stacked = np.vstack(list(b.per_root_contact.values()))
+    assert stacked.sum(axis=0).max() == 1                                   # disjoint
+    roots_group = b.blade.group_of == b.blade.group_names.index("roots")
+    assert np.all(roots_group[stacked.any(axis=0)])                        # root nodes only
+    s = cb.run(cfg, tmp_path, progress=False)
+    cols = read_csv(tmp_path / "composite_box.csv")
+    for i, info in s["results"]["root_contact"].items():
+        assert info["max_force_N"] == pytest.approx(cols[f"root_{i}_force_N"].max())
+        assert info["cut"] == (int(i) in s["roots"]["cut_by_blade"])
+    total = sum(cols[f"root_{i}_force_N"] for i in s["results"]["root_contact"])
+    assert np.allclose(total, cols["root_force_N"], atol=1e-9 * max(1.0, np.abs(cols["root_force_N"]).max()))
+
+
 @pytest.mark.parametrize("kw,match", [
     (dict(speed=0.0), "speed"), (dict(speed=-1.0), "speed"), (dict(root_diameter_median=0.0), "root_diameter_median"),
     (dict(root_diameter_min=-1e-3), "root_diameter_min"), (dict(root_length_mean=0.3), "longer than the box"),

@@ -287,7 +287,7 @@ def soil_cohesion(card: dict) -> float:
     raise UserError(f"{NAME}: no cohesion field known for soil model {card['model']!r}")
 
 
-def anchorage(roots, cut, offset: float, sigy: float, cohesion: float) -> dict:
+def anchorage(roots, cut, offset: float, sigy: float, cohesion: float, young_modulus: float | None = None) -> dict:
     """Break or slip: what each arm of a cut root can hold, and the blade-cut estimates built on it.
 
     The blade meets root r at its crossing with the plane y = offset and splits it into two arms
@@ -333,11 +333,74 @@ def anchorage(roots, cut, offset: float, sigy: float, cohesion: float) -> dict:
                          "crossing_depth_m": crossing_depth, "tilt_from_vertical_deg": tilt,
                          "breaking_force_N": T, "pullout_force_N": float(P), "capacity_N": float(min(T, P)),
                          "anchorage_length_m": float(L_star), "regime": "break" if P >= T else "slip"})
-    C = np.sort(np.array([a["capacity_N"] for a in arms], float))[::-1]
-    bundle = float(max((k + 1) * C[k] for k in range(C.size))) if C.size else 0.0
-    return {"arms": arms, "blade_sum_N": float(C.sum()), "blade_bundle_N": bundle, "cohesion_Pa": float(cohesion),
-            "n_slipping_arms": int(sum(a["regime"] == "slip" for a in arms)), "n_arms": len(arms),
-            "formula": "C_a = min(SIGY·A_r, π d L_a c); ΔF_bundle = max_k k C_(k) ≤ ΔF ≤ ΔF_sum = Σ C_a"}
+    C = np.array([a["capacity_N"] for a in arms], float)
+    out = {"arms": arms, "blade_sum_N": float(C.sum()), "blade_bundle_N": bundle_strength(C),
+           "cohesion_Pa": float(cohesion), "n_slipping_arms": int(sum(a["regime"] == "slip" for a in arms)),
+           "n_arms": len(arms),
+           "formula": "C_a = min(SIGY·A_r, π d L_a c); ΔF_bundle = max_k k C_(k); ΔF_sum = Σ C_a"}
+    if young_modulus is not None:
+        out.update(met_in_turn(arms, young_modulus))
+    return out
+
+
+def bundle_strength(capacities) -> float:
+    """Fibre-bundle strength max_k k·C_(k) of fibres with capacities C (N), C_(1) ≥ C_(2) ≥ … (equal
+    load sharing; the weakest drop out in turn). 0 for no fibre."""
+    C = np.sort(np.asarray(capacities, float))[::-1]
+    return float(max((k + 1) * C[k] for k in range(C.size))) if C.size else 0.0
+
+
+def mobilisation_travel(arm: dict, young_modulus: float) -> float:
+    """Blade travel (m) after it meets the root until arm a holds its capacity C_a, estimated from
+    the arm's elastic stretch under a uniform interface shear: δ_a = C_a L_a / (2 E A_r), taken
+    along the arm and seen by a vertical blade as δ_a / cos θ_a (θ_a: the arm's tilt from the
+    vertical, cos θ floored at 0.1). The soil's shear strain at the interface adds
+    c r₀ ln(r_m/r₀)/G (Randolph & Wroth 1978), ≈ 0.3 mm for the default card, left out."""
+    area = math.pi * arm["diameter_m"] ** 2 / 4.0
+    stretch = arm["capacity_N"] * arm["length_m"] / (2.0 * young_modulus * area)
+    return float(stretch / max(math.cos(math.radians(arm["tilt_from_vertical_deg"])), 0.1))
+
+
+def met_in_turn(arms: list[dict], young_modulus: float) -> dict:
+    """Depth-aware lower estimate of the root gain: the blade meets the cut roots IN TURN.
+
+    The blade meets root r at its crossing depth z_r; its arms reach their capacities C_a within
+    the mobilisation travel δ_a (:func:`mobilisation_travel`, ≈ 1–3 mm for the default roots) and,
+    past their peak, the soil bonds along them are broken (bond failure): an arm that slipped holds
+    little. Roots whose crossing depths lie within the largest δ of each other are loaded together
+    (one group); groups further apart are loaded one after the other. The gain is then at least the
+    largest group's fibre-bundle strength
+
+        ΔF_seq = max_groups max_k k·C_(k)   (the arms of the group's roots, equal load sharing)
+
+    — against ΔF_bundle = max_k k C_(k) over ALL the cut arms, which lets every root hold together
+    whatever its depth, and is a lower estimate only when the roots cross the blade plane at about
+    one depth. Each C_a is the c-only capacity min(T_r, π d L_a c); a pressed arm's Mohr–Coulomb
+    friction can only raise it. Not a bound where bending or progressive interface failure stops
+    an arm short of its capacity."""
+    if not arms:
+        return {"blade_sequence_N": 0.0, "groups": [], "mobilisation_travel_max_m": 0.0}
+    travel = [mobilisation_travel(a, young_modulus) for a in arms]
+    window = max(travel)
+    by_root = {}
+    for a, t in zip(arms, travel):
+        a["mobilisation_travel_m"] = t
+        by_root.setdefault(a["root"], []).append(a)
+    order = sorted(by_root, key=lambda r: by_root[r][0]["crossing_depth_m"])
+    groups, cur = [], [order[0]]
+    for r in order[1:]:
+        if by_root[r][0]["crossing_depth_m"] - by_root[cur[-1]][0]["crossing_depth_m"] <= window:
+            cur.append(r)
+        else:
+            groups.append(cur)
+            cur = [r]
+    groups.append(cur)
+    rows = []
+    for g in groups:
+        caps = [a["capacity_N"] for r in g for a in by_root[r]]
+        rows.append({"roots": [int(r) for r in g], "depths_m": [by_root[r][0]["crossing_depth_m"] for r in g],
+                     "bundle_N": bundle_strength(caps), "sum_N": float(sum(caps))})
+    return {"blade_sequence_N": max(x["bundle_N"] for x in rows), "groups": rows, "mobilisation_travel_max_m": window}
 
 
 def build(cfg: Config):
@@ -371,9 +434,11 @@ def build(cfg: Config):
     else:  # control: the same mesh, the root tetrahedra are soil
         parts = {"soil": dict(kind="spg", cell_type="tetra", cells=np.vstack([mesh.soil, mesh.roots]),
                               material=scard)}
+    bp = BladeParams(mesh_size=BLADE_SURFACE_SIZE, height=cfg.stroke + 60.0 * MM)
+    cut = cut_roots(roots, cfg.offset, bp.width, cfg.stroke)
+    keep_sets = ("x_min", "x_max", "y_min", "y_max", "z_min", "z_max") + tuple(f"root_{i}" for i in range(len(roots)))
     nodes, cellsets, sets, _, _ = renumber(mesh.nodes, {k: (v["cell_type"], v["cells"]) for k, v in parts.items()},
-                                           node_sets={k: v for k, v in mesh.node_sets.items()
-                                                      if k in ("x_min", "x_max", "y_min", "y_max", "z_min", "z_max")})
+                                           node_sets={k: v for k, v in mesh.node_sets.items() if k in keep_sets})
     for k, (_, conn) in cellsets.items():
         parts[k]["cells"] = conn
     model = Model.from_arrays(nodes, parts)
@@ -389,7 +454,6 @@ def build(cfg: Config):
         rootp = FEMPart(X, pr.cells, pr.cell_type, pr.material, name="roots", options=FEMOptions(on_inversion="erode"))
         providers.append(rootp)
     # blade (as spgfem.shear): edge centre `clearance` above the ground, in the plane y = offset
-    bp = BladeParams(mesh_size=BLADE_SURFACE_SIZE, height=cfg.stroke + 60.0 * MM)
     surf = blade_surface(bp)
     edge_z0 = cfg.clearance
     grid = sdf_from_triangles(surf.vertices + np.array([0.0, cfg.offset, edge_z0]), surf.triangles,
@@ -416,14 +480,25 @@ def build(cfg: Config):
             FixedComponents(np.union1d(sets["y_min"], sets["y_max"]), (1,), name="box_walls_y")]
     ms = _mass_scaling(SimpleNamespace(dt_target=cfg.dt_target, tssfac=cfg.tssfac), model, providers,
                        {"inner_soil": soil}, reach, imscl=int(cfg.imscl) if with_roots else 0)
-    cut = cut_roots(roots, cfg.offset, bp.width, cfg.stroke)
+    # per root within the blade's reach: which of the blade's contact nodes are its own (the blade
+    # force on each root; roots that do not cross the blade plane can still touch its faces)
+    per_root = {}
+    if with_roots:
+        for i in range(len(roots)):
+            mask = np.isin(blade.ids, sets.get(f"root_{i}", np.zeros(0, np.int64)))
+            if mask.any():
+                per_root[i] = mask
     T_r = [float(rcard["SIGY"]) * roots[i].area for i in cut]
-    anchor = anchorage(roots, cut, cfg.offset, float(rcard["SIGY"]), soil_cohesion(scard))
+    rmodel = materials.get(rcard["model"])
+    K_r, G_r = rmodel.bulk_modulus(rcard), rmodel.shear_modulus(rcard)
+    anchor = anchorage(roots, cut, cfg.offset, float(rcard["SIGY"]), soil_cohesion(scard),
+                       young_modulus=9.0 * K_r * G_r / (3.0 * K_r + G_r))
     info = {"mesh": mesh.quality, "mesh_seconds": t_mesh, "build_seconds": time.perf_counter() - t0,
             "blade": dataclasses.asdict(bp), "blade_start_edge_z": edge_z0,
             "contact_groups": {g.name: int(np.size(g.node_ids)) for g in groups}}
     return SimpleNamespace(model=model, providers=providers, constraints=cons, soil=soil, roots_part=rootp,
                            blade=blade, bp=bp, edge_z0=edge_z0, mass_scaling=ms, roots=roots, cut=cut,
+                           per_root_contact=per_root,
                            estimates=reinforcement_estimates(T_r), anchorage=anchor, info=info, soil_card=scard,
                            root_card=rcard,
                            mesh=mesh)
@@ -446,7 +521,7 @@ def run(cfg: Config, out_dir, progress: bool = True) -> dict:
     sim = Simulation(state, b.providers, b.constraints, damping=cfg.damping, **b.mass_scaling.simulation_kwargs())
     end_time = (b.edge_z0 + cfg.stroke) / cfg.speed
     rec = ShearRecord()
-    share = {"soil_N": [], "roots_N": [], "eroded": []}
+    share = {"soil_N": [], "roots_N": [], "eroded": [], "per_root_N": {i: [] for i in b.per_root_contact}}
     w = b.bp.width
 
     def measure(s):
@@ -458,6 +533,8 @@ def run(cfg: Config, out_dir, progress: bool = True) -> dict:
         share["soil_N"].append(float(g["soil"][2]) if "soil" in g else 0.0)
         share["roots_N"].append(float(g["roots"][2]) if "roots" in g else 0.0)
         share["eroded"].append(b.roots_part.n_eroded if b.roots_part is not None else 0)
+        for i, mask in b.per_root_contact.items():
+            share["per_root_N"][i].append(-float(b.blade.fc[mask, 2].sum()))
 
     out = RunOutput(out_dir, b.model, b.providers, inputs={"config": dataclasses.asdict(cfg)}, vtu=cfg.vtu)
     try:
@@ -487,10 +564,17 @@ def _finish(cfg, b, rec, share, sim, out_dir, status, t_wall):
     res["root_arms"] = b.anchorage["n_arms"]
     res["eroded_root_elements"] = int(b.roots_part.n_eroded) if b.roots_part is not None else 0
     res["max_root_force_share_N"] = float(np.max(share["roots_N"])) if share["roots_N"] else 0.0
+    res["root_contact"] = {}
+    for i, f in share["per_root_N"].items():
+        f = np.asarray(f, float)
+        k = int(np.argmax(f)) if f.size else 0
+        res["root_contact"][str(i)] = {"cut": int(i) in b.cut, "max_force_N": float(f[k]) if f.size else 0.0,
+                                       "cut_depth_at_max_m": float(a["depth"][k]) if f.size else 0.0}
     cols = {"time_s": a["time"], "blade_displacement_m": a["displacement"], "vertical_force_N": a["force"],
             "cut_depth_m": a["depth"], "shear_stress_Pa": a["shear_stress"],
             "soil_force_N": np.asarray(share["soil_N"]), "root_force_N": np.asarray(share["roots_N"]),
             "eroded_root_elements": np.asarray(share["eroded"], float)}
+    cols.update({f"root_{i}_force_N": np.asarray(f, float) for i, f in share["per_root_N"].items()})
     roots_desc = describe(b.roots)
     roots_desc["cut_by_blade"] = list(map(int, b.cut))
     summary = {
