@@ -248,6 +248,14 @@ def test_anchorage_break_or_slip_per_arm():
     strong = cb.anchorage(roots, [0], 0.005, sigy, 20 * c)
     assert [x["regime"] for x in strong["arms"]] == ["break", "break"]
     assert strong["blade_sum_N"] == pytest.approx(2 * T) and strong["blade_bundle_N"] == pytest.approx(2 * T)
+    # the blade's band: an arm anchors only outside |y − offset| ≤ t/2 + r, reached after (t/2 + r)/sin β
+    band = cb.anchorage(roots, [0], 0.005, sigy, c, band_half_width=2.5e-3)      # β = 90°: 3.5 mm of each arm
+    assert sorted(x["anchored_length_m"] for x in band["arms"]) == pytest.approx([0.0115, 0.0215])
+    tilted = [StraightRoot((0.0, -0.01, -0.01), (0.0, 0.5, -math.sqrt(0.75)), 0.06, d)]    # β = 30°
+    t_arms = cb.anchorage(tilted, [0], 0.0, sigy, c, young_modulus=5.8e8, band_half_width=2.5e-3)["arms"]
+    assert t_arms[0]["angle_to_blade_plane_deg"] == pytest.approx(30.0)
+    assert [x["anchored_length_m"] for x in t_arms] == pytest.approx([0.02 - 0.007, 0.04 - 0.007])
+    assert all(x["anchored_capacity_N"] == pytest.approx(math.pi * d * x["anchored_length_m"] * c) for x in t_arms)
     assert cb.soil_cohesion({"model": "mohr_coulomb", "CVAL": 5.0}) == 5.0
     assert cb.soil_cohesion({"model": "fhwa", "COH": 7.0}) == 7.0
 
@@ -374,38 +382,41 @@ def test_cli_refuses_bad_input_before_any_work(args, match, tmp_path):
 
 
 def test_composite_box_case_rows_bracket_the_same_depth_gain():
-    """The verification case's rows: ΔF = max_d (F_roots − F_control) against [ΔF_bundle, ΔF_sum]."""
+    """The verification case's rows: ΔF = max_d (F_roots − F_control) against [ΔF_seq, ΔF_sum]."""
     from verification.LAB_composite_box import seed_rows
 
     c1 = {"vertical_force_N": np.array([0.0, 50.0, 120.0, 90.0]), "cut_depth_m": np.array([0.0, 0.01, 0.02, 0.03])}
     c0 = {"vertical_force_N": np.array([0.0, 40.0, 45.0, 60.0]), "cut_depth_m": np.array([0.0, 0.01, 0.02, 0.03])}
-    res = {"max_force_N": 120.0, "root_blade_bundle_N": 70.0, "root_blade_sum_N": 100.0, "max_root_force_share_N": 80.0,
-           "root_n_cut_roots": 2, "root_slipping_arms": 4, "root_arms": 4, "root_fibre_bundle_N": 184.0,
-           "root_wu_waldron_N": 200.0, "eroded_root_elements": 0}
+    res = {"max_force_N": 120.0, "root_blade_bundle_N": 90.0, "root_blade_sequence_N": 70.0, "root_blade_sum_N": 100.0,
+           "max_root_force_share_N": 80.0, "root_n_cut_roots": 2, "root_slipping_arms": 4, "root_arms": 4,
+           "root_fibre_bundle_N": 184.0, "root_wu_waldron_N": 200.0, "eroded_root_elements": 0,
+           "root_contact": {"0": {"cut": True, "max_force_N": 60.0, "cut_depth_at_max_m": 0.02}}}
+    anchor = {"groups": [{"roots": [0], "depths_m": [0.01], "bundle_N": 70.0, "sum_N": 72.0},
+                         {"roots": [1], "depths_m": [0.025], "bundle_N": 20.0, "sum_N": 28.0}],
+              "mobilisation_travel_max_m": 1e-3}
     s1 = {"results": res, "quasi_static": {"energy_ratio": {"ke_ie_max": 0.03, "limit": 0.05}}, "config": {"speed": 0.15},
-          "counts": {"particles": 10, "elements": 5}, "steps": 3, "mass_scaling": {"fraction": 0.2}, "dt": 4e-5}
+          "counts": {"particles": 10, "elements": 5}, "steps": 3, "mass_scaling": {"fraction": 0.2}, "dt": 4e-5,
+          "reference": {"anchorage": anchor}}
     s0 = {"results": {"max_force_N": 60.0}, "quasi_static": {"energy_ratio": {"ke_ie_max": 0.01}}}
     rows = seed_rows(1, s1, s0, c1, c0, [])
     assert [r.passed for r in rows] == [True, True, True]
-    assert rows[1].measured == pytest.approx(75.0)          # at 20 mm: 120 − 45
-    s1_low = dict(s1, results=dict(res, root_blade_bundle_N=80.0))
+    assert rows[1].measured == pytest.approx(75.0) and rows[1].reference == pytest.approx(70.0)   # at 20 mm: 120 − 45
+    # the note gives each group's gain peak before the next group (75 N in [10, 25) mm, 30 N from 25 mm on)
+    assert "gain peak before the next group 75.0 N" in rows[1].note and "30.0 N" in rows[1].note
+    assert "root 0 (cut) 60.0 N at 20.0 mm" in rows[1].note
+    s1_low = dict(s1, results=dict(res, root_blade_sequence_N=80.0))
     assert [r.passed for r in seed_rows(4, s1_low, s0, c1, c0, [])] == [True, False, True]
     s1_fast = dict(s1, quasi_static={"energy_ratio": {"ke_ie_max": 0.08, "limit": 0.05}})
     assert [r.passed for r in seed_rows(1, s1_fast, s0, c1, c0, [])] == [False, True, True]
-    # the two-speed precondition on ΔF itself: 75 N at v; at v/2 72 N (−4 %) passes, 60 N (−20 %) fails;
-    # with SMSTEP doubled (same travel per reference update: inertia) and unchanged (half the travel)
-    s1_same = dict(s1, config={"speed": 0.075, "smstep": 30})
+    # the two-speed precondition on ΔF itself: 75 N at v; at v/2 72 N (−4 %) passes, 60 N (−20 %) fails
     s1_half = dict(s1, config={"speed": 0.075, "smstep": 15})
     for f_half, ok in ((117.0, True), (105.0, False)):
         c1_half = dict(c1, vertical_force_N=np.array([0.0, 50.0, f_half, 90.0]))
-        rows = seed_rows(1, s1, s0, c1, c0, [], same_reset=(s1_same, s0, c1_half, c0))
-        assert len(rows) == 4 and "two-speed" in rows[1].quantity and "SMSTEP 30" in rows[1].quantity
+        rows = seed_rows(1, s1, s0, c1, c0, [], half=(s1_half, s0, c1_half, c0))
+        assert len(rows) == 4 and "two-speed" in rows[1].quantity and "0.075 vs 0.15 m/s" in rows[1].quantity
         assert rows[1].passed is ok and rows[1].reference == pytest.approx(75.0)
-        assert "travel per reference update 90 vs 90 µm" in rows[1].note
+        assert "travel per SPG reference update 45 vs 90 µm" in rows[1].note
         assert [r.passed for r in rows[2:]] == [True, True]
-        rows = seed_rows(1, s1, s0, c1, c0, [], half=(s1_half, s0, c1, c0), same_reset=(s1_same, s0, c1_half, c0))
-        assert len(rows) == 5 and "half the travel" in rows[2].quantity and rows[2].passed
-        assert "travel per reference update 45 vs 90 µm" in rows[2].note and rows[1].passed is ok
 
 
 def test_composite_box_case_reuses_only_a_completed_run_of_the_same_configuration(tmp_path, monkeypatch):
@@ -423,14 +434,19 @@ def test_composite_box_case_reuses_only_a_completed_run_of_the_same_configuratio
     (tmp_path / "composite_box.csv").write_text("x\n")
     (tmp_path / "summary.json").write_text(json.dumps(stored))
     assert case.run_or_reuse(cfg, tmp_path) == stored and not calls
-    older = dict(stored, config={k: v for k, v in stored["config"].items() if k not in ("contact_sfs", "imscl", "smstep")})
-    (tmp_path / "summary.json").write_text(json.dumps(older))   # stored before the field existed
-    assert case.run_or_reuse(cfg, tmp_path) == older and not calls
+    old_defaults = rig.Config(seed=4, imscl=0, stabilization_eta=0.05, vtu=False)   # the defaults until 2026-12-18
+    older = dict(stored, config={k: v for k, v in dataclasses.asdict(old_defaults).items()
+                                 if k not in ("contact_sfs", "imscl", "smstep", "stabilization_eta")})
+    (tmp_path / "summary.json").write_text(json.dumps(older))   # stored before the fields existed
+    assert case.run_or_reuse(old_defaults, tmp_path) == older and not calls
+    assert case.run_or_reuse(cfg, tmp_path)["new"] and len(calls) == 1     # the new defaults are another run
+    calls.clear()
+    (tmp_path / "summary.json").write_text(json.dumps(stored))
     assert case.run_or_reuse(rig.Config(seed=4, contact_sfs=10.0, vtu=False), tmp_path)["new"] and len(calls) == 1
     calls.clear()
     control = {"status": "completed", "config": json.loads(json.dumps(dataclasses.asdict(rig.Config(seed=4, roots="none"))))}
     (tmp_path / "summary.json").write_text(json.dumps(control))  # IMSCL does nothing without roots
-    assert case.run_or_reuse(rig.Config(seed=4, roots="none", imscl=1, vtu=False), tmp_path) == control and not calls
+    assert case.run_or_reuse(rig.Config(seed=4, roots="none", imscl=0, vtu=False), tmp_path) == control and not calls
     assert case.run_or_reuse(rig.Config(seed=4, roots="none", smstep=30, vtu=False), tmp_path)["new"] and len(calls) == 1
     calls.clear()
     (tmp_path / "summary.json").write_text(json.dumps(stored))

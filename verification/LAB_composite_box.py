@@ -97,7 +97,7 @@ QUICK = False  # twelve runs (two seeds; roots + control; 0.15 m/s, 0.075 m/s wi
 SOURCE = ("each arm of a cut root holds min(breaking force SIGY·A, pull-out force π d L c) (Waldron & Dakessian "
           "1981; Pollen 2007), summed (all together) or fibre-bundle (in turn); spgfem.lab.composite_box.anchorage; "
           "sample: wheat-root-soil-DEM-calibration paper (250 × 250 × 200 mm iron box, 2 mm/s)")
-SEEDS = (1, 4)
+SEEDS = (1, 4, 7)
 QS_SOURCE = "project criterion (spgfem.quasistatic, CONTACT_AND_BOUNDARIES.md)"
 
 
@@ -115,35 +115,57 @@ def _unfinished_note(s1: dict, s0: dict, where: str) -> str:
                    for name, x in (("rooted", s1), ("control", s0)) if x.get("status", "completed") != "completed")
 
 
-def seed_rows(seed: int, s1: dict, s0: dict, c1: dict, c0: dict, plots: list[str], half: tuple | None = None,
-              same_reset: tuple | None = None) -> list:
+def _group_note(r1: dict, c1: dict, c0: dict, anchor: dict) -> str:
+    """Per group of roots met together: its depths, bundle and sum, and the gain's peak between its
+    depth and the next group's; per root the blade's contact force peak and where it was."""
+    groups = anchor.get("groups", [])
+    n = min(c1["vertical_force_N"].size, c0["vertical_force_N"].size)
+    diff = c1["vertical_force_N"][:n] - c0["vertical_force_N"][:n]
+    depth = c1["cut_depth_m"][:n]
+    parts = []
+    for j, g in enumerate(groups):
+        z0 = min(g["depths_m"])
+        z1 = min(groups[j + 1]["depths_m"]) if j + 1 < len(groups) else np.inf
+        sel = (depth >= z0) & (depth < z1)
+        peak = f"{diff[sel].max():.1f} N" if sel.any() else "not reached"
+        parts.append(f"roots {g['roots']} at {', '.join(f'{z * 1e3:.1f}' for z in g['depths_m'])} mm: bundle "
+                     f"{g['bundle_N']:.1f} N, sum {g['sum_N']:.1f} N, gain peak before the next group {peak}")
+    contact = [f"root {i}{' (cut)' if x['cut'] else ''} {x['max_force_N']:.1f} N at {x['cut_depth_at_max_m'] * 1e3:.1f} mm"
+               for i, x in r1.get("root_contact", {}).items() if x["max_force_N"] > 0.5]
+    return ("; groups met in turn (mobilisation travel ≤ " f"{anchor.get('mobilisation_travel_max_m', 0.0) * 1e3:.2f} mm): "
+            + " | ".join(parts) + ("; blade contact force per root: " + ", ".join(contact) if contact else ""))
+
+
+def seed_rows(seed: int, s1: dict, s0: dict, c1: dict, c0: dict, plots: list[str], half: tuple | None = None) -> list:
     """The rows of one seed from the summaries (s1 roots, s0 control) and CSV columns (c1, c0).
 
-    ``same_reset`` = (s1, s0, c1, c0) of the pair at half the speed with SMSTEP doubled (the same
-    blade travel per SPG reference update): the two-speed precondition on the compared quantity
-    itself, |ΔF(v/2) − ΔF(v)| ≤ 10 % of ΔF(v) (the project's two-speed tolerance,
-    :data:`spgfem.quasistatic.FORCE_DIFF_MAX`) — only the inertia differs between the two runs.
-    ``half`` = the pair at half the speed with the default SMSTEP (half the travel per update): the
-    same tolerance on the dependence of ΔF on the travel per update (the SPG stabilisation acts on
-    the displacement since the last update, so its force grows with v·Δt·SMSTEP)."""
+    ``half`` = (s1, s0, c1, c0) of the pair at half the speed (SMSTEP unchanged): the two-speed
+    precondition on the compared quantity itself, |ΔF(v/2) − ΔF(v)| ≤ 10 % of ΔF(v) (the project's
+    two-speed tolerance, :data:`spgfem.quasistatic.FORCE_DIFF_MAX`). It sees the inertia and the
+    SPG stabilisation's dependence on the blade travel per reference update together."""
     from spgfem.lab import composite_box as rig
     from spgfem.quasistatic import FORCE_DIFF_MAX
 
     r1, r0 = s1["results"], s0["results"]
     dF, depth_dF = same_depth_gain(c1, c0)
-    lo, hi = r1["root_blade_bundle_N"], r1["root_blade_sum_N"]
+    # the estimates recomputed from the run's roots and cards (a stored run meets the current estimate)
+    anchor = rig.anchorage_of_run(s1) if "roots" in s1 else s1.get("reference", {}).get("anchorage", {})
+    lo = anchor.get("blade_sequence_N", r1.get("root_blade_sequence_N", float("nan")))
+    hi = anchor.get("blade_sum_N", r1["root_blade_sum_N"])
+    all_arms = anchor.get("blade_bundle_N", r1["root_blade_bundle_N"])
     qs1 = s1["quasi_static"]["energy_ratio"].get("ke_ie_max", float("nan"))
     tag = f"seed {seed}: "
     note = (f"same-depth gain ΔF = {dF:.1f} N at cut depth {depth_dF * 1e3:.1f} mm; F_max roots "
             f"{r1['max_force_N']:.1f} N, control {r0['max_force_N']:.1f} N (difference of the maxima "
             f"{r1['max_force_N'] - r0['max_force_N']:.1f} N); roots' contact force max {r1['max_root_force_share_N']:.1f} N; "
             f"{r1['root_n_cut_roots']} roots cut, {r1['root_slipping_arms']} of {r1['root_arms']} arms shorter than "
-            f"their anchorage length (slip); ΔF_bundle = {lo:.1f} N, ΔF_sum = {hi:.1f} N, ΔF/ΔF_sum = {dF / hi:.3f}; "
+            f"their anchorage length (slip); ΔF_seq = {lo:.1f} N, ΔF_sum = {hi:.1f} N, ΔF/ΔF_sum = {dF / hi:.3f}; "
+            f"all arms in turn whatever their depth ΔF_bundle = {all_arms:.1f} N (the earlier lower row); "
             f"break-assumed shear-plane estimates (do not apply) ΔF_FBM = {r1['root_fibre_bundle_N']:.1f} N, "
             f"ΔF_WW = {r1['root_wu_waldron_N']:.1f} N; {s1['counts']['particles']} particles, "
             f"{s1['counts']['elements']} root tets, {s1['steps']} steps; eroded root elements "
             f"{r1['eroded_root_elements']}; KE/IE max {qs1:.3g}; mass scaling +{s1['mass_scaling']['fraction']:.0%}"
-            + _unfinished_note(s1, s0, ""))
+            + (_group_note(r1, c1, c0, anchor) if anchor else "") + _unfinished_note(s1, s0, ""))
     qs_limit = s1["quasi_static"]["energy_ratio"].get("limit", 0.05)
     v = s1["config"]["speed"]
     n_upd = s1["config"].get("smstep", 15)
@@ -152,28 +174,24 @@ def seed_rows(seed: int, s1: dict, s0: dict, c1: dict, c0: dict, plots: list[str
                 qs1, qs_limit, 0.0, mode="le", source=QS_SOURCE,
                 note=f"speed {v:g} m/s (real test {rig.REAL_SPEED * 1e3:g} mm/s); control KE/IE max "
                      f"{s0['quasi_static']['energy_ratio'].get('ke_ie_max', float('nan')):.3g}", plots=plots)]
-    for pair, what in ((same_reset, "two-speed check of the root gain (inertia; SMSTEP doubled, the same travel per "
-                                    "SPG reference update)"),
-                       (half, "root gain at half the travel per SPG reference update (half the speed, SMSTEP "
-                              "unchanged: the stabilisation's rate effect)")):
-        if pair is None:
-            continue
-        h1, h0, hc1, hc0 = pair
+    if half is not None:
+        h1, h0, hc1, hc0 = half
         dF_h, depth_h = same_depth_gain(hc1, hc0)
         vh, nh = h1["config"]["speed"], h1["config"].get("smstep", 15)
         rows.append(compare(
-            "LAB_composite_box", tag + f"precondition: {what}, ΔF at {vh:g} m/s, SMSTEP {nh} vs {v:g} m/s, "
-                                       f"SMSTEP {n_upd} (≤ {FORCE_DIFF_MAX:.0%})",
+            "LAB_composite_box", tag + f"precondition: two-speed check of the root gain, ΔF at {vh:g} vs {v:g} m/s "
+                                       f"(≤ {FORCE_DIFF_MAX:.0%})",
             dF_h, dF, FORCE_DIFF_MAX, unit="N", source=QS_SOURCE,
-            note=f"ΔF = {dF_h:.1f} N at {depth_h * 1e3:.1f} mm vs {dF:.1f} N at {depth_dF * 1e3:.1f} mm; blade travel "
-                 f"per reference update {vh * h1['dt'] * nh * 1e6:.0f} vs {v * s1['dt'] * n_upd * 1e6:.0f} µm; F_max roots "
-                 f"{h1['results']['max_force_N']:.1f} vs {r1['max_force_N']:.1f} N, control "
-                 f"{h0['results']['max_force_N']:.1f} vs {r0['max_force_N']:.1f} N; KE/IE max "
-                 f"{h1['quasi_static']['energy_ratio'].get('ke_ie_max', float('nan')):.3g} at the lower speed"
+            note=f"ΔF = {dF_h:.1f} N at {depth_h * 1e3:.1f} mm vs {dF:.1f} N at {depth_dF * 1e3:.1f} mm; SMSTEP {nh} vs "
+                 f"{n_upd}, blade travel per SPG reference update {vh * h1['dt'] * nh * 1e6:.0f} vs "
+                 f"{v * s1['dt'] * n_upd * 1e6:.0f} µm; F_max roots {h1['results']['max_force_N']:.1f} vs "
+                 f"{r1['max_force_N']:.1f} N, control {h0['results']['max_force_N']:.1f} vs {r0['max_force_N']:.1f} N; "
+                 f"KE/IE max {h1['quasi_static']['energy_ratio'].get('ke_ie_max', float('nan')):.3g} at the lower speed"
                  + _unfinished_note(h1, h0, " at the lower speed"),
             plots=plots))
     rows += [
-        compare("LAB_composite_box", tag + "same-depth root gain ΔF ≥ ΔF_bundle = max_k k C_(k), C_a = min(T_r, π d L_a c)",
+        compare("LAB_composite_box", tag + "same-depth root gain ΔF ≥ ΔF_seq = max over the groups of roots met "
+                                           "together of max_k k C_(k), C_a = min(T_r, π d L_a c)",
                 dF, lo, 0.0, unit="N", mode="ge", source=SOURCE, note=note, plots=plots),
         compare("LAB_composite_box", tag + "same-depth root gain ΔF ≤ ΔF_sum = Σ_a min(T_r, π d L_a c) over the cut arms",
                 dF, hi, 0.0, unit="N", mode="le", source=SOURCE, note=note, plots=plots),
@@ -221,23 +239,19 @@ def run_or_reuse(cfg, out) -> dict:
         return json.loads(summ.read_text())
 
 
-RUNS = (("roots", "fibrous", 1.0, 1), ("control", "none", 1.0, 1),
-        ("roots_half_speed", "fibrous", 0.5, 1), ("control_half_speed", "none", 0.5, 1),
-        ("roots_half_speed_same_reset", "fibrous", 0.5, 2), ("control_half_speed_same_reset", "none", 0.5, 2))
-"""(tag, roots, speed factor, SMSTEP factor): the default pair; at half the speed with the default SMSTEP
-(half the displacement per SPG reference update); at half the speed with SMSTEP doubled (the same
-displacement per update: only the inertia differs)."""
+RUNS = (("roots", "fibrous", 1.0), ("control", "none", 1.0),
+        ("roots_half_speed", "fibrous", 0.5), ("control_half_speed", "none", 0.5))
+"""(tag, roots, speed factor): the default pair, and the pair at half the speed (SMSTEP unchanged)."""
 
 
 def seed_configs(seed: int, kw: dict, quick: bool = False):
     """(tag, Config) of the runs of one seed (:data:`RUNS`; the quick variant: the default pair only)."""
     from spgfem.lab import composite_box as rig
 
-    for tag, roots, v_factor, n_factor in RUNS:
+    for tag, roots, v_factor in RUNS:
         if quick and v_factor != 1.0:
             continue
-        yield tag, rig.Config(seed=seed, roots=roots, speed=v_factor * rig.Config.speed,
-                              smstep=n_factor * rig.Config.smstep, **kw)
+        yield tag, rig.Config(seed=seed, roots=roots, speed=v_factor * rig.Config.speed, **kw)
 
 
 def run(ctx):
@@ -263,10 +277,9 @@ def run(ctx):
             continue
         csv = {tag: read_csv(out / tag / "composite_box.csv") for tag in runs}
         plots = [str(out / tag / "composite_box.png") for tag in runs]
-        pairs = {}
-        for name in ("half_speed", "half_speed_same_reset"):
-            if f"roots_{name}" in runs:
-                pairs[name] = (runs[f"roots_{name}"], runs[f"control_{name}"], csv[f"roots_{name}"], csv[f"control_{name}"])
-        rows += seed_rows(seed, runs["roots"], runs["control"], csv["roots"], csv["control"], plots,
-                          half=pairs.get("half_speed"), same_reset=pairs.get("half_speed_same_reset"))
+        half = None
+        if "roots_half_speed" in runs:
+            half = (runs["roots_half_speed"], runs["control_half_speed"], csv["roots_half_speed"],
+                    csv["control_half_speed"])
+        rows += seed_rows(seed, runs["roots"], runs["control"], csv["roots"], csv["control"], plots, half=half)
     return rows

@@ -171,9 +171,9 @@ class Config:
     friction_soil: float = FRICTION["soil"]
     friction_roots: float = FRICTION["roots"]
     contact_sfs: float = 1.0
-    imscl: int = 0
+    imscl: int = 1
     smstep: int = 15
-    stabilization_eta: float = 0.05
+    stabilization_eta: float = 0.01
     bond_fs: float = 0.3
     dt_target: float | None = 4e-5
     tssfac: float = 0.9
@@ -287,7 +287,8 @@ def soil_cohesion(card: dict) -> float:
     raise UserError(f"{NAME}: no cohesion field known for soil model {card['model']!r}")
 
 
-def anchorage(roots, cut, offset: float, sigy: float, cohesion: float, young_modulus: float | None = None) -> dict:
+def anchorage(roots, cut, offset: float, sigy: float, cohesion: float, young_modulus: float | None = None,
+              band_half_width: float | None = None) -> dict:
     """Break or slip: what each arm of a cut root can hold, and the blade-cut estimates built on it.
 
     The blade meets root r at its crossing with the plane y = offset and splits it into two arms
@@ -327,11 +328,17 @@ def anchorage(roots, cut, offset: float, sigy: float, cohesion: float, young_mod
         crossing_depth = float(-crossing_point(r, offset)[2])
         axis = np.asarray(r.end, float) - np.asarray(r.start, float)
         tilt = math.degrees(math.acos(min(1.0, abs(float(axis[2])) / float(np.linalg.norm(axis)))))
+        sin_beta = abs(float(axis[1])) / float(np.linalg.norm(axis))   # angle β between the root and the blade plane
+        in_band = (band_half_width + r.radius) / max(sin_beta, 1e-12) if band_half_width is not None else 0.0
         for side, La in (("start", f * length), ("end", (1.0 - f) * length)):
             P = math.pi * r.diameter * La * cohesion
+            L_anch = max(0.0, La - in_band)
+            P_anch = math.pi * r.diameter * L_anch * cohesion
             arms.append({"root": int(i), "side": side, "length_m": float(La), "diameter_m": float(r.diameter),
                          "crossing_depth_m": crossing_depth, "tilt_from_vertical_deg": tilt,
+                         "angle_to_blade_plane_deg": math.degrees(math.asin(min(1.0, sin_beta))),
                          "breaking_force_N": T, "pullout_force_N": float(P), "capacity_N": float(min(T, P)),
+                         "anchored_length_m": float(L_anch), "anchored_capacity_N": float(min(T, P_anch)),
                          "anchorage_length_m": float(L_star), "regime": "break" if P >= T else "slip"})
     C = np.array([a["capacity_N"] for a in arms], float)
     out = {"arms": arms, "blade_sum_N": float(C.sum()), "blade_bundle_N": bundle_strength(C),
@@ -341,6 +348,30 @@ def anchorage(roots, cut, offset: float, sigy: float, cohesion: float, young_mod
     if young_modulus is not None:
         out.update(met_in_turn(arms, young_modulus))
     return out
+
+
+def young_modulus(card: dict) -> float:
+    """E = 9KG/(3K + G) of a card (Pa), from its model's bulk and shear moduli."""
+    import materials
+
+    model = materials.get(card["model"])
+    K, G = model.bulk_modulus(card), model.shear_modulus(card)
+    return 9.0 * K * G / (3.0 * K + G)
+
+
+def anchorage_of_run(summary: dict) -> dict:
+    """:func:`anchorage` recomputed from a run's summary (its roots, cut list, cards and blade), so
+    that a stored run is compared with the current estimate."""
+    from geometry.blade import BladeParams
+    from geometry.fibrous_roots import StraightRoot
+
+    cfg = summary["config"]
+    roots = [StraightRoot(tuple(r["start"]), tuple(r["direction"]), r["length"], r["diameter"])
+             for r in summary["roots"]["roots"]]
+    rcard = summary["root_card"]
+    return anchorage(roots, summary["roots"]["cut_by_blade"], cfg["offset"], float(rcard["SIGY"]),
+                     soil_cohesion(summary["soil_card"]), young_modulus=young_modulus(rcard),
+                     band_half_width=BladeParams().thickness / 2)
 
 
 def bundle_strength(capacities) -> float:
@@ -375,9 +406,15 @@ def met_in_turn(arms: list[dict], young_modulus: float) -> dict:
 
     — against ΔF_bundle = max_k k C_(k) over ALL the cut arms, which lets every root hold together
     whatever its depth, and is a lower estimate only when the roots cross the blade plane at about
-    one depth. Each C_a is the c-only capacity min(T_r, π d L_a c); a pressed arm's Mohr–Coulomb
-    friction can only raise it. Not a bound where bending or progressive interface failure stops
-    an arm short of its capacity."""
+    one depth. Each C_a here is the ANCHORED capacity min(T_r, π d L'_a c): L'_a = L_a − (t/2 + r)/sin β
+    is the part of the arm outside the blade's band |y − offset| ≤ t/2 + r (t the blade thickness,
+    r the root radius, β the angle between the root and the blade plane) — the part inside is
+    pushed or cut by the blade itself and anchors nothing. The c-only strength is the least a
+    pressed arm's Mohr–Coulomb interface holds (friction only adds). Not a bound where bending or
+    progressive interface failure stops an arm short of its capacity. Measured (2026-12-18, seeds
+    1 and 4, the blade force on each root): a root's contact force peaks 6–14 mm after the blade
+    meets it, not within the 1–2 mm of δ_a — so the window groups fewer roots than the rig does,
+    which keeps ΔF_seq on the low side."""
     if not arms:
         return {"blade_sequence_N": 0.0, "groups": [], "mobilisation_travel_max_m": 0.0}
     travel = [mobilisation_travel(a, young_modulus) for a in arms]
@@ -397,7 +434,7 @@ def met_in_turn(arms: list[dict], young_modulus: float) -> dict:
     groups.append(cur)
     rows = []
     for g in groups:
-        caps = [a["capacity_N"] for r in g for a in by_root[r]]
+        caps = [a.get("anchored_capacity_N", a["capacity_N"]) for r in g for a in by_root[r]]
         rows.append({"roots": [int(r) for r in g], "depths_m": [by_root[r][0]["crossing_depth_m"] for r in g],
                      "bundle_N": bundle_strength(caps), "sum_N": float(sum(caps))})
     return {"blade_sequence_N": max(x["bundle_N"] for x in rows), "groups": rows, "mobilisation_travel_max_m": window}
@@ -489,10 +526,8 @@ def build(cfg: Config):
             if mask.any():
                 per_root[i] = mask
     T_r = [float(rcard["SIGY"]) * roots[i].area for i in cut]
-    rmodel = materials.get(rcard["model"])
-    K_r, G_r = rmodel.bulk_modulus(rcard), rmodel.shear_modulus(rcard)
     anchor = anchorage(roots, cut, cfg.offset, float(rcard["SIGY"]), soil_cohesion(scard),
-                       young_modulus=9.0 * K_r * G_r / (3.0 * K_r + G_r))
+                       young_modulus=young_modulus(rcard), band_half_width=bp.thickness / 2)
     info = {"mesh": mesh.quality, "mesh_seconds": t_mesh, "build_seconds": time.perf_counter() - t0,
             "blade": dataclasses.asdict(bp), "blade_start_edge_z": edge_z0,
             "contact_groups": {g.name: int(np.size(g.node_ids)) for g in groups}}
@@ -560,6 +595,7 @@ def _finish(cfg, b, rec, share, sim, out_dir, status, t_wall):
     res.update({f"root_{k}": v for k, v in b.estimates.items()})
     res["root_blade_bundle_N"] = b.anchorage["blade_bundle_N"]
     res["root_blade_sum_N"] = b.anchorage["blade_sum_N"]
+    res["root_blade_sequence_N"] = b.anchorage.get("blade_sequence_N", b.anchorage["blade_bundle_N"])
     res["root_slipping_arms"] = b.anchorage["n_slipping_arms"]
     res["root_arms"] = b.anchorage["n_arms"]
     res["eroded_root_elements"] = int(b.roots_part.n_eroded) if b.roots_part is not None else 0
@@ -597,7 +633,8 @@ def _finish(cfg, b, rec, share, sim, out_dir, status, t_wall):
     refs = []
     if b.estimates["n_cut_roots"]:
         refs = [(b.anchorage["blade_sum_N"], "root gain ΔF_sum = Σ min(T_r, πdL_a c)"),
-                (b.anchorage["blade_bundle_N"], "root gain ΔF_bundle (arms in turn)")]
+                (b.anchorage["blade_bundle_N"], "root gain ΔF_bundle (all arms, in turn)"),
+                (res["root_blade_sequence_N"], "root gain ΔF_seq (roots met in turn)")]
     return write_outputs(out_dir, NAME, cols, summary, x="blade_displacement_m",
                          y=["vertical_force_N", "soil_force_N", "root_force_N"], xlabel="blade displacement (mm)",
                          ylabel="vertical blade force (N)", scale=(1e3, 1.0),
