@@ -31,7 +31,10 @@ def main(argv=None):
     r = s["results"]
     print(f"max blade force {r['max_force_N']:.1f} N; {r['root_n_cut_roots']} roots in the cut, "
           f"{r['root_slipping_arms']} of {r['root_arms']} arms slip rather than break; root-gain estimates "
-          f"ΔF_bundle {r['root_blade_bundle_N']:.1f} N, ΔF_sum {r['root_blade_sum_N']:.1f} N; outputs in {args.out}")
+          f"ΔF_seq {r['root_blade_sequence_N']:.1f} N (roots met in turn), ΔF_sum {r['root_blade_sum_N']:.1f} N"
+          + ("; blade force per root it touches: " + ", ".join(f"{i}: {x['max_force_N']:.1f} N"
+                                                            for i, x in r["root_contact"].items())
+             if r["root_contact"] else "") + f"; outputs in {args.out}")
     return s
 
 

@@ -249,25 +249,34 @@ def test_anchorage_break_or_slip_per_arm():
     assert [x["regime"] for x in strong["arms"]] == ["break", "break"]
     assert strong["blade_sum_N"] == pytest.approx(2 * T) and strong["blade_bundle_N"] == pytest.approx(2 * T)
     # the blade's band: an arm anchors only outside |y − offset| ≤ t/2 + r, reached after (t/2 + r)/sin β
-    band = cb.anchorage(roots, [0], 0.005, sigy, c, band_half_width=2.5e-3)      # β = 90°: 3.5 mm of each arm
-    assert sorted(x["anchored_length_m"] for x in band["arms"]) == pytest.approx([0.0115, 0.0215])
+    assert all(x["anchored_length_m"] == x["length_m"] for x in a["arms"])        # no band: the whole arm
+    band = cb.anchorage(roots, [0], 0.005, sigy, c, band_half_width=2.5e-3)      # β = 90°: t/2 = 2.5 mm of each arm
+    assert sorted(x["anchored_length_m"] for x in band["arms"]) == pytest.approx([0.0125, 0.0225])
     tilted = [StraightRoot((0.0, -0.01, -0.01), (0.0, 0.5, -math.sqrt(0.75)), 0.06, d)]    # β = 30°
-    t_arms = cb.anchorage(tilted, [0], 0.0, sigy, c, young_modulus=5.8e8, band_half_width=2.5e-3)["arms"]
+    t_out = cb.anchorage(tilted, [0], 0.0, sigy, c, young_modulus=5.8e8, band_half_width=2.5e-3)
+    t_arms = t_out["arms"]
     assert t_arms[0]["angle_to_blade_plane_deg"] == pytest.approx(30.0)
-    assert [x["anchored_length_m"] for x in t_arms] == pytest.approx([0.02 - 0.007, 0.04 - 0.007])
+    in_band = (2.5e-3 + 1e-3 * math.cos(math.radians(30))) / 0.5                  # (t/2 + r cos β)/sin β
+    assert [x["anchored_length_m"] for x in t_arms] == pytest.approx([0.02 - in_band, 0.04 - in_band])
     assert all(x["anchored_capacity_N"] == pytest.approx(math.pi * d * x["anchored_length_m"] * c) for x in t_arms)
+    assert t_out["blade_sequence_N"] == pytest.approx(cb.bundle_strength([x["anchored_capacity_N"] for x in t_arms]))
+    grazing = [StraightRoot((0.0, -0.001, -0.01), (0.0, 0.05, -math.sqrt(1 - 0.0025)), 0.04, d)]   # β ≈ 2.9°
+    assert all(x["anchored_length_m"] == 0.0 and x["anchored_capacity_N"] == 0.0       # inside the band throughout
+               for x in cb.anchorage(grazing, [0], 0.0, sigy, c, band_half_width=2.5e-3)["arms"])
     assert cb.soil_cohesion({"model": "mohr_coulomb", "CVAL": 5.0}) == 5.0
     assert cb.soil_cohesion({"model": "fhwa", "COH": 7.0}) == 7.0
 
 
 def test_met_in_turn_groups_roots_by_crossing_depth():
-    """Roots whose crossing depths lie within the largest mobilisation travel load together; the
-    lower estimate is the largest group's bundle, not the bundle of every arm."""
+    """Roots met within the largest mobilisation travel δ after one of them load together (a
+    sliding window, not a chain); the lower estimate is the largest group's bundle of anchored
+    capacities, not the bundle of every arm."""
     from spgfem.lab import composite_box as cb
 
-    def arm(root, depth, cap, length=0.05, d=3e-3, tilt=0.0):
+    def arm(root, depth, cap, length=0.05, d=3e-3, tilt=0.0, anchored=None):
         return {"root": root, "crossing_depth_m": depth, "capacity_N": cap, "length_m": length, "diameter_m": d,
-                "tilt_from_vertical_deg": tilt}
+                "tilt_from_vertical_deg": tilt, "anchored_length_m": length,
+                "anchored_capacity_N": cap if anchored is None else anchored}
 
     E = 5.8e8
     travel = cb.mobilisation_travel(arm(0, 0.0, 40.0), E)
@@ -279,11 +288,18 @@ def test_met_in_turn_groups_roots_by_crossing_depth():
             arm(2, 0.050, 35.0), arm(2, 0.050, 1.0)]             # root 2 far below: alone
     out = cb.met_in_turn(arms, E)
     assert [g["roots"] for g in out["groups"]] == [[0, 1], [2]]
-    assert out["groups"][0]["bundle_N"] == pytest.approx(cb.bundle_strength([40.0, 5.0, 30.0, 30.0]))
     assert out["groups"][0]["bundle_N"] == pytest.approx(90.0) and out["groups"][1]["bundle_N"] == pytest.approx(35.0)
     assert out["blade_sequence_N"] == pytest.approx(90.0)
-    assert out["blade_sequence_N"] <= cb.bundle_strength([a["capacity_N"] for a in arms]) + 1e-12
-    assert all(a["mobilisation_travel_m"] > 0 for a in arms)
+    assert cb.bundle_strength([a["capacity_N"] for a in arms]) == pytest.approx(120.0)   # every arm together
+    assert [a["mobilisation_travel_m"] for a in arms[:1]] == pytest.approx([travel])
+    # the anchored capacities, not the full ones, make the bundle
+    out = cb.met_in_turn([arm(0, 0.01, 40.0, anchored=10.0), arm(0, 0.01, 30.0, anchored=30.0)], E)
+    assert out["blade_sequence_N"] == pytest.approx(30.0)
+    # a window, not a chain: roots at 0, 0.9δ and 1.8δ give the groups {0, 1} and {1, 2}
+    delta = cb.mobilisation_travel(arm(0, 0.0, 40.0), E)
+    chain = [arm(r, 0.01 + k * 0.9 * delta, 40.0) for k, r in enumerate((0, 1, 2))]
+    out = cb.met_in_turn(chain, E)
+    assert [g["roots"] for g in out["groups"]] == [[0, 1], [1, 2]] and out["blade_sequence_N"] == pytest.approx(80.0)
     assert cb.met_in_turn([], E)["blade_sequence_N"] == 0.0
     assert cb.bundle_strength([]) == 0.0 and cb.bundle_strength([10.0, 30.0, 20.0]) == pytest.approx(40.0)
 
@@ -306,6 +322,9 @@ def test_composite_box_blade_force_per_root(tmp_path):
     for i, info in s["results"]["root_contact"].items():
         assert info["max_force_N"] == pytest.approx(cols[f"root_{i}_force_N"].max())
         assert info["cut"] == (int(i) in s["roots"]["cut_by_blade"])
+    ref = cb.anchorage_of_run(s)                                           # from the stored summary
+    assert ref["blade_sequence_N"] == pytest.approx(b.anchorage["blade_sequence_N"])
+    assert ref["blade_sum_N"] == pytest.approx(b.anchorage["blade_sum_N"]) and ref["groups"] == b.anchorage["groups"]
     total = sum(cols[f"root_{i}_force_N"] for i in s["results"]["root_contact"])
     assert np.allclose(total, cols["root_force_N"], atol=1e-9 * max(1.0, np.abs(cols["root_force_N"]).max()))
 
@@ -406,6 +425,9 @@ def test_composite_box_case_rows_bracket_the_same_depth_gain():
     assert "root 0 (cut) 60.0 N at 20.0 mm" in rows[1].note
     s1_low = dict(s1, results=dict(res, root_blade_sequence_N=80.0))
     assert [r.passed for r in seed_rows(4, s1_low, s0, c1, c0, [])] == [True, False, True]
+    s1_none = dict(s1, results={k: v for k, v in res.items() if k != "root_blade_sequence_N"}, reference={})
+    none_rows = seed_rows(1, s1_none, s0, c1, c0, [])                      # nothing to recompute ΔF_seq from
+    assert none_rows[1].status == "not run" and none_rows[2].passed
     s1_fast = dict(s1, quasi_static={"energy_ratio": {"ke_ie_max": 0.08, "limit": 0.05}})
     assert [r.passed for r in seed_rows(1, s1_fast, s0, c1, c0, [])] == [False, True, True]
     # the two-speed precondition on ΔF itself: 75 N at v; at v/2 72 N (−4 %) passes, 60 N (−20 %) fails

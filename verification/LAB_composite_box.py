@@ -131,9 +131,10 @@ def _group_note(r1: dict, c1: dict, c0: dict, anchor: dict) -> str:
         parts.append(f"roots {g['roots']} at {', '.join(f'{z * 1e3:.1f}' for z in g['depths_m'])} mm: bundle "
                      f"{g['bundle_N']:.1f} N, sum {g['sum_N']:.1f} N, gain peak before the next group {peak}")
     contact = [f"root {i}{' (cut)' if x['cut'] else ''} {x['max_force_N']:.1f} N at {x['cut_depth_at_max_m'] * 1e3:.1f} mm"
-               for i, x in r1.get("root_contact", {}).items() if x["max_force_N"] > 0.5]
+               for i, x in r1.get("root_contact", {}).items() if x["max_force_N"] > 0.5]   # sampled, not interval means
     return ("; groups met in turn (mobilisation travel ≤ " f"{anchor.get('mobilisation_travel_max_m', 0.0) * 1e3:.2f} mm): "
-            + " | ".join(parts) + ("; blade contact force per root: " + ", ".join(contact) if contact else ""))
+            + " | ".join(parts) + ("; blade contact force per root (sampled at the outputs, not interval means): "
+                                   + ", ".join(contact) if contact else ""))
 
 
 def seed_rows(seed: int, s1: dict, s0: dict, c1: dict, c0: dict, plots: list[str], half: tuple | None = None) -> list:
@@ -150,7 +151,7 @@ def seed_rows(seed: int, s1: dict, s0: dict, c1: dict, c0: dict, plots: list[str
     dF, depth_dF = same_depth_gain(c1, c0)
     # the estimates recomputed from the run's roots and cards (a stored run meets the current estimate)
     anchor = rig.anchorage_of_run(s1) if "roots" in s1 else s1.get("reference", {}).get("anchorage", {})
-    lo = anchor.get("blade_sequence_N", r1.get("root_blade_sequence_N", float("nan")))
+    lo = anchor.get("blade_sequence_N", r1.get("root_blade_sequence_N"))
     hi = anchor.get("blade_sum_N", r1["root_blade_sum_N"])
     all_arms = anchor.get("blade_bundle_N", r1["root_blade_bundle_N"])
     qs1 = s1["quasi_static"]["energy_ratio"].get("ke_ie_max", float("nan"))
@@ -159,13 +160,13 @@ def seed_rows(seed: int, s1: dict, s0: dict, c1: dict, c0: dict, plots: list[str
             f"{r1['max_force_N']:.1f} N, control {r0['max_force_N']:.1f} N (difference of the maxima "
             f"{r1['max_force_N'] - r0['max_force_N']:.1f} N); roots' contact force max {r1['max_root_force_share_N']:.1f} N; "
             f"{r1['root_n_cut_roots']} roots cut, {r1['root_slipping_arms']} of {r1['root_arms']} arms shorter than "
-            f"their anchorage length (slip); ΔF_seq = {lo:.1f} N, ΔF_sum = {hi:.1f} N, ΔF/ΔF_sum = {dF / hi:.3f}; "
+            f"their anchorage length (slip); ΔF_seq = {'–' if lo is None else f'{lo:.1f}'} N, ΔF_sum = {hi:.1f} N, ΔF/ΔF_sum = {dF / hi:.3f}; "
             f"all arms in turn whatever their depth ΔF_bundle = {all_arms:.1f} N (the earlier lower row); "
             f"break-assumed shear-plane estimates (do not apply) ΔF_FBM = {r1['root_fibre_bundle_N']:.1f} N, "
             f"ΔF_WW = {r1['root_wu_waldron_N']:.1f} N; {s1['counts']['particles']} particles, "
             f"{s1['counts']['elements']} root tets, {s1['steps']} steps; eroded root elements "
             f"{r1['eroded_root_elements']}; KE/IE max {qs1:.3g}; mass scaling +{s1['mass_scaling']['fraction']:.0%}"
-            + (_group_note(r1, c1, c0, anchor) if anchor else "") + _unfinished_note(s1, s0, ""))
+            + (_group_note(r1, c1, c0, anchor) if anchor.get("groups") else "") + _unfinished_note(s1, s0, ""))
     qs_limit = s1["quasi_static"]["energy_ratio"].get("limit", 0.05)
     v = s1["config"]["speed"]
     n_upd = s1["config"].get("smstep", 15)
@@ -189,10 +190,13 @@ def seed_rows(seed: int, s1: dict, s0: dict, c1: dict, c0: dict, plots: list[str
                  f"KE/IE max {h1['quasi_static']['energy_ratio'].get('ke_ie_max', float('nan')):.3g} at the lower speed"
                  + _unfinished_note(h1, h0, " at the lower speed"),
             plots=plots))
+    lower = "same-depth root gain ΔF ≥ ΔF_seq = max over the groups of roots met together of max_k k C'_(k), " \
+            "C'_a = min(T_r, π d L'_a c) on the arm's anchored length L'_a"
     rows += [
-        compare("LAB_composite_box", tag + "same-depth root gain ΔF ≥ ΔF_seq = max over the groups of roots met "
-                                           "together of max_k k C_(k), C_a = min(T_r, π d L_a c)",
-                dF, lo, 0.0, unit="N", mode="ge", source=SOURCE, note=note, plots=plots),
+        (not_run("LAB_composite_box", "the run's summary has no roots to recompute ΔF_seq from", tag + lower)
+         if lo is None else
+         compare("LAB_composite_box", tag + lower, dF, lo, 0.0, unit="N", mode="ge", source=SOURCE, note=note,
+                 plots=plots)),
         compare("LAB_composite_box", tag + "same-depth root gain ΔF ≤ ΔF_sum = Σ_a min(T_r, π d L_a c) over the cut arms",
                 dF, hi, 0.0, unit="N", mode="le", source=SOURCE, note=note, plots=plots),
     ]

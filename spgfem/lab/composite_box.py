@@ -272,8 +272,8 @@ def cut_roots(roots, offset: float, width: float, depth: float) -> list[int]:
 def reinforcement_estimates(strengths) -> dict:
     """Shear-plane estimates with every root breaking (informative for the blade, see
     :func:`anchorage`): ΔF_WW = 1.2 Σ T_r and the fibre-bundle ΔF_FBM = 1.2 max_k k T_(k) (N)."""
-    T = np.sort(np.asarray(strengths, float))[::-1]
-    fbm = float(WW_FACTOR * max((k + 1) * T[k] for k in range(T.size))) if T.size else 0.0
+    T = np.asarray(strengths, float)
+    fbm = WW_FACTOR * bundle_strength(T)
     return {"wu_waldron_N": float(WW_FACTOR * T.sum()), "fibre_bundle_N": fbm, "n_cut_roots": int(T.size),
             "sum_breaking_force_N": float(T.sum())}
 
@@ -310,6 +310,14 @@ def anchorage(roots, cut, offset: float, sigy: float, cohesion: float, young_mod
                                      drop out in turn, equal load sharing — the fibre-bundle form)
         ΔF_sum    = Σ_a C_a         (all arms mobilised together and pulled vertical).
 
+    ``band_half_width`` (t/2, half the blade thickness) gives each arm its ANCHORED length
+    L'_a = max(0, L_a − (t/2 + r cos β)/sin β): the root's surface is inside the blade's band
+    |y − offset| ≤ t/2 while its axis is within t/2 + r cos β of the plane (β the angle between
+    the root and the blade plane), and that part is pushed or cut by the blade itself; the anchored
+    capacity is C'_a = min(T_r, π d L'_a c) (L'_a = L_a without a band). ``young_modulus`` (the
+    root card's E) adds the depth-aware lower estimate ΔF_seq of :func:`met_in_turn`, built on C'_a.
+    The verification case compares the gain with ΔF_seq ≤ ΔF ≤ ΔF_sum.
+
     Neither the 1.2 of Wu–Waldron (sin θ + cos θ tan φ of a root crossing a shear ZONE, whose
     tension also raises the normal stress there) nor the soil's friction enters: the blade's
     vertical force from a root is the vertical resultant of its arm tensions, ≤ their sum. Left out
@@ -329,7 +337,10 @@ def anchorage(roots, cut, offset: float, sigy: float, cohesion: float, young_mod
         axis = np.asarray(r.end, float) - np.asarray(r.start, float)
         tilt = math.degrees(math.acos(min(1.0, abs(float(axis[2])) / float(np.linalg.norm(axis)))))
         sin_beta = abs(float(axis[1])) / float(np.linalg.norm(axis))   # angle β between the root and the blade plane
-        in_band = (band_half_width + r.radius) / max(sin_beta, 1e-12) if band_half_width is not None else 0.0
+        # the root's surface reaches |y − offset| = t/2 while its axis is within t/2 + r cos β of the plane
+        cos_beta = math.sqrt(max(0.0, 1.0 - sin_beta ** 2))
+        in_band = ((band_half_width + r.radius * cos_beta) / max(sin_beta, 1e-12)
+                   if band_half_width is not None else 0.0)
         for side, La in (("start", f * length), ("end", (1.0 - f) * length)):
             P = math.pi * r.diameter * La * cohesion
             L_anch = max(0.0, La - in_band)
@@ -369,9 +380,10 @@ def anchorage_of_run(summary: dict) -> dict:
     roots = [StraightRoot(tuple(r["start"]), tuple(r["direction"]), r["length"], r["diameter"])
              for r in summary["roots"]["roots"]]
     rcard = summary["root_card"]
+    thickness = summary.get("build", {}).get("blade", {}).get("thickness", BladeParams().thickness)
     return anchorage(roots, summary["roots"]["cut_by_blade"], cfg["offset"], float(rcard["SIGY"]),
                      soil_cohesion(summary["soil_card"]), young_modulus=young_modulus(rcard),
-                     band_half_width=BladeParams().thickness / 2)
+                     band_half_width=thickness / 2)
 
 
 def bundle_strength(capacities) -> float:
@@ -382,39 +394,43 @@ def bundle_strength(capacities) -> float:
 
 
 def mobilisation_travel(arm: dict, young_modulus: float) -> float:
-    """Blade travel (m) after it meets the root until arm a holds its capacity C_a, estimated from
-    the arm's elastic stretch under a uniform interface shear: δ_a = C_a L_a / (2 E A_r), taken
+    """Blade travel (m) after it meets the root until arm a holds its anchored capacity C'_a,
+    estimated from the elastic stretch of its anchored length L'_a under a uniform interface
+    shear: δ_a = C'_a L'_a / (2 E A_r), taken
     along the arm and seen by a vertical blade as δ_a / cos θ_a (θ_a: the arm's tilt from the
     vertical, cos θ floored at 0.1). The soil's shear strain at the interface adds
     c r₀ ln(r_m/r₀)/G (Randolph & Wroth 1978), ≈ 0.3 mm for the default card, left out."""
     area = math.pi * arm["diameter_m"] ** 2 / 4.0
-    stretch = arm["capacity_N"] * arm["length_m"] / (2.0 * young_modulus * area)
+    stretch = arm["anchored_capacity_N"] * arm["anchored_length_m"] / (2.0 * young_modulus * area)
     return float(stretch / max(math.cos(math.radians(arm["tilt_from_vertical_deg"])), 0.1))
 
 
 def met_in_turn(arms: list[dict], young_modulus: float) -> dict:
     """Depth-aware lower estimate of the root gain: the blade meets the cut roots IN TURN.
 
-    The blade meets root r at its crossing depth z_r; its arms reach their capacities C_a within
-    the mobilisation travel δ_a (:func:`mobilisation_travel`, ≈ 1–3 mm for the default roots) and,
+    The blade meets root r at its crossing depth z_r; its arms reach their capacities within the
+    mobilisation travel δ_a (:func:`mobilisation_travel`, ≤ 2 mm for the default roots) and,
     past their peak, the soil bonds along them are broken (bond failure): an arm that slipped holds
     little. Roots whose crossing depths lie within the largest δ of each other are loaded together
     (one group); groups further apart are loaded one after the other. The gain is then at least the
     largest group's fibre-bundle strength
 
-        ΔF_seq = max_groups max_k k·C_(k)   (the arms of the group's roots, equal load sharing)
+        ΔF_seq = max_groups max_k k·C'_(k)   (the arms of the group's roots, equal load sharing)
+
+    A group is the set of roots met within δ = max_a δ_a after one of them (a sliding window, not a
+    chain: roots at 0, 0.9δ and 1.8δ make two groups). Each arm gets its travel written into its
+    dict (``mobilisation_travel_m``).
 
     — against ΔF_bundle = max_k k C_(k) over ALL the cut arms, which lets every root hold together
     whatever its depth, and is a lower estimate only when the roots cross the blade plane at about
-    one depth. Each C_a here is the ANCHORED capacity min(T_r, π d L'_a c): L'_a = L_a − (t/2 + r)/sin β
-    is the part of the arm outside the blade's band |y − offset| ≤ t/2 + r (t the blade thickness,
-    r the root radius, β the angle between the root and the blade plane) — the part inside is
-    pushed or cut by the blade itself and anchors nothing. The c-only strength is the least a
+    one depth. Each C'_a here is the ANCHORED capacity min(T_r, π d L'_a c) of :func:`anchorage`:
+    the part of the arm outside the blade's band — inside it the root is pushed or cut by the blade
+    itself and anchors nothing. The c-only strength is the least a
     pressed arm's Mohr–Coulomb interface holds (friction only adds). Not a bound where bending or
     progressive interface failure stops an arm short of its capacity. Measured (2026-12-18, seeds
     1 and 4, the blade force on each root): a root's contact force peaks 6–14 mm after the blade
-    meets it, not within the 1–2 mm of δ_a — so the window groups fewer roots than the rig does,
-    which keeps ΔF_seq on the low side."""
+    meets it, not within δ (0.5–1.8 mm for seeds 1, 4, 7) — so the window groups fewer roots than
+    the rig does, which keeps ΔF_seq on the low side."""
     if not arms:
         return {"blade_sequence_N": 0.0, "groups": [], "mobilisation_travel_max_m": 0.0}
     travel = [mobilisation_travel(a, young_modulus) for a in arms]
@@ -423,19 +439,15 @@ def met_in_turn(arms: list[dict], young_modulus: float) -> dict:
     for a, t in zip(arms, travel):
         a["mobilisation_travel_m"] = t
         by_root.setdefault(a["root"], []).append(a)
-    order = sorted(by_root, key=lambda r: by_root[r][0]["crossing_depth_m"])
-    groups, cur = [], [order[0]]
-    for r in order[1:]:
-        if by_root[r][0]["crossing_depth_m"] - by_root[cur[-1]][0]["crossing_depth_m"] <= window:
-            cur.append(r)
-        else:
-            groups.append(cur)
-            cur = [r]
-    groups.append(cur)
+    depth = {r: by_root[r][0]["crossing_depth_m"] for r in by_root}
+    order = sorted(by_root, key=lambda r: depth[r])
     rows = []
-    for g in groups:
-        caps = [a.get("anchored_capacity_N", a["capacity_N"]) for r in g for a in by_root[r]]
-        rows.append({"roots": [int(r) for r in g], "depths_m": [by_root[r][0]["crossing_depth_m"] for r in g],
+    for j, first in enumerate(order):        # the roots met within δ after root `first`
+        g = [r for r in order[j:] if depth[r] - depth[first] <= window]
+        if rows and set(g) <= set(rows[-1]["roots"]):
+            continue
+        caps = [a["anchored_capacity_N"] for r in g for a in by_root[r]]
+        rows.append({"roots": [int(r) for r in g], "depths_m": [depth[r] for r in g],
                      "bundle_N": bundle_strength(caps), "sum_N": float(sum(caps))})
     return {"blade_sequence_N": max(x["bundle_N"] for x in rows), "groups": rows, "mobilisation_travel_max_m": window}
 
@@ -525,6 +537,9 @@ def build(cfg: Config):
             mask = np.isin(blade.ids, sets.get(f"root_{i}", np.zeros(0, np.int64)))
             if mask.any():
                 per_root[i] = mask
+        if per_root and np.vstack(list(per_root.values())).sum(axis=0).max() > 1:
+            raise UserError(f"{NAME}: two roots share a contact node (the generator keeps roots apart; "
+                            "the per-root blade force needs disjoint roots)")
     T_r = [float(rcard["SIGY"]) * roots[i].area for i in cut]
     anchor = anchorage(roots, cut, cfg.offset, float(rcard["SIGY"]), soil_cohesion(scard),
                        young_modulus=young_modulus(rcard), band_half_width=bp.thickness / 2)
@@ -595,7 +610,7 @@ def _finish(cfg, b, rec, share, sim, out_dir, status, t_wall):
     res.update({f"root_{k}": v for k, v in b.estimates.items()})
     res["root_blade_bundle_N"] = b.anchorage["blade_bundle_N"]
     res["root_blade_sum_N"] = b.anchorage["blade_sum_N"]
-    res["root_blade_sequence_N"] = b.anchorage.get("blade_sequence_N", b.anchorage["blade_bundle_N"])
+    res["root_blade_sequence_N"] = b.anchorage["blade_sequence_N"]
     res["root_slipping_arms"] = b.anchorage["n_slipping_arms"]
     res["root_arms"] = b.anchorage["n_arms"]
     res["eroded_root_elements"] = int(b.roots_part.n_eroded) if b.roots_part is not None else 0
