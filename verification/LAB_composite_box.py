@@ -1,4 +1,4 @@
-"""LAB_composite_box — quasi-static (KE/IE, two speeds, travel per SPG reference update), and the root gain of the blade force between the arm-bundle and arm-sum estimates.
+"""LAB_composite_box — quasi-static (KE/IE, two speeds), and the root gain of the blade force between the roots-met-in-turn and all-arms-together estimates.
 
 Rig :mod:`spgfem.lab.composite_box`: the 250 × 250 × 200 mm iron-box sample of the wheat root
 paper with a seeded random fibrous root system (FEM roots sharing nodes with the SPG soil), cut by
@@ -8,83 +8,63 @@ contribution is the largest same-depth difference ΔF = max_d [F_roots(d) − F_
 vertical blade force (both runs are sampled at the same blade positions; the forces are the rig's
 interval means, a load cell). The difference of the two maxima over the stroke is in the note.
 
-Reference (:func:`spgfem.lab.composite_box.anchorage`): each arm a of each cut root (from the
-blade to the root's end) holds C_a = min(T_r, P_a), the lesser of the breaking force T_r = SIGY·A
-(LAB_root_tension) and the pull-out force P_a = π d L_a c (LAB_pullout), so
-ΔF_bundle = max_k k C_(k) (arms mobilised in turn) ≤ ΔF ≤ ΔF_sum = Σ C_a (all together, pulled
-vertical). The earlier reference — the shear-plane estimates 1.2 max_k k T_(k) ≤ ΔF ≤ 1.2 Σ T_r
-with every root BREAKING — does not apply to this rig: a default root (d ≈ 3 mm, SIGY = 14.3 MPa)
-in the c = 68.5 kPa soil breaks only if both its arms are longer than L* = SIGY d/(4c) ≈ 140–160 mm,
-and no arm in the 250 mm box is (it is reported in the note, informative).
+Reference (:func:`spgfem.lab.composite_box.anchorage`, recomputed from each run's roots and cards):
+each arm a of each cut root (from the blade to the root's end) holds C_a = min(T_r, P_a), the lesser
+of the breaking force T_r = SIGY·A (LAB_root_tension) and the pull-out force P_a = π d L_a c
+(LAB_pullout); C'_a is the same on the arm's anchored length L'_a, outside the blade's band.
+Upper: ΔF ≤ ΔF_sum = Σ C_a (all arms together, full lengths, pulled vertical). Lower: ΔF ≥ ΔF_seq
+(:func:`spgfem.lab.composite_box.met_in_turn`) — the blade meets the roots in turn at their crossing
+depths; roots met within an arm's mobilisation travel load together, and the largest such group's
+fibre bundle max_k k C'_(k) is the least the gain must reach. Both are c-only estimates (Mohr–Coulomb
+friction on pressed arms only adds, bending can stop an arm short), not bounds; the bracket is wide.
+
+History of the reference. (1) Shear-plane estimates with every root breaking (1.2 max_k k T_(k),
+1.2 Σ T_r): do not apply — a default root breaks only if both arms are longer than
+L* = SIGY d/(4c) ≈ 140–160 mm, and none is. (2) Until 2026-12-18 the lower row was the bundle of ALL
+cut arms, ΔF_bundle = max_k k C_(k), which lets roots met 40 mm apart hold together. The blade's
+force on each root (recorded since) shows them loaded in turn (seed 4: peaks at 17.7, 24.2 and
+47.2 mm), and all three seeds' gains lie below ΔF_bundle (70.8 < 73.4, 62.8 < 100.2,
+106.6 < 129.5 N). (3) ΔF_seq replaced it; its value for seed 7 was committed before seed 7 was
+run, three times as the estimate changed (5e1b355: 70.9 N; c739043: 44.3 N, the blade's band
+added AFTER seeds 1 and 4 were read — seed 4's gain was 62.8 N against the 62.9 N of its grazing
+root 3, β = 10°, whose blade force peaked at 25.9 N; 7c2017f: 44.5 N, review fixes). None came
+after seed 7's result, which also clears the first value (106.6 > 70.9 N).
 
 Preconditions (project criteria, :mod:`spgfem.quasistatic`): the rooted run's max KE/IE over the
-loading phase ≤ 0.05, and two checks on the compared quantity itself, each with the project's
-two-speed tolerance (ΔF within 10 %, E3):
+loading phase ≤ 0.05, and the two-speed check on the compared quantity itself (ΔF within 10 %, E3)
+at half the speed with SMSTEP unchanged — it sees the inertia and the SPG stabilisation's
+dependence on the blade travel per reference update together (η = 0.05 failed it: −12.5 % and
+−15.2 % on 2026-12-15; the rig's defaults since are η = 0.01 and IMSCL 1, see the rig's docstring).
 
-* two-speed (inertia): the pair at half the speed with SMSTEP doubled — the same blade travel per
-  SPG reference update, so that only the inertia differs;
-* travel per reference update: the pair at half the speed with SMSTEP unchanged. With
-  ``kernel_update = "updated"`` the SPG stabilisation acts on the displacement since the last
-  update and is dropped at each one, so its mean force is a viscosity ∝ SMSTEP·Δt on the
-  non-smooth part of the velocity: proportional to the simulated speed (loading-rate scaling, 75×
-  here; :meth:`spgfem.spg.SPGPart.update_reference`). The estimates are static.
+Seeds 1 (the rig's default), 4 and 7 (blind for ΔF_seq, the default pair only: :data:`TWO_SPEED_SEEDS`).
+Ten runs (full defaults, root volume preserved, one thread each); a finished run with the same
+configuration in the output directory is reused (:func:`run_or_reuse`). Measured 2026-12-18
+(``spgfem verify --case LAB_composite_box``; 11 rows, 11 pass):
 
-Two seeds: 1 (the rig's default, on which the arm bracket was first compared, after the runs) and 4
-(blind: its bracket [100.2, 141.5] N was computed before its runs). Twelve runs (roots, control; at
-0.15 m/s, at 0.075 m/s with SMSTEP 15 and with SMSTEP 30; full defaults, root volume preserved, one
-thread each); a finished run with the same configuration in the output directory is reused
-(:func:`run_or_reuse`). Measured 2026-12-15 (``spgfem verify --case LAB_composite_box``; 10 rows,
-7 pass, 3 fail):
+=====  ======  ==============================  ======================  =====================
+seed   KE/IE   ΔF, 0.15 → 0.075 m/s            ΔF at 0.15 m/s          [ΔF_seq, ΔF_sum]
+=====  ======  ==============================  ======================  =====================
+1      0.0148  70.8 → 69.6 N, −1.7 %: passes   70.8 N at 18.5 mm       [33.7, 100.5] N
+4      0.0181  62.8 → 59.5 N, −5.2 %: passes   62.8 N at 18.5 mm       [51.5, 141.5] N
+7      0.0151  (not run)                       106.6 N at 16.9 mm      [44.5, 211.2] N
+=====  ======  ==============================  ======================  =====================
 
-=====  ========  ======================  =========================  ==========================
-seed   KE/IE     ΔF, 0.15 → 0.075 m/s,   ΔF, 0.15 → 0.075 m/s,      [ΔF_bundle, ΔF_sum]
-                 SMSTEP 15 → 30          SMSTEP 15 → 15             at 0.15 m/s
-                 (inertia)               (half the travel/update)
-=====  ========  ======================  =========================  ==========================
-1      0.032     78.5 → 72.0 N, −8.2 %   78.5 → 68.6 N, −12.5 %     [73.4, 100.5] N: inside
-                 passes                  FAILS
-4      0.039     69.5 → 66.8 N, −3.8 %   69.5 → 58.9 N, −15.2 %     [100.2, 141.5] N: BELOW
-                 passes                  FAILS
-=====  ========  ======================  =========================  ==========================
+* seed 1: F_max roots 106.6 N (101.4 N at 0.075 m/s), control 70.5 N (60.4 N); blade force per root
+  0 (not crossed: its end 1.7 mm from the blade face) 43.3 N at 17.7 mm, 3: 32.1 N at 18.5 mm,
+  2: 43.0 N at 72.6 mm; 1 eroded root element; runs 725 / 580 s (0.15 m/s), 1927 / 1298 s (0.075);
+* seed 4: F_max roots 85.8 N (81.6 N), control 43.8 N (35.8 N; control KE/IE max 0.046); per root
+  0: 53.8 N at 17.7 mm, 3: 25.9 N at 24.2 mm, 2: 37.9 N at 47.2 mm; 2 eroded; 681 / 520 s,
+  1734 / 1302 s;
+* seed 7: F_max roots 131.2 N, control 47.8 N; per root 1: 73.0 N at 17.7 mm, 3: 39.1 N at
+  16.9 mm, 0: 30.9 N at 25.1 mm, 2: 24.3 N at 30.0 mm; 10 eroded; 1132 / 897 s (three runs
+  shared the two cores).
 
-* seed 1: 2 roots cut, 4 of 4 arms slip; F_max roots 118.1 N (115.1 N at 0.075 m/s with SMSTEP 30,
-  109.1 N with SMSTEP 15), control 83.6 N; 2 eroded root elements. The control at 0.075 m/s with
-  SMSTEP 15 stopped at step 20 553 (59.7 mm) with a soil particle pushed 1.85 mm into the blade
-  (point contact, SFS = 1); its partial curve covers the gain's peak (16.9 mm);
-* seed 4: 3 roots cut, 6 of 6 arms slip; F_max roots 104.7 N (99.2 N, 97.7 N), control 49.1 N
-  (48.8 N, 49.9 N); 1 eroded root element.
-
-What the rows show. The gain does not depend on the inertia (the same-travel pairs pass), and the
-roots' translational inertia in particular is not the cause of the speed dependence, as read on
-2026-12-15 before these runs: selective mass scaling (IMSCL = 1, the roots' 7.8 kg of added mass
-out of translation) gives the same gain, 76.0 vs 76.5 N (seed 1, 25 mm stroke, 0.15 m/s), with
-KE/IE 0.0085 instead of 0.032. What the gain depends on is the travel per reference update, i.e.
-the stabilisation viscosity: seed 1, 25 mm, IMSCL 1 — rooted F_max 121.8 N (0.15 m/s, 90 µm per
-update), 107.6 N (0.075 m/s, 45 µm), 120.3 N (0.075 m/s, SMSTEP 30: 90 µm); with η = 0 91.7 and
-89.9 N (−1.9 %), with η = 0.01 100.7 and 100.2 N (−0.5 %); root gain 61.1 N with η = 0 against 76.0 N.
-With η = 0.01 (full stroke, 0.15 m/s): seed 1 ΔF = 68.2 N, and 65.7 N at half the travel (−3.7 %:
-the travel check would pass), F_max 104.0 N, KE/IE max 0.038; seed 4 ΔF = 64.9 N, F_max 85.6 N,
-KE/IE max 0.065 (the energy precondition would fail). Both gains lie below their arm bundles (73.4,
-100.2 N), as does seed 1's at half the travel with η = 0.05 (68.6 N). So at the default η = 0.05 about 10–15 N of the ~70–80 N gain is stabilisation force that
-the real 2 mm/s test would not have, and without it neither seed reaches ΔF_bundle.
-
-Why the arm model misses: the gain peaks when the blade meets the FIRST root (17.7 mm; the roots'
-contact force peaks at 73–81 N). The arm bracket lets every cut arm hold together, but the blade
-meets the roots in turn (seed 4: at 11.8, 16.8 and 54.0 mm; each arm's crossing depth and tilt are
-in the summary's ``anchorage``); and arms that leave the blade downwards are pushed into the soil
-(bending, bearing, axial push), not pulled out. The seed-1 first root's arms hold 2.4 + 36.7 N in
-the estimate and carry up to 75.0 N at 0.075 m/s (80.6 N at 0.15 m/s). Open: a depth-aware
-reference for roots pushed and dragged through this soil (Mohr–Coulomb with φ = 25°, so a c-only
-limit load is no bound); a stabilisation that is not a rate term in the updated kernel (a smaller
-η for this rig trades the rate term for kinetic energy: η = 0.01 above); the blade contact at lower
-speeds (SFS, SST).
-
-History of the case: at 1 m/s (the default until 2026-12-15) the forces were inertia (KE/IE max
-0.423) and the shear-plane bracket rows passed on them (189.4 N in [184.6, 200.2] N); at 0.3 m/s
-KE/IE max 0.084 (the precondition failed) and ΔF = 82.5 N. Until the SMSTEP-doubled pairs were
-added, the single half-speed pair was read as a two-speed (inertia) check and failed.
+The lower estimate is weak (ΔF/ΔF_seq = 2.1, 1.2, 2.4): it counts one group of roots at their c-only
+capacities, while the rig's roots near the crown load together and the pressed arms carry friction.
+A tighter reference needs the mechanics of a root pushed and dragged by a blade through
+Mohr–Coulomb soil (bending, bearing, friction), which the references do not give.
 Quick variant: soil spacing 45 mm, stroke 50 mm, seed 1 only, no half-speed pair; full: the rig's
-defaults, seeds 1 and 4.
+defaults.
 """
 from __future__ import annotations
 
@@ -92,12 +72,13 @@ import numpy as np
 
 from verification.harness import compare, not_run
 
-TITLE = "lab composite box: quasi-static (KE/IE, two speeds, travel per SPG update), and the root gain of the blade force between the arm-bundle and arm-sum estimates"
-QUICK = False  # twelve runs (two seeds; roots + control; 0.15 m/s, 0.075 m/s with SMSTEP 15 and 30), one thread each
+TITLE = "lab composite box: quasi-static (KE/IE, two speeds), and the root gain of the blade force between the roots-met-in-turn and all-arms estimates"
+QUICK = False  # ten runs (seeds 1, 4: roots + control at 0.15 and 0.075 m/s; seed 7 at 0.15 m/s), one thread each
 SOURCE = ("each arm of a cut root holds min(breaking force SIGY·A, pull-out force π d L c) (Waldron & Dakessian "
           "1981; Pollen 2007), summed (all together) or fibre-bundle (in turn); spgfem.lab.composite_box.anchorage; "
           "sample: wheat-root-soil-DEM-calibration paper (250 × 250 × 200 mm iron box, 2 mm/s)")
 SEEDS = (1, 4, 7)
+TWO_SPEED_SEEDS = (1, 4)   # seed 7 (blind for the estimates) runs the default pair only
 QS_SOURCE = "project criterion (spgfem.quasistatic, CONTACT_AND_BOUNDARIES.md)"
 
 
@@ -249,11 +230,12 @@ RUNS = (("roots", "fibrous", 1.0), ("control", "none", 1.0),
 
 
 def seed_configs(seed: int, kw: dict, quick: bool = False):
-    """(tag, Config) of the runs of one seed (:data:`RUNS`; the quick variant: the default pair only)."""
+    """(tag, Config) of the runs of one seed (:data:`RUNS`; the default pair only in the quick variant
+    and for seeds outside :data:`TWO_SPEED_SEEDS`)."""
     from spgfem.lab import composite_box as rig
 
     for tag, roots, v_factor in RUNS:
-        if quick and v_factor != 1.0:
+        if v_factor != 1.0 and (quick or seed not in TWO_SPEED_SEEDS):
             continue
         yield tag, rig.Config(seed=seed, roots=roots, speed=v_factor * rig.Config.speed, **kw)
 

@@ -28,18 +28,22 @@ arc edge; rigid), its width along x and its thickness along y, in the middle pla
 moving in −z at ``speed`` from ``clearance`` above the ground to ``stroke`` below it; friction
 soil–blade 0.313, roots–blade 0.6 (primary paper Table 2). Loading-rate scaling: the real test runs
 at 2 mm/s, the simulation at ``speed`` (default 0.15 m/s; :mod:`spgfem.shear` uses 0.5 m/s; no rate
-effects in the cards), with mass scaling (:func:`spgfem.shear._mass_scaling`; conventional, or
-selective for the roots with ``imscl = 1``) to ``dt_target``; both are reported with the
-quasi-static energy check.
+effects in the cards), with mass scaling (:func:`spgfem.shear._mass_scaling`; selective for the
+roots, ``imscl = 1``, the default since 2026-12-18, or conventional with ``imscl = 0``) to
+``dt_target``; both are reported with the quasi-static energy check. SPG stabilisation η = 0.01
+(``stabilization_eta``; the SPG default is 0.05, see "What depends on the speed" below).
 
 Measured (as :mod:`spgfem.shear`): vertical blade force F (the mean over each output interval,
 :meth:`spgfem.contact.RigidTool.mean_reaction`; the shares of soil and roots are sampled) vs blade
 displacement and cut depth d, shear stress τ = F/(w·d), the force shares of soil and roots, eroded
-root elements. For the roots the blade cuts (those crossing the plane y = offset within |x| < w/2,
-above the final depth) the summary gives, per arm, whether it breaks or slips and what it holds
-(:func:`anchorage`: C_a = min(T_r, π d L_a c), T_r = SIGY·A_r the tensile breaking force of the
-root tension rig), and the reference lines of the root gain ΔF_bundle = max_k k C_(k) and
-ΔF_sum = Σ C_a. The shear-plane estimates with every root breaking (Wu–Waldron 1.2 Σ T_r, fibre
+root elements, and the blade's contact force on each root it touches (CSV ``root_<i>_force_N``,
+summary ``root_contact``: its peak and where; sampled at the outputs). For the roots the blade cuts
+(those crossing the plane y = offset within |x| < w/2, above the final depth) the summary gives,
+per arm, whether it breaks or slips and what it holds (:func:`anchorage`: C_a = min(T_r, π d L_a c),
+T_r = SIGY·A_r the tensile breaking force of the root tension rig; C'_a on the anchored length
+outside the blade's band), and the reference lines of the root gain: ΔF_seq (roots met in turn,
+:func:`met_in_turn`), ΔF_bundle = max_k k C_(k) over all the arms, and ΔF_sum = Σ C_a. The
+shear-plane estimates with every root breaking (Wu–Waldron 1.2 Σ T_r, fibre
 bundle 1.2 max_k k T_(k); :func:`reinforcement_estimates`) are kept in the summary, informative:
 the default roots cannot break in this soil (every arm is shorter than its anchorage length
 L* = SIGY d/(4c) ≈ 140–160 mm).
@@ -52,42 +56,48 @@ since their 1.3–1.8 mm elements of a 600 MPa, 265 kg/m³ card have steps near 
 control stays at KE/IE ≤ 0.03). At 0.15 m/s (the default since) the rooted run's KE/IE max is 0.032
 (seed 1) and 0.039 (seed 4): quasi-static by the project's criterion; 13 667 steps (80 mm).
 
-Mass scaling of the roots: ``imscl = 1`` (LS-DYNA IMSCL) puts the roots' added mass into their
-elements' deformation modes only (:class:`spgfem.mass_scaling.SelectiveMassScaling`): of the 8.0 kg
-added, 0.18 kg is then translational (soil particles and contact nodes) instead of 8.0 kg. Measured
-(seed 1, 25 mm stroke, 0.15 m/s, 1 thread): KE/IE max 0.0085 instead of 0.032, wall time 188 vs 186 s
-(2264 coupled nodes, 43 948 factor nonzeros), but the same root gain: ΔF = 76.0 vs 76.5 N. The
-roots' translational inertia is therefore NOT what makes the gain depend on the speed (an earlier
-reading of the two-speed failure, 2026-12-15, that this measurement refutes). The default stays 0,
-the configuration of the stored verification runs.
+Mass scaling of the roots: ``imscl = 1`` (LS-DYNA IMSCL; the default since 2026-12-18) puts the
+roots' added mass into their elements' deformation modes only
+(:class:`spgfem.mass_scaling.SelectiveMassScaling`): of the 8.0 kg added, 0.15–0.18 kg is then
+translational (soil particles and contact nodes) instead of 8.0 kg. Measured (seed 1, 25 mm
+stroke, 0.15 m/s, 1 thread): KE/IE max 0.0085 instead of 0.032, wall time 188 vs 186 s (2264
+coupled nodes, 43 948 factor nonzeros), and the same root gain: ΔF = 76.0 vs 76.5 N. The roots'
+translational inertia is therefore NOT what made the gain depend on the speed (a reading of
+2026-12-15 that this measurement refutes); it is what carried the kinetic energy.
 
-What does depend on the speed — the SPG stabilisation: with ``kernel_update = "updated"`` it acts on
+What depends on the speed — the SPG stabilisation: with ``kernel_update = "updated"`` it acts on
 the displacement since the last reference update (every SMSTEP steps, SPG.md §4), which in a steady
 cut grows as v·t and is dropped at each update; its mean force is that of a viscosity
 c = W (I − S)ᵀ(I − S) · SMSTEP·Δt/2 on the non-smooth part of the velocity — proportional to the
 simulated speed, so loading-rate scaling (75× here) inflates it. Measured (seed 1, IMSCL 1, 25 mm):
-F_max of the rooted run 121.8 N at 0.15 m/s with SMSTEP 15 (90 µm of blade travel per update), 107.6 N
-at 0.075 m/s with SMSTEP 15 (45 µm), 120.3 N at 0.075 m/s with SMSTEP 30 (90 µm again); with
-η = 0 91.7 N at 0.15 m/s and 89.9 N at 0.075 m/s (−1.9 %), with η = 0.01 100.7 N. So about 30 N of
-the rooted run's 122 N (and 15 N of its 76 N root gain: 61.1 N with η = 0) is stabilisation force that
-would be ~75× smaller at the real 2 mm/s; the soil alone is less affected (control F_max over the
-first 25 mm 39.0 N with η = 0). ``stabilization_eta`` (``--eta``) and ``smstep`` (``--smstep``)
-are exposed; the verification case (LAB_composite_box) separates the two effects: at half the speed
-with SMSTEP doubled only the inertia differs (ΔF seed 1 78.5 → 72.0 N, −8.2 %; seed 4 69.5 →
-66.8 N, −3.8 %: pass), at half the speed with SMSTEP unchanged the travel per update halves too
-(78.5 → 68.6 N, −12.5 %; 69.5 → 58.9 N, −15.2 %: fail). With η = 0.01 (full stroke, 0.15 m/s):
-seed 1 ΔF = 68.2 N (65.7 N at half the travel, −3.7 %), F_max 104.0 N, KE/IE max 0.038; seed 4
-ΔF = 64.9 N, F_max 85.6 N, but KE/IE max 0.065 (> 0.05: with less stabilisation the particles
-carry more kinetic energy) — so η = 0.01 is not yet a default.
-What the roots add (LAB_composite_box, seeds 1 and 4): ΔF = 78.5 and 69.5 N, both at the first root
-the blade meets (17.7 mm), whose contact force peaks at 73–81 N. The arm estimates bracket seed 1
-at 0.15 m/s ([73.4, 100.5] N) but not the blind seed 4 ([100.2, 141.5] N). The roots are pushed
-and dragged through the soil rather than cut (0–2 eroded root elements). At 0.075 m/s the seed-1
-control stops at 59.7 mm: a soil particle pushed 1.85 mm into the blade (point contact with
-SFS = 1; ``contact_sfs = 10`` completes it); a failed run still writes its partial CSV, plot and
-summary (status "failed at step N: …").
-Default wall time (``spgfem lab composite_box``, 2 cores, 2026-12-15): 7 min 38 s and 8 min 44 s in two runs with identical results (13 667 steps,
-5 102 particles, 5 634 root tetrahedra; 26 ms per step before the blade meets a root).
+F_max of the rooted run 121.8 N at 0.15 m/s with SMSTEP 15 and η = 0.05 (90 µm of blade travel per
+update), 107.6 N at 0.075 m/s (45 µm), 120.3 N at 0.075 m/s with SMSTEP 30 (90 µm again); with
+η = 0 91.7 / 89.9 N at 0.15 / 0.075 m/s (−1.9 %), with η = 0.01 100.7 / 100.2 N (−0.5 %). At the
+SPG default η = 0.05 the case's half-speed check failed (ΔF −12.5 % and −15.2 %, seeds 1 and 4,
+2026-12-15), and about 15 N of the 76 N gain was stabilisation force that the real 2 mm/s test
+would not have. With η = 0.01 alone (IMSCL 0) seed 4's KE/IE max reached 0.065 — kinetic energy on
+the mass-scaled root nodes, which IMSCL 1 takes out of translation. Hence the defaults since
+2026-12-18: η = 0.01 and IMSCL 1 (``--eta``, ``--imscl``, ``--smstep`` expose them). Measured
+with them (LAB_composite_box, 1 thread per run): KE/IE max 0.0148 / 0.0181 / 0.0151 (seeds 1, 4,
+7; was 0.032 / 0.039 for seeds 1, 4), and at half the speed ΔF −1.7 % (70.8 → 69.6 N, seed 1) and
+−5.2 % (62.8 → 59.5 N, seed 4).
+
+What the roots add (LAB_composite_box, 0.15 m/s): ΔF = 70.8, 62.8 and 106.6 N (seeds 1, 4, 7; at
+18.5, 18.5 and 16.9 mm; 78.5 and 69.5 N for seeds 1 and 4 at η = 0.05, IMSCL 0). The blade's force
+on each root shows the roots are met IN TURN and not all at once: seed 4's roots peak at 17.7
+(root 0, 53.8 N), 24.2 (root 3, 25.9 N) and 47.2 mm (root 2, 37.9 N); seed 1's at 17.7 (root 0,
+43.3 N — a root the blade does not cross: its upper end lies 1.7 mm from the blade's face), 18.5
+(root 3, 32.1 N) and 72.6 mm (root 2, 43.0 N). Most roots' forces peak 6–13 mm after the blade
+first touches them (seed 1's root 2 keeps loading to 72.6 mm). So the bundle of all the cut arms (ΔF_bundle: 73.4, 100.2, 129.5 N) is no lower estimate for
+this rig — all three gains lie below it — and the case compares with ΔF_seq (:func:`met_in_turn`:
+33.7, 51.5 and 44.5 N; seed 7's computed and recorded before its runs) and ΔF_sum (100.5, 141.5,
+211.2 N): a wide bracket. The roots are pushed and dragged through the soil rather than cut (1, 2
+and 10 eroded root elements). A failed run still writes its partial CSV, plot and summary (status
+"failed at step N: …"); the seed-1 control at 0.075 m/s with η = 0.05 stopped at 59.7 mm with a
+soil particle pushed 1.85 mm into the blade (point contact, SFS = 1; ``contact_sfs = 10``
+completes it).
+Default wall time (``spgfem lab composite_box``, 2 cores): see docs/lab.md (measured with each
+change of the defaults; 13 667 steps, 5 102 particles, 5 634 root tetrahedra for seed 1).
 """
 from __future__ import annotations
 
@@ -138,6 +148,11 @@ class Config:
         (seed-1 control at 0.075 m/s, which stops at 59.7 mm with SFS = 1): SFS = 10 completes the
         80 mm; over the common 59.5 mm the force changes by +2.5 % (max 53.5 vs 52.2 N) and +2.6 %
         (mean 36.3 vs 35.3 N), and the added mass stays 0.205 kg.
+    imscl : mass scaling of the roots, LS-DYNA IMSCL: 1 (default) selective — the added mass in the
+        elements' deformation modes only, 0 conventional (lumped).
+    smstep : steps between SPG reference updates (LS-DYNA SMSTEP), default 15.
+    stabilization_eta : η of the soil's SPG displacement-smoothing penalty, default 0.01 in this rig
+        (the SPG default 0.05 acts as a viscosity here; see the module docstring).
     bond_fs : SPG bond failure FS; dt_target : step after mass scaling, s (None: the median soil
         particle step × TSSFAC — about 2.3e-5 s with roots, 2× slower); tau_min_depth : the peak τ
         is taken over d ≥ this depth, m.
@@ -428,9 +443,9 @@ def met_in_turn(arms: list[dict], young_modulus: float) -> dict:
     itself and anchors nothing. The c-only strength is the least a
     pressed arm's Mohr–Coulomb interface holds (friction only adds). Not a bound where bending or
     progressive interface failure stops an arm short of its capacity. Measured (2026-12-18, seeds
-    1 and 4, the blade force on each root): a root's contact force peaks 6–14 mm after the blade
-    meets it, not within δ (0.5–1.8 mm for seeds 1, 4, 7) — so the window groups fewer roots than
-    the rig does, which keeps ΔF_seq on the low side."""
+    1 and 4, the blade force on each root): most roots' contact forces peak 6–13 mm after the blade
+    first touches them, not within δ (0.5–1.2 mm for seeds 1, 4, 7) — so the window groups fewer
+    roots than the rig does, which keeps ΔF_seq on the low side."""
     if not arms:
         return {"blade_sequence_N": 0.0, "groups": [], "mobilisation_travel_max_m": 0.0}
     travel = [mobilisation_travel(a, young_modulus) for a in arms]
