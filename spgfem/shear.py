@@ -68,6 +68,10 @@ class ShearConfig:
     dt_target : the run's time step after mass scaling, s (None: TSSFAC × the median critical
         step of the inner-soil particles, so mass is added only where the step is below that: the
         fine soil around the roots, the root elements and stiff nodes in contact with the blade).
+    stabilization_eta : η of the soil's SPG displacement-smoothing penalty (SPG.md §3), default
+        0.05. Measured (soil only, default mesh, 2026-12-18): F_max 224.7 / 175.9 / 142.9 N at
+        η = 0.05 / 0.01 / 0, and coarse → default +22.4 % at 0.05 but +1.2 % at 0.01
+        (verification/E4_resolution.py); the composite box uses 0.01 (spgfem.lab.composite_box).
     bond_fs : SPG bond failure FS (IDAM 1): mean effective plastic strain of a bond's two particles
         at which it breaks. Not given in the paper; 0.3 is our default (calibration parameter).
     contact_sfs : LS-DYNA SFS, scale of the blade's penalty stiffness k = 0.1·SFS·K·V^{1/3}. Default

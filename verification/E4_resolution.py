@@ -13,6 +13,18 @@ converged under either refinement, and it depends on the SPG support relative to
 (dilation 1.3 / 1.5 / 1.8: 352.2 / 224.7 / 89.4 N on the default mesh). With the contact thickness
 held fixed (``--sst-mm 1.45``, the 2.5 mm band's median of the default 0.5 V^{1/3}) the 4 mm band
 gives 192.2 N: 4 → 2.5 mm is still −16 % at a fixed contact model. Open.
+
+Lead, measured 2026-12-18 (soil only, 0.5 m/s, 2 threads; ``ShearConfig(stabilization_eta=…)``,
+not yet a default, so the rows above are unchanged): the SPG displacement-smoothing penalty
+carries much of the blade force. Default mesh: F_max 224.7 / 175.9 / 142.9 N at η = 0.05 / 0.01 /
+0 (mean 132.5 / 111.2 / 99.4 N; KE/IE max 0.016 / 0.044 / 0.079). Its stiffness W = V η C / h²
+resists the cut's displacement jump with a force per area ∝ η C δ / h, which grows under
+refinement — and the bonds never break in this run (broken fraction 0), so the penalty acts across
+the cut. At η = 0.01 coarse → default is 173.8 → 175.9 N (+1.2 %, against +22.4 % at η = 0.05) and
+the 4 mm cut band gives 189.5 N (+7.7 %; mean 154.2 N, the contact thickness as above); 0.25 vs
+0.5 m/s 176.3 vs 175.9 N (+0.2 %). But the coarse run's KE/IE max is 0.075 at η = 0.01 (> 0.05),
+E1 would read 175.9 N (−12.1 % of 200.1 N), and the fine mesh is not run. To do: the E1–E4 rows
+and the fine mesh at η = 0.01, before it becomes the default.
 """
 from __future__ import annotations
 
