@@ -22,9 +22,13 @@ resists the cut's displacement jump with a force per area ∝ η C δ / h, which
 refinement — and the bonds never break in this run (broken fraction 0), so the penalty acts across
 the cut. At η = 0.01 coarse → default is 173.8 → 175.9 N (+1.2 %, against +22.4 % at η = 0.05) and
 the 4 mm cut band gives 189.5 N (+7.7 %; mean 154.2 N, the contact thickness as above); 0.25 vs
-0.5 m/s 176.3 vs 175.9 N (+0.2 %). But the coarse run's KE/IE max is 0.075 at η = 0.01 (> 0.05),
-E1 would read 175.9 N (−12.1 % of 200.1 N), and the fine mesh is not run. To do: the E1–E4 rows
-and the fine mesh at η = 0.01, before it becomes the default.
+0.5 m/s 176.3 vs 175.9 N (+0.2 %). But the coarse run's KE/IE max is 0.075 at η = 0.01 (> 0.05;
+0.023 at 0.25 m/s, F_max 166.5 N), E1 would read 175.9 N (−12.1 % of 200.1 N), and the fine mesh
+is not run. And the dependence is not smooth: at η = 0.02 coarse → default is 173.5 → 215.7 N
+(+24 %; KE/IE 0.059 / 0.025) — the coarse force hardly moves with η (183.6 / 173.5 / 173.8 N at
+0.05 / 0.02 / 0.01), the default one jumps between 0.01 and 0.02 — so the +1.2 % at 0.01 may be
+a coincidence of two curves. To do: the E1–E4 rows, the fine mesh and η between 0.01 and 0.02,
+before any default changes.
 """
 from __future__ import annotations
 
