@@ -19,8 +19,8 @@ not yet a default, so the rows above are unchanged): the SPG displacement-smooth
 carries much of the blade force. Default mesh: F_max 224.7 / 175.9 / 142.9 N at η = 0.05 / 0.01 /
 0 (mean 132.5 / 111.2 / 99.4 N; KE/IE max 0.016 / 0.044 / 0.079). Its stiffness W = V η C / h²
 resists the cut's displacement jump with a force per area ∝ η C δ / h, which grows under
-refinement — and the bonds never break in this run (broken fraction 0), so the penalty acts across
-the cut. At η = 0.01 coarse → default is 173.8 → 175.9 N (+1.2 %, against +22.4 % at η = 0.05) and
+refinement — and almost no bond breaks (broken-bond fraction at most 2–4·10⁻⁴ in these runs), so
+the penalty acts across the cut. At η = 0.01 coarse → default is 173.8 → 175.9 N (+1.2 %, against +22.4 % at η = 0.05) and
 the 4 mm cut band gives 189.5 N (+7.7 %; mean 154.2 N, the contact thickness as above); 0.25 vs
 0.5 m/s 176.3 vs 175.9 N (+0.2 %). But the coarse run's KE/IE max is 0.075 at η = 0.01 (> 0.05;
 0.023 at 0.25 m/s, F_max 166.5 N), E1 would read 175.9 N (−12.1 % of 200.1 N), and the fine mesh

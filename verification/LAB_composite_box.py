@@ -82,12 +82,17 @@ TWO_SPEED_SEEDS = (1, 4)   # seed 7 (blind for the estimates) runs the default p
 QS_SOURCE = "project criterion (spgfem.quasistatic, CONTACT_AND_BOUNDARIES.md)"
 
 
+def gain_curve(c1: dict, c0: dict) -> tuple[np.ndarray, np.ndarray]:
+    """F_roots(d) − F_control(d) (N) over the samples both runs have, and the cut depths d (m)."""
+    n = min(c1["vertical_force_N"].size, c0["vertical_force_N"].size)
+    return c1["vertical_force_N"][:n] - c0["vertical_force_N"][:n], c1["cut_depth_m"][:n]
+
+
 def same_depth_gain(c1: dict, c0: dict) -> tuple[float, float]:
     """ΔF = max_d [F_roots(d) − F_control(d)] over the common samples (N) and its cut depth (m)."""
-    n = min(c1["vertical_force_N"].size, c0["vertical_force_N"].size)
-    diff = c1["vertical_force_N"][:n] - c0["vertical_force_N"][:n]
+    diff, depth = gain_curve(c1, c0)
     k = int(np.argmax(diff))
-    return float(diff[k]), float(c1["cut_depth_m"][k])
+    return float(diff[k]), float(depth[k])
 
 
 def _unfinished_note(s1: dict, s0: dict, where: str) -> str:
@@ -100,9 +105,7 @@ def _group_note(r1: dict, c1: dict, c0: dict, anchor: dict) -> str:
     """Per group of roots met together: its depths, bundle and sum, and the gain's peak between its
     depth and the next group's; per root the blade's contact force peak and where it was."""
     groups = anchor.get("groups", [])
-    n = min(c1["vertical_force_N"].size, c0["vertical_force_N"].size)
-    diff = c1["vertical_force_N"][:n] - c0["vertical_force_N"][:n]
-    depth = c1["cut_depth_m"][:n]
+    diff, depth = gain_curve(c1, c0)
     parts = []
     for j, g in enumerate(groups):
         z0 = min(g["depths_m"])
@@ -110,9 +113,9 @@ def _group_note(r1: dict, c1: dict, c0: dict, anchor: dict) -> str:
         sel = (depth >= z0) & (depth < z1)
         peak = f"{diff[sel].max():.1f} N" if sel.any() else "not reached"
         parts.append(f"roots {g['roots']} at {', '.join(f'{z * 1e3:.1f}' for z in g['depths_m'])} mm: bundle "
-                     f"{g['bundle_N']:.1f} N, sum {g['sum_N']:.1f} N, gain peak before the next group {peak}")
+                     f"{g['bundle_N']:.1f} N, anchored sum {g['sum_N']:.1f} N, gain peak before the next group {peak}")
     contact = [f"root {i}{' (cut)' if x['cut'] else ''} {x['max_force_N']:.1f} N at {x['cut_depth_at_max_m'] * 1e3:.1f} mm"
-               for i, x in r1.get("root_contact", {}).items() if x["max_force_N"] > 0.5]   # sampled, not interval means
+               for i, x in r1.get("root_contact", {}).items() if x["max_force_N"] > 0.5]
     return ("; groups met in turn (mobilisation travel ≤ " f"{anchor.get('mobilisation_travel_max_m', 0.0) * 1e3:.2f} mm): "
             + " | ".join(parts) + ("; blade contact force per root (sampled at the outputs, not interval means): "
                                    + ", ".join(contact) if contact else ""))

@@ -394,11 +394,16 @@ def anchorage_of_run(summary: dict) -> dict:
     cfg = summary["config"]
     roots = [StraightRoot(tuple(r["start"]), tuple(r["direction"]), r["length"], r["diameter"])
              for r in summary["roots"]["roots"]]
-    rcard = summary["root_card"]
     thickness = summary.get("build", {}).get("blade", {}).get("thickness", BladeParams().thickness)
-    return anchorage(roots, summary["roots"]["cut_by_blade"], cfg["offset"], float(rcard["SIGY"]),
-                     soil_cohesion(summary["soil_card"]), young_modulus=young_modulus(rcard),
-                     band_half_width=thickness / 2)
+    return rig_anchorage(roots, summary["roots"]["cut_by_blade"], cfg["offset"], summary["root_card"],
+                         summary["soil_card"], thickness)
+
+
+def rig_anchorage(roots, cut, offset: float, root_card: dict, soil_card: dict, blade_thickness: float) -> dict:
+    """:func:`anchorage` as the rig uses it: SIGY and E of the root card, the soil's cohesion, the
+    blade's band t/2 (one place for :func:`build` and :func:`anchorage_of_run`)."""
+    return anchorage(roots, cut, offset, float(root_card["SIGY"]), soil_cohesion(soil_card),
+                     young_modulus=young_modulus(root_card), band_half_width=blade_thickness / 2)
 
 
 def bundle_strength(capacities) -> float:
@@ -556,8 +561,7 @@ def build(cfg: Config):
             raise UserError(f"{NAME}: two roots share a contact node (the generator keeps roots apart; "
                             "the per-root blade force needs disjoint roots)")
     T_r = [float(rcard["SIGY"]) * roots[i].area for i in cut]
-    anchor = anchorage(roots, cut, cfg.offset, float(rcard["SIGY"]), soil_cohesion(scard),
-                       young_modulus=young_modulus(rcard), band_half_width=bp.thickness / 2)
+    anchor = rig_anchorage(roots, cut, cfg.offset, rcard, scard, bp.thickness)
     info = {"mesh": mesh.quality, "mesh_seconds": t_mesh, "build_seconds": time.perf_counter() - t0,
             "blade": dataclasses.asdict(bp), "blade_start_edge_z": edge_z0,
             "contact_groups": {g.name: int(np.size(g.node_ids)) for g in groups}}
