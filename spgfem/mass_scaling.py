@@ -52,12 +52,52 @@ def _check_target(target_dt) -> None:
         raise UserError(f"mass scaling target_dt = {target_dt!r} must be a positive time step in s")
 
 
-def _fem_added_mass(target_dt: float, part, apply: bool = True) -> tuple[np.ndarray, np.ndarray]:
+def tet_element_steps(X: np.ndarray, cells: np.ndarray, K: float, G: float, rho: float,
+                      chunk: int = 32768) -> np.ndarray:
+    """Exact critical step of each linear tetrahedron with its lumped mass, s:
+
+        Δt_e = 2/ω_e,   ω_e² = λ_max(K_e) / (m_e/4),   m_e = ρ V_e,
+        K_e[ai, bj] = V_e (λ g_ai g_bj + μ g_aj g_bi + μ δ_ij g_a·g_b)
+
+    (g_a the gradient of shape function a, λ = K − 2G/3, μ = G; the largest eigenvalue of each
+    12 × 12 element matrix, numpy's batched ``eigvalsh``). The element's own ℓ/c estimate
+    (:attr:`spgfem.fem.FEMPart.dt_el`) can lie up to about 11 % above it on distorted tets; under
+    conventional scaling the neighbours' lumped added mass covers that, under selective scaling
+    nothing does (measured on a jittered bar, 2/ω_max = 0.89 Δt* at scale factors ≥ 30 with the
+    ℓ/c steps, below TSSFAC = 0.9), so :meth:`SelectiveMassScaling.for_dt` uses these steps and the
+    element-by-element bound ω_max ≤ max_e ω_e then holds exactly.
+    """
+    X = np.asarray(X, dtype=np.float64)
+    cells = np.asarray(cells, dtype=np.int64)
+    lam, mu = K - 2.0 * G / 3.0, G
+    out = np.empty(cells.shape[0])
+    eye = np.eye(3)
+    for lo in range(0, cells.shape[0], chunk):
+        c = cells[lo:lo + chunk]
+        x = X[c]                                       # (n, 4, 3)
+        J = x[:, 1:, :] - x[:, :1, :]                  # rows: edges from node 0
+        V = np.linalg.det(J) / 6.0
+        Ginv = np.linalg.inv(J)                        # columns: gradients of N1..N3
+        g = np.empty((c.shape[0], 4, 3))
+        g[:, 1:, :] = np.transpose(Ginv, (0, 2, 1))
+        g[:, 0, :] = -g[:, 1:, :].sum(axis=1)
+        Ke = (lam * np.einsum("nai,nbj->naibj", g, g) + mu * np.einsum("naj,nbi->naibj", g, g)
+              + mu * np.einsum("nak,nbk,ij->naibj", g, g, eye))
+        lmax = np.linalg.eigvalsh(Ke.reshape(-1, 12, 12))[:, -1] * np.abs(V)
+        out[lo:lo + chunk] = 2.0 / np.sqrt(lmax * 4.0 / (rho * np.abs(V)))
+    return out
+
+
+def _fem_added_mass(target_dt: float, part, apply: bool = True, exact: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """(m_e, Δm_e) per element of an FEM part (kg); eroded elements get none. With ``apply`` the
-    part's ``stable_dt`` is told the element factor √((m_e + Δm_e)/m_e)."""
+    part's ``stable_dt`` is told the element factor √((m_e + Δm_e)/m_e). ``exact``: the element
+    steps of :func:`tet_element_steps` (tetrahedra) instead of the part's ℓ/c estimate."""
     m_el = part.rho * part.vol
     # unscaled element steps (a previous call's factor removed), so repeated calls do not compound
-    dt_el = np.where(part.active, part.dt_el / part.dt_scale, np.inf)
+    if exact:
+        dt_el = np.where(part.active, tet_element_steps(part.X, part.cells, part.K, part.G, part.rho), np.inf)
+    else:
+        dt_el = np.where(part.active, part.dt_el / part.dt_scale, np.inf)
     dm = element_added_mass(target_dt, dt_el, m_el)
     if apply:
         part.set_mass_scaling(np.sqrt((m_el + dm) / m_el))
@@ -204,10 +244,13 @@ class SelectiveMassScaling:
     mass (m_e + Δm_e)/n per node: the element's frequencies drop by √((m_e + Δm_e)/m_e), as under
     conventional scaling with the same Δm_e, and the element-by-element bound gives Δt*, while the
     part's translational mass — and so the force to accelerate it as a whole — stays physical.
-    Conventional scaling has some extra margin (a node's lumped added mass also slows the
-    neighbouring elements); measured on a jittered tetrahedral bar scaled 4×, the true step
-    2/ω_max is 0.97 Δt* selective and 1.08 Δt* conventional, both above the TSSFAC·Δt* = 0.9 Δt*
-    that is used (tests/test_selective_mass.py). Rotations
+    The bound needs the elements' exact steps (:func:`tet_element_steps`): conventional scaling
+    has the margin of a node's lumped added mass slowing the neighbouring elements too, selective
+    scaling none. With the ℓ/c estimates the true step 2/ω_max of a jittered tetrahedral bar was
+    0.97 Δt* at a scale factor 4 and 0.89 Δt* at 30–3000, below the TSSFAC·Δt* = 0.9 Δt* used; on
+    the site meshes the ℓ/c estimate lies a median 1.24× and up to 1.71× above the exact step, and
+    a site I run (Δt 8.5e-5 s, factors up to 9·10⁶) diverged at step 611 in the crossing deep roots.
+    With the exact steps the bar's true step is 1.09–1.16 Δt* (tests/test_selective_mass.py). Rotations
     of an element do carry the added mass (a bending wave of length λ over elements of size h has
     its inertia raised by about Δm_e/m_e (h/λ)², not Δm_e/m_e).
 
@@ -259,7 +302,7 @@ class SelectiveMassScaling:
             if part.cell_type != "tetra":
                 raise UserError(f"selective mass scaling (IMSCL = 1): part {part.name!r} has {part.cell_type} cells; "
                                 "it is implemented for tetra parts only (use conventional mass scaling, IMSCL = 0)")
-            m_el, dm = _fem_added_mass(target_dt, part)
+            m_el, dm = _fem_added_mass(target_dt, part, exact=True)
             cells.append(part.cells)
             dms.append(dm)
             names.append(part.name)

@@ -66,12 +66,18 @@ class ShearConfig:
     stroke : final cut depth of the edge centre below the ground, m.
     clearance : gap between the edge and the highest material under the blade at t = 0, m.
     dt_target : the run's time step after mass scaling, s (None: TSSFAC × the median critical
-        step of the inner-soil particles, so mass is added only where the step is below that: the
-        fine soil around the roots, the root elements and stiff nodes in contact with the blade).
+        step of the inner-soil particles that lie at least soil_size/growth from the stubble, where
+        the graded mesh has returned to the soil size — all particles when soil only — so that a
+        composite runs at the step of the soil-only mesh of its preset; mass is added only where the
+        step is below that: the graded soil around the roots, the root elements and stiff nodes in
+        contact with the blade). Before 2026-12-18 the median was taken over all particles, which
+        at site II is a root-size step (2.2e-5 s against 1.19e-4 s, 16 678 steps for the stroke).
     stabilization_eta : η of the soil's SPG displacement-smoothing penalty (SPG.md §3), default
         0.05. Measured (soil only, default mesh, 2026-12-18): F_max 224.7 / 175.9 / 142.9 N at
-        η = 0.05 / 0.01 / 0, and coarse → default +22.4 % at 0.05 but +1.2 % at 0.01
-        (verification/E4_resolution.py); the composite box uses 0.01 (spgfem.lab.composite_box).
+        η = 0.05 / 0.01 / 0, and coarse → default +22.4 % at 0.05 but +1.2 % at 0.01 — yet default
+        → fine is +54 % at 0.05 and +46 % at 0.01 (max over the first 111 / 86 mm), so a lower η
+        does not converge the force (verification/E4_resolution.py); the composite box uses 0.01
+        against its speed dependence (spgfem.lab.composite_box).
     bond_fs : SPG bond failure FS (IDAM 1): mean effective plastic strain of a bond's two particles
         at which it breaks. Not given in the paper; 0.3 is our default (calibration parameter).
     contact_sfs : LS-DYNA SFS, scale of the blade's penalty stiffness k = 0.1·SFS·K·V^{1/3}. Default
@@ -100,8 +106,11 @@ class ShearConfig:
     imscl : mass scaling of the FEM stubble (stem and roots): 0 conventional (lumped added mass, the
         stubble is heavier in translation), 1 selective (LS-DYNA IMSCL; the added mass acts on the
         elements' deformation modes only, :class:`spgfem.mass_scaling.SelectiveMassScaling`).
-        Default 0 (the verified runs); measured on the composite box (seed 1, 25 mm): the same
-        root gain within 1 % (76.0 vs 76.5 N) and KE/IE 0.0085 instead of 0.032.
+        Default 1 since 2026-12-18, with the far-field step (``dt_target``): at site II, default
+        mesh, that step (8.5e-5 s) needs factors up to 9·10⁶ on the thinnest root elements, 767 kg
+        of added mass on a 16 kg model — conventionally lumped it would make the roots the heaviest
+        part in translation. Measured on the composite box (seed 1, 25 mm): the same root gain
+        within 1 % (76.0 vs 76.5 N) and KE/IE 0.0085 instead of 0.032. Soil only: no effect.
     soil : overrides of the inner-soil card ``maize_inner_soil`` (``fhwa_soil``), LS-DYNA field names
         and SI units, e.g. ``{"COH": 1.2e5, "PHIMAX": 0.5}`` — what a calibration study varies. Outer
         soil particles (``outer_soil = "particles"``) use the same card, as in the paper's simulation;
@@ -132,7 +141,7 @@ class ShearConfig:
     contact_sst: float | None = None
     contact_vdc: float = 0.0
     cut_band_size: float | None = None
-    imscl: int = 0
+    imscl: int = 1
     damping: float = 0.0
     output_every: float = 5.0 * MM
     checkpoint_every: float = 10.0 * MM
@@ -243,7 +252,7 @@ class ShearConfig:
             d.pop(k)
         if d.get("contact_sst") is None:  # added later: unset, runs and checkpoints from before still match
             d.pop("contact_sst", None)
-        if d.get("imscl") == 0:            # added later, as contact_sst
+        if d.get("imscl") == 0 or not self.stubble:  # added later, as contact_sst; no FEM part when soil only
             d.pop("imscl", None)
         return d
 
@@ -443,7 +452,9 @@ def build(cfg: ShearConfig) -> ShearModel:
         info["outer_wall_radius"] = R_in
 
     # ---- mass scaling to the target step (SPG particles per node, FEM elements, tool contact nodes)
-    ms = _mass_scaling(cfg, model, providers, spg_parts, reach, imscl=cfg.imscl)
+    far = model.node_sets.get("interface") if cfg.stubble else None
+    ms = _mass_scaling(cfg, model, providers, spg_parts, reach, imscl=cfg.imscl, far_from=far,
+                       far_distance=params.size("soil_size") / params.size("growth"))
     info.update({"mesh_seconds": t_mesh, "build_seconds": time.perf_counter() - t0,
                  "mesh_quality": mesh.quality, "blade_start_edge_z": edge_z0, "highest_material_z": top,
                  "contact_groups": {g.name: int(np.size(g.node_ids)) for g in groups}})
@@ -478,13 +489,16 @@ class MassScalingPlan:
         return out
 
 
-def _mass_scaling(cfg, model, providers, spg_parts, region, imscl: int = 0) -> MassScalingPlan:
+def _mass_scaling(cfg, model, providers, spg_parts, region, imscl: int = 0, far_from=None,
+                  far_distance: float = 0.0) -> MassScalingPlan:
     """Mass scaling to the critical step Δt* (before TSSFAC), :mod:`spgfem.mass_scaling`.
 
     Critical steps: SPG particles ℓ_I/c (:func:`spgfem.quasistatic.provider_node_dt`), FEM elements
     their own ``dt_el``, and every node in contact with a rigid tool 2√(m_I/k_I) with k_I the
     bulk-modulus penalty term (the mass term is scaled to the step by construction). Default Δt*:
-    the median particle step of the inner soil. Particles and contact nodes get lumped added mass;
+    the median particle step of the inner soil — with ``far_from`` (node ids, the stubble's interface)
+    of its particles at least ``far_distance`` from those nodes, where the graded mesh has returned
+    to the soil size (:func:`_far_field`). Particles and contact nodes get lumped added mass;
     the FEM elements too with ``imscl = 0``, with ``imscl = 1`` (LS-DYNA *CONTROL_TIMESTEP IMSCL)
     selective mass scaling that leaves their translational mass physical
     (:class:`spgfem.mass_scaling.SelectiveMassScaling`). ``total_added`` counts both kinds;
@@ -515,7 +529,10 @@ def _mass_scaling(cfg, model, providers, spg_parts, region, imscl: int = 0) -> M
         if isinstance(p, RigidTool):
             m = mass[p.ids]
             nodal.append((p.ids, 2.0 * np.sqrt(m / p.k_bulk), m))
-    target = cfg.dt_target / cfg.tssfac if cfg.dt_target is not None else float(np.median(soil_dt))
+    if cfg.dt_target is not None:
+        target = cfg.dt_target / cfg.tssfac
+    else:
+        target = float(np.median(_far_field(soil_dt, model, spg_parts, far_from, far_distance)))
     fem_parts = [p for p in providers if isinstance(p, FEMPart)]
     selective = None
     if imscl == 1 and fem_parts:
@@ -534,6 +551,24 @@ def _mass_scaling(cfg, model, providers, spg_parts, region, imscl: int = 0) -> M
                    "added_mass_in_blade_region": in_region,
                    "region_fraction_of_added": in_region / report["total_added"] if report["total_added"] > 0 else 0.0})
     return MassScalingPlan(added, target, cfg.tssfac, report, selective)
+
+
+def _far_field(soil_dt: np.ndarray, model, spg_parts, far_from, far_distance: float) -> np.ndarray:
+    """Critical steps of the inner-soil particles at least ``far_distance`` (m) from every node of
+    ``far_from``; all of them when ``far_from`` is None or fewer than 1 % of the particles are that far.
+
+    The composite's soil is graded down to the root size at the interface; the median over all
+    particles is then a root-size step (site II, default mesh: 2.2e-5 s, 16 678 steps for the stroke),
+    while the median of the far field is the soil-size step of the soil-only mesh of the same preset.
+    """
+    if far_from is None or np.size(far_from) == 0:
+        return soil_dt
+    from scipy.spatial import cKDTree
+
+    ids = spg_parts["inner_soil"].node_ids
+    dist, _ = cKDTree(model.X[np.asarray(far_from)]).query(model.X[ids], k=1)
+    far = dist >= far_distance
+    return soil_dt[far] if far.sum() >= max(1, 0.01 * ids.size) else soil_dt
 
 
 def _confining_wall_sdf(radius: float, height: float, spacing: float = 2.0 * MM):

@@ -93,15 +93,45 @@ def test_stable_step_equals_conventional_scaling_and_reaches_target():
     assert np.array_equal(sms.nodes, np.arange(X.shape[0]))
     Ms = sms.matrix - sp.diags(mass)
     w2_sel = _generalized_max_w2(K, nd, mass, Ms)
-    # the element-by-element bound with ℓ/c element steps: each element's own (lumped-mass) estimate
-    # is at most a few % above its true step, and under IMSCL no neighbour lends it mass, so the
-    # system's step is measured at 0.97 Δt* (conventional scaling, whose lumped masses are shared by
-    # the neighbours: ≥ Δt*) — above the TSSFAC·Δt* = 0.9 Δt* that the runs use
-    assert 2.0 / np.sqrt(w2_sel) >= 0.95 * target
+    # selective scaling uses the exact element steps (tet_element_steps), so the element-by-element
+    # bound holds exactly: ≥ Δt*; conventional scaling (ℓ/c steps) has its neighbours' lumped mass
+    assert 2.0 / np.sqrt(w2_sel) >= target
     assert 2.0 / np.sqrt(w2_conv) >= target
     # unscaled: the bound is the element step, well below the target (the test can fail)
     assert 2.0 / np.sqrt(_generalized_max_w2(K, nd, mass)) < 0.5 * target
-    assert ps.stable_dt() == pytest.approx(target, rel=1e-12)
+    # the part's own ℓ/c estimate, scaled, is at or above the target (it overestimates the exact step)
+    assert ps.stable_dt() >= target * (1 - 1e-12)
+
+
+def test_exact_element_step_is_the_single_tet_eigenvalue():
+    from spgfem.mass_scaling import tet_element_steps
+
+    X, cells = bar(div=(2, 1, 1))
+    p = FEMPart(X, cells, "tetra", ELASTIC)
+    ex = tet_element_steps(X, cells, p.K, p.G, p.rho)
+    for e in range(cells.shape[0]):
+        Ke, nd = stiffness(X[cells[e]], np.arange(4)[None, :], "tetra", ELASTIC["E"], ELASTIC["PR"])
+        m = np.zeros(4)
+        FEMPart(X[cells[e]], np.arange(4)[None, :], "tetra", ELASTIC).add_mass(m)
+        w2 = _generalized_max_w2(Ke, nd, m)
+        assert ex[e] == pytest.approx(2.0 / np.sqrt(w2), rel=1e-8)
+    # the ℓ/c estimate lies above the exact step on these tets — why the selective path needs the latter
+    assert np.all(p.dt_el >= ex) and np.median(p.dt_el / ex) > 1.05
+
+
+def test_heavy_selective_scaling_stays_stable():
+    """Scale factors of 300 (the roots of a site run: up to 10^6): with the ℓ/c steps the true step
+    was 0.89 Δt* on this bar, below TSSFAC·Δt* = 0.9 Δt*; with the exact steps it is ≥ Δt*."""
+    X, cells = bar(div=(6, 3, 3), seed=5)
+    K, nd = stiffness(X, cells, "tetra", ELASTIC["E"], ELASTIC["PR"])
+    ps = FEMPart(X, cells, "tetra", ELASTIC)
+    target = 300.0 * ps.stable_dt()
+    mass = np.zeros(X.shape[0])
+    ps.add_mass(mass)
+    sms, _ = SelectiveMassScaling.for_dt(target, X.shape[0], [ps])
+    sms.factorize(mass)
+    w2 = _generalized_max_w2(K, nd, mass, sms.matrix - sp.diags(mass))
+    assert 2.0 / np.sqrt(w2) >= target
 
 
 def test_explicit_run_is_stable_and_conserves_energy():

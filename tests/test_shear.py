@@ -162,3 +162,22 @@ def test_site_with_selective_mass_scaling_of_the_stubble(tmp_path, mesh_cache):
     assert np.isfinite(s["results"]["max_force_N"])
     assert ShearConfig(imscl=0).fingerprint_inputs() == {k: v for k, v in ShearConfig(imscl=1).fingerprint_inputs().items()
                                                          if k != "imscl"}
+
+
+def test_composite_step_is_the_far_field_soil_step(mesh_cache):
+    """Default Δt* of a site run: the median critical step of the soil beyond soil_size/growth of
+    the stubble — larger than the median over the graded soil, and the soil-only rule unchanged."""
+    from spgfem.quasistatic import provider_node_dt
+    from spgfem.integrator import new_state
+    from spgfem.shear import _far_field, composite_params
+
+    b = build(tiny(mesh_cache, site="II", imscl=1))
+    soil = next(p for p in b.providers if getattr(p, "name", "") == "inner_soil")
+    d = provider_node_dt(soil, new_state(b.model.X), np.empty(b.model.n_nodes))[soil.node_ids]
+    params = composite_params(b.cfg)
+    reach = params.size("soil_size") / params.size("growth")
+    far = _far_field(d, b.model, {"inner_soil": soil}, b.model.node_sets["interface"], reach)
+    assert 0.01 * d.size <= far.size < d.size
+    assert b.mass_scaling.dt_target == pytest.approx(np.median(far))
+    assert np.median(far) > np.median(d)
+    assert _far_field(d, b.model, {"inner_soil": soil}, None, reach) is d

@@ -27,8 +27,25 @@ the 4 mm cut band gives 189.5 N (+7.7 %; mean 154.2 N, the contact thickness as 
 is not run. And the dependence is not smooth: at η = 0.02 coarse → default is 173.5 → 215.7 N
 (+24 %; KE/IE 0.059 / 0.025) — the coarse force hardly moves with η (183.6 / 173.5 / 173.8 N at
 0.05 / 0.02 / 0.01), the default one jumps between 0.01 and 0.02 — so the +1.2 % at 0.01 may be
-a coincidence of two curves. To do: the E1–E4 rows, the fine mesh and η between 0.01 and 0.02,
-before any default changes.
+a coincidence of two curves.
+
+The fine mesh closes the lead (2026-12-18, 66 434 particles, one thread each, both stopped by
+the blade's penetration guard — a particle pushed 2.3–2.5 mm into the 5 mm blade — at 111 mm
+(η = 0.05, step 3581) and 86 mm (η = 0.01, step 2768)). Maximum force over the depth both reached:
+
+========  ==============  =========  =========  =========  ========================
+η         depth range     coarse     default    fine       default → fine
+========  ==============  =========  =========  =========  ========================
+0.05      0–111 mm        169.8 N    200.7 N    308.9 N    +54 % (mean 103 → 114 → 193 N)
+0.01      0–86 mm         159.4 N    155.0 N    227.0 N    +46 % (mean 86 → 86 → 150 N)
+========  ==============  =========  =========  =========  ========================
+
+So the force grows with uniform refinement at either η, and the +1.2 % coarse → default at
+η = 0.01 was a coincidence: the penalty is not the cause of the growth, and η stays 0.05. What grows
+is not found; candidates are the lateral pressure on the blade faces (about 80 % of the force is
+their friction) once the particles are smaller than the 5 mm blade, and the bonds that do not
+break (FS = 0.3). Command: ``spgfem.shear.run(ShearConfig(site="soil-only", resolution="fine",
+stabilization_eta=η, vtu=False))``.
 """
 from __future__ import annotations
 

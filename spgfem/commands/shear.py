@@ -32,7 +32,7 @@ def register(sub) -> None:
                         "(LS-DYNA SST; overrides --sst-factor)")
     p.add_argument("--imscl", type=int, default=None, choices=(0, 1),
                    help="mass scaling of the FEM stubble: 1 selective (LS-DYNA IMSCL; its translational mass stays "
-                        "physical), 0 conventional (default)")
+                        "physical; default), 0 conventional")
     p.add_argument("--cut-band-mm", type=float, default=None,
                    help="soil mesh size (mm) in a ±10 mm band around the cutting plane (default: none)")
     p.add_argument("--soil", action="append", default=[], metavar="FIELD=VALUE",
