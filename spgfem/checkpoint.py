@@ -40,7 +40,8 @@ def save(sim, path: Path | str, fp: str, extra: dict | None = None) -> Path:
         "format": FORMAT_VERSION, "fingerprint": fp, "t": st.t, "step": st.step, "dt": sim.dt,
         "dt_prev": sim.dt_prev, "wall_time": sim.wall_time,
         "energies": {k: getattr(E, k) for k in ("kinetic", "internal", "external_work", "constraint_work",
-                                                "contact", "boundary", "damping", "kinetic0", "internal0")},
+                                                "contact", "boundary", "damping", "kinetic0", "internal0",
+                                                "added_mass_energy")},
         "energies_provider": E.provider,
         "providers": [p.name for p in sim.providers],
         "extra": extra or {},
@@ -94,6 +95,8 @@ def load(sim, path: Path | str, fp: str) -> dict:
         sim.active = st.mass > 0.0
         sim.inv_mass[:] = 0.0
         sim.inv_mass[sim.active] = 1.0 / st.mass[sim.active]
+        if getattr(sim, "selective_mass", None) is not None:  # the lumped diagonal may have grown in the run
+            sim.selective_mass.factorize(st.mass)
         for p in sim.providers:
             prefix = f"provider/{p.name}/"
             sd = {k[len(prefix):]: data[k] for k in data.files if k.startswith(prefix)}

@@ -146,9 +146,10 @@ class Energies:
     provider: dict = field(default_factory=dict)
     kinetic0: float = 0.0
     internal0: float = 0.0
+    added_mass_energy: float = 0.0   # ½Δm|v|² of mass added during the run (DynamicMassScaling)
 
     def balance_error(self) -> float:
-        total_in = self.external_work + self.constraint_work
+        total_in = self.external_work + self.constraint_work + self.added_mass_energy
         stored = self.kinetic + self.internal + self.damping - self.contact - self.boundary
         ref = max(abs(total_in), self.kinetic + abs(self.internal), 1e-30)
         return abs(stored - self.kinetic0 - self.internal0 - total_in) / ref
@@ -171,13 +172,15 @@ class Simulation:
         elements' deformation modes only; the mass matrix becomes D + M_s and each step solves for
         the acceleration on its nodes (energies use the full matrix). Elements touching a
         constrained node are moved to conventional (lumped) scaling first.
+    dynamic_mass : :class:`spgfem.mass_scaling.DynamicMassScaling`: lumped mass added during the
+        run to FEM elements whose step fell below the target (fixed-step, mass-scaled runs).
     """
 
     def __init__(self, state: State, providers: Sequence[ForceProvider],
                  constraints: Sequence[Constraint] = (), *, tssfac: float = 0.9,
                  dt: float | None = None, allow_unstable_dt: bool = False, damping: float = 0.0,
                  dt_update_interval: int = 1, added_mass: np.ndarray | None = None,
-                 check_interval: int = 1, selective_mass=None):
+                 check_interval: int = 1, selective_mass=None, dynamic_mass=None):
         if not (0.0 < tssfac <= 1.0):
             raise UserError(f"tssfac = {tssfac:g} is outside the allowed range (0, 1]")
         if damping < 0 or not math.isfinite(damping):
@@ -202,6 +205,7 @@ class Simulation:
         if added_mass is not None:
             state.mass += added_mass
         self.selective_mass = selective_mass
+        self.dynamic_mass = dynamic_mass
         if selective_mass is not None:
             cons_nodes = []
             for c in self.constraints:
@@ -297,6 +301,14 @@ class Simulation:
             if bad >= 0:
                 self._fail("non-finite force", bad // 3, "force", bad % 3)
         sms = self.selective_mass
+        if self.dynamic_mass is not None:
+            grown = self.dynamic_mass.update(st.mass, st.u)
+            if grown is not None:
+                ids, dm = grown
+                self.energies.added_mass_energy += 0.5 * float(np.dot(dm, np.einsum("ij,ij->i", st.v[ids], st.v[ids])))
+                self.inv_mass[ids] = 1.0 / st.mass[ids]
+                if sms is not None:
+                    sms.factorize(st.mass)
         if sms is None:
             velocity_update(st.v, f, self.inv_mass, dt_avg, self.damping, self.active)
         else:

@@ -384,3 +384,102 @@ class SelectiveMassScaling:
         return {"imscl": 1, "selective_added": self.total_added, "lumped_back_constrained": self.lumped_back,
                 "parts": self.part_names, "coupled_nodes": int(self.nodes.size),
                 "factor_nonzeros": self.nnz_factor}
+
+
+class DynamicMassScaling:
+    """Mass added during a fixed-step run to the FEM elements whose step fell below Δt* (LS-DYNA
+    *CONTROL_TIMESTEP DT2MS < 0 re-evaluates the element steps every cycle in the same way).
+
+    The set-up scaling (:func:`added_mass_for_dt`, :class:`SelectiveMassScaling`) lifts every
+    element to Δt* in the reference geometry; the run then takes the fixed step TSSFAC·Δt*. An
+    element compressed by more than 1 − TSSFAC in its critical dimension has a step below the one
+    taken and the explicit update diverges there — measured at site I, default mesh, Δt 8.5e-5 s:
+    the blade pushes the stem and the whole stubble down, the deep roots' ℓ/c steps fall from
+    9.67e-5 to 7.3e-5 s (level 7) within 472 steps and the run diverged at step 556, in root tips
+    100 mm below the blade. Each step, after the forces (which refresh the elements' ℓ/c step
+    ``dt_el`` in the current geometry), every active element e with
+
+        Δt_e = b_e · dt_el,e < θ Δt*        (θ = ``threshold``, default 0.97)
+
+    gets the lumped mass Δm_e = m_eff,e ((Δt*/Δt_e)² − 1) on its nodes (m_eff,e = m_e · s_e², s_e its
+    current step factor, which grows by Δt*/Δt_e), so that its step is Δt* again. b_e = Δt_exact,e /
+    dt_el,e at set-up: 1 for conventionally scaled parts (their ℓ/c steps were used), the exact
+    over the ℓ/c step (:func:`tet_element_steps`) for the selectively scaled ones; the ratio of the
+    two screens the candidates (b_e dt_el,e < 0.99 Δt*), whose exact step in the current geometry
+    then decides (selective parts; the ratio changes with the shape — by 5 % on a tet compressed
+    25 %). The lumped diagonal changes, so a selective
+    matrix is refactorised (SuperLU) on the steps that add mass. The kinetic energy ½Δm|v|² that
+    the added mass carries at once is booked as ``Energies.added_mass_energy`` (an input of the
+    balance). Element factors and the global mass are in the checkpoint.
+    """
+
+    def __init__(self, target_dt: float, fem_parts: Iterable, selective_parts: Iterable = (),
+                 threshold: float = 0.97):
+        _check_target(target_dt)
+        if not (0.5 <= threshold <= 1.0):
+            raise UserError(f"dynamic mass scaling: threshold = {threshold!r} is outside [0.5, 1]")
+        self.target_dt = float(target_dt)
+        self.threshold = float(threshold)
+        sel = {id(p) for p in selective_parts}
+        self.parts = []
+        self.base = []
+        self.exact = []
+        for part in fem_parts:
+            self.exact.append(id(part) in sel)
+            if id(part) in sel:
+                if part.cell_type != "tetra":
+                    raise UserError(f"dynamic mass scaling: selective part {part.name!r} is not tetrahedral")
+                exact = tet_element_steps(part.X, part.cells, part.K, part.G, part.rho) * part.dt_scale
+                b = np.where(np.isfinite(part.dt_el) & (part.dt_el > 0), exact / part.dt_el, 1.0)
+            else:
+                b = np.ones(part.n_el)
+            self.parts.append(part)
+            self.base.append(np.minimum(b, 1.0))
+        self.base_min = [float(b.min()) if b.size else 1.0 for b in self.base]
+        self.added = 0.0
+        self.events = 0
+        self.elements = 0
+
+    def update(self, mass: np.ndarray, u: np.ndarray | None = None):
+        """Raise the elements below θΔt* to Δt* (``mass`` is the global lumped diagonal, kg, changed
+        in place; ``u`` the displacements, m, for the exact steps of the candidates of selective
+        parts in the current geometry). Returns (node ids, added kg per id) or None."""
+        limit = self.threshold * self.target_dt
+        screen = max(limit, 0.99 * self.target_dt)
+        ids, dms = [], []
+        for part, b, bmin, exact in zip(self.parts, self.base, self.base_min, self.exact):
+            if part._dt_crit * bmin >= screen:
+                continue
+            cand = np.flatnonzero(part.active & (part.dt_el * b < screen))
+            if cand.size == 0:
+                continue
+            if exact and u is not None:  # the exact step in the current shape, not the set-up ratio
+                dt_c = tet_element_steps(part.X + u, part.cells[cand], part.K, part.G, part.rho) * part.dt_scale[cand]
+            else:
+                dt_c = part.dt_el[cand] * b[cand]
+            low = dt_c < limit
+            bad = cand[low]
+            if bad.size == 0:
+                continue
+            g = self.target_dt / dt_c[low]
+            m_eff = part.rho * part.V0[bad] * part.dt_scale[bad] ** 2
+            dm = m_eff * (g * g - 1.0)
+            part.dt_scale[bad] *= g
+            part.dt_el[bad] *= g
+            part._dt_crit = float(np.min(np.where(part.active, part.dt_el, np.inf)))
+            nn = part.cells.shape[1]
+            nodes = part.cells[bad].ravel()
+            per = np.repeat(dm / nn, nn)
+            np.add.at(mass, nodes, per)
+            ids.append(nodes)
+            dms.append(per)
+            self.added += float(dm.sum())
+            self.elements += int(bad.size)
+        if not ids:
+            return None
+        self.events += 1
+        return np.concatenate(ids), np.concatenate(dms)
+
+    def summary(self) -> dict:
+        return {"dynamic_added": self.added, "dynamic_events": self.events, "dynamic_element_updates": self.elements,
+                "dynamic_threshold": self.threshold}

@@ -111,6 +111,10 @@ class ShearConfig:
         of added mass on a 16 kg model — conventionally lumped it would make the roots the heaviest
         part in translation. Measured on the composite box (seed 1, 25 mm): the same root gain
         within 1 % (76.0 vs 76.5 N) and KE/IE 0.0085 instead of 0.032. Soil only: no effect.
+    dynamic_mass_scaling : add lumped mass during the run to the stubble elements whose step falls
+        below the target as they are compressed (:class:`spgfem.mass_scaling.DynamicMassScaling`,
+        LS-DYNA DT2MS < 0). Default on: at site I without it the run diverged at step 556 (the
+        deep roots' steps fell 25 % below the fixed one). The summary's mass_scaling reports it.
     soil : overrides of the inner-soil card ``maize_inner_soil`` (``fhwa_soil``), LS-DYNA field names
         and SI units, e.g. ``{"COH": 1.2e5, "PHIMAX": 0.5}`` — what a calibration study varies. Outer
         soil particles (``outer_soil = "particles"``) use the same card, as in the paper's simulation;
@@ -142,6 +146,7 @@ class ShearConfig:
     contact_vdc: float = 0.0
     cut_band_size: float | None = None
     imscl: int = 1
+    dynamic_mass_scaling: bool = True
     damping: float = 0.0
     output_every: float = 5.0 * MM
     checkpoint_every: float = 10.0 * MM
@@ -189,6 +194,8 @@ class ShearConfig:
             bad("contact_vdc", self.contact_vdc, "[0, 100] % of critical")
         if self.imscl not in (0, 1):
             bad("imscl", self.imscl, "0 (conventional mass scaling) or 1 (selective)")
+        if not isinstance(self.dynamic_mass_scaling, bool):
+            bad("dynamic_mass_scaling", self.dynamic_mass_scaling, "true or false")
         if not (0 <= self.contact_sst_factor <= 2):
             bad("contact_sst_factor", self.contact_sst_factor, "[0, 2]")
         if self.contact_sst is not None and not (0 <= self.contact_sst <= 0.02):
@@ -254,6 +261,8 @@ class ShearConfig:
             d.pop("contact_sst", None)
         if d.get("imscl") == 0 or not self.stubble:  # added later, as contact_sst; no FEM part when soil only
             d.pop("imscl", None)
+        if not self.stubble:                           # no FEM part to scale
+            d.pop("dynamic_mass_scaling", None)
         return d
 
 
@@ -454,7 +463,8 @@ def build(cfg: ShearConfig) -> ShearModel:
     # ---- mass scaling to the target step (SPG particles per node, FEM elements, tool contact nodes)
     far = model.node_sets.get("interface") if cfg.stubble else None
     ms = _mass_scaling(cfg, model, providers, spg_parts, reach, imscl=cfg.imscl, far_from=far,
-                       far_distance=params.size("soil_size") / params.size("growth"))
+                       far_distance=params.size("soil_size") / params.size("growth"),
+                       dynamic=cfg.dynamic_mass_scaling)
     info.update({"mesh_seconds": t_mesh, "build_seconds": time.perf_counter() - t0,
                  "mesh_quality": mesh.quality, "blade_start_edge_z": edge_z0, "highest_material_z": top,
                  "contact_groups": {g.name: int(np.size(g.node_ids)) for g in groups}})
@@ -471,6 +481,7 @@ class MassScalingPlan:
     tssfac: float
     report: dict
     selective: object | None = None   # SelectiveMassScaling of the IMSCL = 1 parts
+    dynamic: object | None = None     # DynamicMassScaling of the FEM parts during the run
 
     def simulation_kwargs(self) -> dict:
         # the providers' stable_dt do not know the added SPG/contact mass, so the step is fixed here
@@ -479,6 +490,8 @@ class MassScalingPlan:
               "tssfac": self.tssfac}
         if self.selective is not None:
             kw["selective_mass"] = self.selective
+        if self.dynamic is not None:
+            kw["dynamic_mass"] = self.dynamic
         return kw
 
     def summary(self) -> dict:
@@ -486,11 +499,13 @@ class MassScalingPlan:
         if self.selective is not None:  # after the Simulation lumped the constrained elements back
             out.update(self.selective.summary())
             out["translational_added"] = float(self.added_mass.sum()) + self.selective.lumped_back
+        if self.dynamic is not None:
+            out.update(self.dynamic.summary())
         return out
 
 
 def _mass_scaling(cfg, model, providers, spg_parts, region, imscl: int = 0, far_from=None,
-                  far_distance: float = 0.0) -> MassScalingPlan:
+                  far_distance: float = 0.0, dynamic: bool = False) -> MassScalingPlan:
     """Mass scaling to the critical step Δt* (before TSSFAC), :mod:`spgfem.mass_scaling`.
 
     Critical steps: SPG particles ℓ_I/c (:func:`spgfem.quasistatic.provider_node_dt`), FEM elements
@@ -502,12 +517,14 @@ def _mass_scaling(cfg, model, providers, spg_parts, region, imscl: int = 0, far_
     the FEM elements too with ``imscl = 0``, with ``imscl = 1`` (LS-DYNA *CONTROL_TIMESTEP IMSCL)
     selective mass scaling that leaves their translational mass physical
     (:class:`spgfem.mass_scaling.SelectiveMassScaling`). ``total_added`` counts both kinds;
-    ``selective_added`` the part not in translation.
+    ``selective_added`` the part not in translation. ``dynamic``: during the run, lumped mass is
+    added to the FEM elements whose step falls below Δt* as they deform
+    (:class:`spgfem.mass_scaling.DynamicMassScaling`).
     """
     from .contact import RigidTool
     from .fem import FEMPart
     from .integrator import new_state
-    from .mass_scaling import SelectiveMassScaling, added_mass_for_dt, combine_reports
+    from .mass_scaling import DynamicMassScaling, SelectiveMassScaling, added_mass_for_dt, combine_reports
     from .quasistatic import provider_node_dt
 
     if imscl not in (0, 1):
@@ -534,11 +551,15 @@ def _mass_scaling(cfg, model, providers, spg_parts, region, imscl: int = 0, far_
     else:
         target = float(np.median(_far_field(soil_dt, model, spg_parts, far_from, far_distance)))
     fem_parts = [p for p in providers if isinstance(p, FEMPart)]
+    all_fem = list(fem_parts)
     selective = None
     if imscl == 1 and fem_parts:
         selective, srep = SelectiveMassScaling.for_dt(target, model.n_nodes, fem_parts)
         fem_parts = []
     added, report = added_mass_for_dt(target, model.n_nodes, fem_parts=fem_parts, nodal=nodal)
+    dyn = None
+    if dynamic and all_fem:
+        dyn = DynamicMassScaling(target, all_fem, selective_parts=all_fem if selective is not None else ())
     if selective is not None:
         report = combine_reports(report, srep)
     reg = np.asarray(region, dtype=bool)
@@ -550,7 +571,7 @@ def _mass_scaling(cfg, model, providers, spg_parts, region, imscl: int = 0, far_
                    "added_fraction_of_model": report["total_added"] / phys,
                    "added_mass_in_blade_region": in_region,
                    "region_fraction_of_added": in_region / report["total_added"] if report["total_added"] > 0 else 0.0})
-    return MassScalingPlan(added, target, cfg.tssfac, report, selective)
+    return MassScalingPlan(added, target, cfg.tssfac, report, selective, dyn)
 
 
 def _far_field(soil_dt: np.ndarray, model, spg_parts, far_from, far_distance: float) -> np.ndarray:

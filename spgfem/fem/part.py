@@ -366,7 +366,8 @@ class FEMPart(ForceProvider):
         return {"stress": self.stress.copy(), "hist": self.hist.copy(), "strain": self.strain.copy(),
                 "active": self.active.copy(), "eroded_reason": self.eroded_reason.copy(),
                 "pt_flags": self.pt_flags.copy(), "u_prev": self.u_prev.copy(), "E_prev": self.E_prev.copy(),
-                "scalars": np.array([float(self._initialized), self._dt_last, self._dt_crit, float(self.steps)])}
+                "scalars": np.array([float(self._initialized), self._dt_last, self._dt_crit, float(self.steps)]),
+                "dt_scale": self.dt_scale.copy()}
 
     def load_state_dict(self, data):
         for key in ("stress", "hist", "strain", "u_prev", "E_prev"):
@@ -383,3 +384,10 @@ class FEMPart(ForceProvider):
         self._dt_last = float(sc[1])
         self._dt_crit = float(sc[2])
         self.steps = int(sc[3])
+        if "dt_scale" in data:  # mass-scaling factors, raised during a run by DynamicMassScaling
+            ds = np.asarray(data["dt_scale"], dtype=np.float64)
+            if ds.shape != self.dt_scale.shape:
+                raise UserError(f"fem part {self.name!r}: checkpoint dt_scale has shape {ds.shape}, "
+                                f"expected {self.dt_scale.shape}")
+            self.dt_el *= ds / self.dt_scale
+            self.dt_scale[:] = ds
