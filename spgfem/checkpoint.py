@@ -49,6 +49,10 @@ def save(sim, path: Path | str, fp: str, extra: dict | None = None) -> Path:
     for p in sim.providers:
         for key, val in p.state_dict().items():
             arrays[f"provider/{p.name}/{key}"] = np.asarray(val)
+    dyn = getattr(sim, "dynamic_mass", None)
+    if dyn is not None:  # its re-anchored step ratios decide which elements it checks next
+        for key, val in dyn.state_dict().items():
+            arrays[f"dynamic_mass/{key}"] = np.asarray(val)
     arrays["meta"] = np.frombuffer(json.dumps(meta, default=float).encode(), dtype=np.uint8)
     tmp = path.with_name(path.name + ".tmp.npz")
     np.savez(tmp, **arrays)
@@ -97,6 +101,11 @@ def load(sim, path: Path | str, fp: str) -> dict:
         sim.inv_mass[sim.active] = 1.0 / st.mass[sim.active]
         if getattr(sim, "selective_mass", None) is not None:  # the lumped diagonal may have grown in the run
             sim.selective_mass.factorize(st.mass)
+        dyn = getattr(sim, "dynamic_mass", None)
+        if dyn is not None:
+            sd = {k[len("dynamic_mass/"):]: data[k] for k in data.files if k.startswith("dynamic_mass/")}
+            if sd:
+                dyn.load_state_dict(sd)
         for p in sim.providers:
             prefix = f"provider/{p.name}/"
             sd = {k[len(prefix):]: data[k] for k in data.files if k.startswith(prefix)}

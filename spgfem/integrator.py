@@ -302,7 +302,7 @@ class Simulation:
                 self._fail("non-finite force", bad // 3, "force", bad % 3)
         sms = self.selective_mass
         if self.dynamic_mass is not None:
-            grown = self.dynamic_mass.update(st.mass, st.u)
+            grown = self.dynamic_mass.update(st.mass, st.u, st.step)
             if grown is not None:
                 ids, dm = grown
                 self.energies.added_mass_energy += 0.5 * float(np.dot(dm, np.einsum("ij,ij->i", st.v[ids], st.v[ids])))

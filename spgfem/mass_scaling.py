@@ -401,25 +401,38 @@ class DynamicMassScaling:
 
         Δt_e = b_e · dt_el,e < θ Δt*        (θ = ``threshold``, default 0.97)
 
-    gets the lumped mass Δm_e = m_eff,e ((Δt*/Δt_e)² − 1) on its nodes (m_eff,e = m_e · s_e², s_e its
-    current step factor, which grows by Δt*/Δt_e), so that its step is Δt* again. b_e = Δt_exact,e /
+    gets the lumped mass Δm_e = m_eff,e ((hΔt*/Δt_e)² − 1) on its nodes (m_eff,e = m_e · s_e², s_e its
+    current step factor, which grows by hΔt*/Δt_e), so that its step is hΔt* (h = ``headroom``,
+    default 1.1, so that an element compressed further is not raised again at once: a selective
+    matrix is refactorised each time, 1.1 s at site II on the default mesh, against 0.6 s for a
+    step). The check runs every ``every`` steps (default 10: the blade then travels 0.42 mm at
+    site II, and the margin from θ = 0.97 to the instability at TSSFAC = 0.9 covers 7 % more
+    compression). b_e = Δt_exact,e /
     dt_el,e at set-up: 1 for conventionally scaled parts (their ℓ/c steps were used), the exact
     over the ℓ/c step (:func:`tet_element_steps`) for the selectively scaled ones; the ratio of the
-    two screens the candidates (b_e dt_el,e < 0.99 Δt*), whose exact step in the current geometry
-    then decides (selective parts; the ratio changes with the shape — by 5 % on a tet compressed
-    25 %). The lumped diagonal changes, so a selective
+    two screens the candidates (b_e dt_el,e < θΔt*), whose exact step in the current geometry then
+    decides and re-anchors b_e (selective parts; the ratio changes with the shape — by 5 % on a tet
+    compressed 25 %, so an element can pass the screen with its exact step a few % under θΔt*;
+    measured ≥ 0.91 Δt*, above TSSFAC). The lumped diagonal changes, so a selective
     matrix is refactorised (SuperLU) on the steps that add mass. The kinetic energy ½Δm|v|² that
     the added mass carries at once is booked as ``Energies.added_mass_energy`` (an input of the
     balance). Element factors and the global mass are in the checkpoint.
     """
 
     def __init__(self, target_dt: float, fem_parts: Iterable, selective_parts: Iterable = (),
-                 threshold: float = 0.97):
+                 threshold: float = 0.97, headroom: float = 1.1, every: int = 10):
         _check_target(target_dt)
         if not (0.5 <= threshold <= 1.0):
             raise UserError(f"dynamic mass scaling: threshold = {threshold!r} is outside [0.5, 1]")
+        if not (1.0 <= headroom <= 2.0):
+            raise UserError(f"dynamic mass scaling: headroom = {headroom!r} is outside [1, 2]")
+        if not (isinstance(every, int) and every >= 1):
+            raise UserError(f"dynamic mass scaling: every = {every!r} must be an integer ≥ 1 (steps)")
         self.target_dt = float(target_dt)
         self.threshold = float(threshold)
+        self.headroom = float(headroom)
+        self.every = every
+        self._calls = 0
         sel = {id(p) for p in selective_parts}
         self.parts = []
         self.base = []
@@ -440,28 +453,35 @@ class DynamicMassScaling:
         self.events = 0
         self.elements = 0
 
-    def update(self, mass: np.ndarray, u: np.ndarray | None = None):
+    def update(self, mass: np.ndarray, u: np.ndarray | None = None, step: int | None = None):
         """Raise the elements below θΔt* to Δt* (``mass`` is the global lumped diagonal, kg, changed
         in place; ``u`` the displacements, m, for the exact steps of the candidates of selective
-        parts in the current geometry). Returns (node ids, added kg per id) or None."""
+        parts in the current geometry; ``step`` the step number: the check runs when it is a
+        multiple of ``every``, so a resumed run checks on the same steps — without it, every
+        ``every``-th call). Returns (node ids, added kg per id) or None."""
+        self._calls += 1
+        k = (self._calls - 1) if step is None else int(step)
+        if k % self.every:
+            return None
         limit = self.threshold * self.target_dt
-        screen = max(limit, 0.99 * self.target_dt)
         ids, dms = [], []
-        for part, b, bmin, exact in zip(self.parts, self.base, self.base_min, self.exact):
-            if part._dt_crit * bmin >= screen:
+        for k, (part, b, exact) in enumerate(zip(self.parts, self.base, self.exact)):
+            if part._dt_crit * self.base_min[k] >= limit:
                 continue
-            cand = np.flatnonzero(part.active & (part.dt_el * b < screen))
+            cand = np.flatnonzero(part.active & (part.dt_el * b < limit))
             if cand.size == 0:
                 continue
-            if exact and u is not None:  # the exact step in the current shape, not the set-up ratio
+            if exact and u is not None:  # the exact step in the current shape; re-anchor the ratio
                 dt_c = tet_element_steps(part.X + u, part.cells[cand], part.K, part.G, part.rho) * part.dt_scale[cand]
+                b[cand] = np.minimum(dt_c / part.dt_el[cand], 1.0)
+                self.base_min[k] = float(b.min())
             else:
                 dt_c = part.dt_el[cand] * b[cand]
             low = dt_c < limit
             bad = cand[low]
             if bad.size == 0:
                 continue
-            g = self.target_dt / dt_c[low]
+            g = self.headroom * self.target_dt / dt_c[low]
             m_eff = part.rho * part.V0[bad] * part.dt_scale[bad] ** 2
             dm = m_eff * (g * g - 1.0)
             part.dt_scale[bad] *= g
@@ -480,6 +500,21 @@ class DynamicMassScaling:
         self.events += 1
         return np.concatenate(ids), np.concatenate(dms)
 
+    def state_dict(self) -> dict:
+        out = {f"base{k}": b.copy() for k, b in enumerate(self.base)}
+        out["counters"] = np.array([self.added, float(self.events), float(self.elements), float(self._calls)])
+        return out
+
+    def load_state_dict(self, data) -> None:
+        for k in range(len(self.base)):
+            b = np.asarray(data[f"base{k}"], dtype=np.float64)
+            if b.shape != self.base[k].shape:
+                raise UserError(f"dynamic mass scaling: checkpoint base{k} has shape {b.shape}, expected {self.base[k].shape}")
+            self.base[k][:] = b
+            self.base_min[k] = float(b.min()) if b.size else 1.0
+        c = np.asarray(data["counters"], dtype=np.float64)
+        self.added, self.events, self.elements, self._calls = float(c[0]), int(c[1]), int(c[2]), int(c[3])
+
     def summary(self) -> dict:
         return {"dynamic_added": self.added, "dynamic_events": self.events, "dynamic_element_updates": self.elements,
-                "dynamic_threshold": self.threshold}
+                "dynamic_threshold": self.threshold, "dynamic_headroom": self.headroom, "dynamic_every": self.every}

@@ -221,7 +221,7 @@ def test_dynamic_mass_restores_the_step_of_compressed_elements(selective):
     else:
         added, _ = added_mass_for_dt(target, X.shape[0], fem_parts=[p])
         mass += added
-    dyn = DynamicMassScaling(target, [p], selective_parts=[p] if selective else ())
+    dyn = DynamicMassScaling(target, [p], selective_parts=[p] if selective else (), every=1)
     st = new_state(X)
     f = np.zeros_like(X)
     p.add_forces(st, f)
@@ -246,3 +246,40 @@ def test_dynamic_mass_restores_the_step_of_compressed_elements(selective):
     if selective:
         assert ex.min() >= 0.91 * target
     assert dyn.summary()["dynamic_added"] == pytest.approx(dm.sum())
+
+
+def _compressing_bar_sim(selective: bool):
+    from spgfem.mass_scaling import DynamicMassScaling
+
+    X, cells = bar()
+    p = FEMPart(X, cells, "tetra", ELASTIC)
+    target = 4.0 * p.stable_dt()
+    st = new_state(X)
+    st.v[:, 0] = -30.0 * (X[:, 0] - X[:, 0].min())     # squeezes the bar along x: steps fall
+    kw = {}
+    if selective:
+        kw["selective_mass"], _ = SelectiveMassScaling.for_dt(target, X.shape[0], [p])
+    else:
+        kw["added_mass"], _ = added_mass_for_dt(target, X.shape[0], fem_parts=[p])
+    dyn = DynamicMassScaling(target, [p], selective_parts=[p] if selective else (), every=3)
+    sim = Simulation(st, [p], dt=0.9 * target, allow_unstable_dt=True, dynamic_mass=dyn, **kw)
+    return sim, dyn
+
+
+@pytest.mark.parametrize("selective", [False, True])
+def test_dynamic_mass_run_balances_energy_and_resumes_identically(selective, tmp_path):
+    from spgfem import checkpoint
+
+    full, dyn = _compressing_bar_sim(selective)
+    full.run(n_steps=60)
+    assert dyn.events > 0 and dyn.added > 0
+    assert full.energies.added_mass_energy > 0
+    assert full.energies.balance_error() < 1e-6
+    a, _ = _compressing_bar_sim(selective)
+    a.run(n_steps=31)                      # not a multiple of the check interval
+    checkpoint.save(a, tmp_path / "c.npz", "fp")
+    b, dyn_b = _compressing_bar_sim(selective)
+    checkpoint.load(b, tmp_path / "c.npz", "fp")
+    b.run(n_steps=29)
+    assert np.array_equal(b.state.u, full.state.u) and np.array_equal(b.state.mass, full.state.mass)
+    assert dyn_b.added == pytest.approx(dyn.added, rel=1e-12)
