@@ -250,7 +250,10 @@ class SelectiveMassScaling:
     0.97 Δt* at a scale factor 4 and 0.89 Δt* at 30–3000, below the TSSFAC·Δt* = 0.9 Δt* used; on
     the site meshes the ℓ/c estimate lies a median 1.24× and up to 1.71× above the exact step, and
     a site I run (Δt 8.5e-5 s, factors up to 9·10⁶) diverged at step 611 in the crossing deep roots.
-    With the exact steps the bar's true step is 1.09–1.16 Δt* (tests/test_selective_mass.py). Rotations
+    With the exact steps the bar's true step is 1.09–1.16 Δt* (tests/test_selective_mass.py). The
+    parts' ``stable_dt`` keeps their ℓ/c estimate × the factor, up to 1.71× the exact scaled step:
+    run a selectively scaled model with the fixed step TSSFAC·Δt* (as :mod:`spgfem.shear` does), not
+    with an automatic one. Rotations
     of an element do carry the added mass (a bending wave of length λ over elements of size h has
     its inertia raised by about Δm_e/m_e (h/λ)², not Δm_e/m_e).
 
@@ -416,8 +419,15 @@ class DynamicMassScaling:
     measured ≥ 0.91 Δt*, above TSSFAC). The lumped diagonal changes, so a selective
     matrix is refactorised (SuperLU) on the steps that add mass. The kinetic energy ½Δm|v|² that
     the added mass carries at once is booked as ``Energies.added_mass_energy`` (an input of the
-    balance). Element factors and the global mass are in the checkpoint.
+    balance); the mass arrives at the node's velocity, so it also carries the momentum Δm v (not
+    booked). Element factors, the global mass and this object's ratios and parameters are in the
+    checkpoint; a checkpoint of another scheme is refused. The exact steps of the candidates take
+    the current volume as their mass (smaller under compression: the step is underestimated, the
+    safe side). Open: between two checks (``every``) an element crushed fast at the blade can pass
+    below TSSFAC·Δt*; ``every = 1`` closes that at the cost of a mask over the elements per step.
     """
+
+    SCHEME = 2.0   # version of the rules below, in the checkpoint
 
     def __init__(self, target_dt: float, fem_parts: Iterable, selective_parts: Iterable = (),
                  threshold: float = 0.97, headroom: float = 1.1, every: int = 10):
@@ -503,9 +513,16 @@ class DynamicMassScaling:
     def state_dict(self) -> dict:
         out = {f"base{k}": b.copy() for k, b in enumerate(self.base)}
         out["counters"] = np.array([self.added, float(self.events), float(self.elements), float(self._calls)])
+        out["scheme"] = np.array([self.SCHEME, self.target_dt, self.threshold, self.headroom, float(self.every)])
         return out
 
     def load_state_dict(self, data) -> None:
+        mine = np.array([self.SCHEME, self.target_dt, self.threshold, self.headroom, float(self.every)])
+        theirs = np.asarray(data.get("scheme", np.zeros(0)), dtype=np.float64)
+        if theirs.shape != mine.shape or not np.allclose(theirs, mine, rtol=1e-12, atol=0):
+            raise UserError("dynamic mass scaling: the checkpoint was written with another scheme or "
+                            f"parameters (version, Δt*, θ, headroom, every = {theirs.tolist()}; this run "
+                            f"{mine.tolist()}): refusing to resume")
         for k in range(len(self.base)):
             b = np.asarray(data[f"base{k}"], dtype=np.float64)
             if b.shape != self.base[k].shape:
