@@ -365,7 +365,9 @@ def test_composite_box_selective_mass_scaling_keeps_the_roots_light(tmp_path):
     assert ms["selective_added"] > 20 * ms["translational_added"]
     assert ms["total_added"] == pytest.approx(ms["selective_added"] + ms["translational_added"], rel=1e-9)
     b = cb.build(cb.Config(imscl=0, **kw))
-    assert b.mass_scaling.report["total_added"] == pytest.approx(ms["total_added"], rel=1e-9)
+    # selective scaling lifts the exact element steps, conventional the ℓ/c estimates (at or above
+    # the exact ones): more added mass, none of it in translation
+    assert ms["total_added"] > b.mass_scaling.report["total_added"]
     assert s["dt"] == pytest.approx(b.mass_scaling.summary()["dt"])
 
 
