@@ -3,6 +3,17 @@ root–soil peak force above the soil-only peak (primary paper §3.3.1–3.3.2, 
 
 Shear stress τ = F_z / (w · d) (blade width w = 100 mm, cut depth d); its peak is taken over
 d ≥ 10 mm (see :mod:`spgfem.shear`). The paper's simulated peak lies at 116 mm.
+
+Status (2026-12-18, default mesh, one thread per run): the site runs now take the far-field soil
+step (8.5e-5 s, 3 650 steps at site II instead of 16 678) with selective mass scaling from the
+exact element steps and dynamic mass scaling of compressed elements (``spgfem.shear.ShearConfig``).
+Site I does not run through: the blade meets the stem top 84 mm above the ground and, instead of
+cutting it, drives the whole stubble down (instantaneous blade force ≈ 1 900 N at step 472); the
+deep roots of levels 6–8 under the stem are crushed (dozens of eroded elements, 2.7 % of the bonds
+broken by step 590) and the run diverged — at step 556 before the dynamic mass scaling, at step
+708 with it (a stem element's step fell to 9e-6 s between two checks, KE 17 kJ). Cutting the stem
+needs a stem failure model that lets the blade through; until then the site I − site II row
+cannot be measured. Site II: see the closing note of issue 7 and the README.
 """
 from __future__ import annotations
 
@@ -18,8 +29,8 @@ def run(ctx):
     import os
 
     if os.environ.get("SPGFEM_VERIFY_COMPOSITE") != "1":
-        reason = ("composite shear runs (sites I, II) take hours on 2 cores with the graded soil around the "
-                  "roots (measured 0.5 s/step with 24k particles + 35k tets at the tiny test resolution); "
+        reason = ("composite shear runs (sites I, II): about an hour each on one core at the default mesh, and "
+                  "site I diverges where the blade drives the uncut stem down (docstring); "
                   "set SPGFEM_VERIFY_COMPOSITE=1 to run them")
         return [harness.not_run("E2_root_soil", reason, q) for q in
                 ("peak shear stress site II − site I", "peak shear stress depth, site II",
