@@ -5,7 +5,7 @@ Shear stress τ = F_z / (w · d) (blade width w = 100 mm, cut depth d); its peak
 d ≥ 10 mm (see :mod:`spgfem.shear`). The paper's simulated peak lies at 116 mm.
 
 Status (2026-12-18, default mesh, one thread per run): the site runs now take the far-field soil
-step (8.5e-5 s, 3 650 steps at site II instead of 16 678) with selective mass scaling from the
+step (8.5e-5 s, 3 912 steps at site II instead of 16 678) with selective mass scaling from the
 exact element steps and dynamic mass scaling of compressed elements (``spgfem.shear.ShearConfig``).
 Site I does not run through: the blade meets the stem top 84 mm above the ground and, instead of
 cutting it, drives the whole stubble down (instantaneous blade force ≈ 1 900 N at step 472); the
