@@ -61,10 +61,10 @@ def tet_element_steps(X: np.ndarray, cells: np.ndarray, K: float, G: float, rho:
 
     (g_a the gradient of shape function a, λ = K − 2G/3, μ = G; the largest eigenvalue of each
     12 × 12 element matrix, numpy's batched ``eigvalsh``). The element's own ℓ/c estimate
-    (:attr:`spgfem.fem.FEMPart.dt_el`) can lie up to about 11 % above it on distorted tets; under
-    conventional scaling the neighbours' lumped added mass covers that, under selective scaling
-    nothing does (measured on a jittered bar, 2/ω_max = 0.89 Δt* at scale factors ≥ 30 with the
-    ℓ/c steps, below TSSFAC = 0.9), so :meth:`SelectiveMassScaling.for_dt` uses these steps and the
+    (:attr:`spgfem.fem.FEMPart.dt_el`) lies above it — a median 1.24× and up to 1.71× on the site
+    meshes; under conventional scaling the neighbours' lumped added mass covers that, under
+    selective scaling nothing does (measured on a jittered bar, 2/ω_max = 0.89 Δt* at scale factors
+    ≥ 30 with the ℓ/c steps, below TSSFAC = 0.9), so :meth:`SelectiveMassScaling.for_dt` uses these steps and the
     element-by-element bound ω_max ≤ max_e ω_e then holds exactly.
     """
     X = np.asarray(X, dtype=np.float64)
@@ -88,16 +88,15 @@ def tet_element_steps(X: np.ndarray, cells: np.ndarray, K: float, G: float, rho:
     return out
 
 
-def _fem_added_mass(target_dt: float, part, apply: bool = True, exact: bool = False) -> tuple[np.ndarray, np.ndarray]:
+def _fem_added_mass(target_dt: float, part, apply: bool = True,
+                    element_steps: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(m_e, Δm_e) per element of an FEM part (kg); eroded elements get none. With ``apply`` the
-    part's ``stable_dt`` is told the element factor √((m_e + Δm_e)/m_e). ``exact``: the element
-    steps of :func:`tet_element_steps` (tetrahedra) instead of the part's ℓ/c estimate."""
+    part's ``stable_dt`` is told the element factor √((m_e + Δm_e)/m_e). ``element_steps``: the
+    unscaled steps to lift (e.g. :func:`tet_element_steps`) instead of the part's ℓ/c estimate."""
     m_el = part.rho * part.vol
     # unscaled element steps (a previous call's factor removed), so repeated calls do not compound
-    if exact:
-        dt_el = np.where(part.active, tet_element_steps(part.X, part.cells, part.K, part.G, part.rho), np.inf)
-    else:
-        dt_el = np.where(part.active, part.dt_el / part.dt_scale, np.inf)
+    steps = part.dt_el / part.dt_scale if element_steps is None else element_steps
+    dt_el = np.where(part.active, steps, np.inf)
     dm = element_added_mass(target_dt, dt_el, m_el)
     if apply:
         part.set_mass_scaling(np.sqrt((m_el + dm) / m_el))
@@ -288,6 +287,7 @@ class SelectiveMassScaling:
         self.matrix = None        # D_R + M_s (scipy CSC) after factorize
         self.nnz_factor = 0
         self._factor = None
+        self.element_steps = {}   # part name -> exact unscaled element steps (for_dt), s
 
     @property
     def lumped_back(self) -> float:
@@ -299,20 +299,24 @@ class SelectiveMassScaling:
         """The selective added mass that lifts every element of ``fem_parts`` to the step ``target_dt``
         (Δm_e as :func:`element_added_mass`); the parts' ``stable_dt`` is told the scaled steps."""
         _check_target(target_dt)
-        cells, dms, names = [], [], []
+        cells, dms, names, exact = [], [], [], {}
         report = _report(target_dt)
         for part in fem_parts:
             if part.cell_type != "tetra":
                 raise UserError(f"selective mass scaling (IMSCL = 1): part {part.name!r} has {part.cell_type} cells; "
                                 "it is implemented for tetra parts only (use conventional mass scaling, IMSCL = 0)")
-            m_el, dm = _fem_added_mass(target_dt, part, exact=True)
+            steps = tet_element_steps(part.X, part.cells, part.K, part.G, part.rho)
+            m_el, dm = _fem_added_mass(target_dt, part, element_steps=steps)
+            exact[part.name] = steps
             cells.append(part.cells)
             dms.append(dm)
             names.append(part.name)
             _tally(report, m_el, dm)
         if not cells:
             raise UserError("selective mass scaling (IMSCL = 1): no FEM part to scale")
-        return cls(n_nodes, np.vstack(cells), np.concatenate(dms), names), report
+        sms = cls(n_nodes, np.vstack(cells), np.concatenate(dms), names)
+        sms.element_steps = exact
+        return sms, report
 
     @property
     def nodes(self) -> np.ndarray:
@@ -412,7 +416,8 @@ class DynamicMassScaling:
     site II, and the margin from θ = 0.97 to the instability at TSSFAC = 0.9 covers 7 % more
     compression). b_e = Δt_exact,e /
     dt_el,e at set-up: 1 for conventionally scaled parts (their ℓ/c steps were used), the exact
-    over the ℓ/c step (:func:`tet_element_steps`) for the selectively scaled ones; the ratio of the
+    over the ℓ/c step (:func:`tet_element_steps`; ``exact_steps``, part name → steps, passes those
+    :meth:`SelectiveMassScaling.for_dt` computed) for the selectively scaled ones; the ratio of the
     two screens the candidates (b_e dt_el,e < θΔt*), whose exact step in the current geometry then
     decides and re-anchors b_e (selective parts; the ratio changes with the shape — by 5 % on a tet
     compressed 25 %, so an element can pass the screen with its exact step a few % under θΔt*;
@@ -430,7 +435,8 @@ class DynamicMassScaling:
     SCHEME = 2.0   # version of the rules below, in the checkpoint
 
     def __init__(self, target_dt: float, fem_parts: Iterable, selective_parts: Iterable = (),
-                 threshold: float = 0.97, headroom: float = 1.1, every: int = 10):
+                 threshold: float = 0.97, headroom: float = 1.1, every: int = 10,
+                 exact_steps: dict | None = None):
         _check_target(target_dt)
         if not (0.5 <= threshold <= 1.0):
             raise UserError(f"dynamic mass scaling: threshold = {threshold!r} is outside [0.5, 1]")
@@ -452,7 +458,10 @@ class DynamicMassScaling:
             if id(part) in sel:
                 if part.cell_type != "tetra":
                     raise UserError(f"dynamic mass scaling: selective part {part.name!r} is not tetrahedral")
-                exact = tet_element_steps(part.X, part.cells, part.K, part.G, part.rho) * part.dt_scale
+                steps = (exact_steps or {}).get(part.name)
+                if steps is None:
+                    steps = tet_element_steps(part.X, part.cells, part.K, part.G, part.rho)
+                exact = steps * part.dt_scale
                 b = np.where(np.isfinite(part.dt_el) & (part.dt_el > 0), exact / part.dt_el, 1.0)
             else:
                 b = np.ones(part.n_el)
@@ -470,13 +479,13 @@ class DynamicMassScaling:
         multiple of ``every``, so a resumed run checks on the same steps — without it, every
         ``every``-th call). Returns (node ids, added kg per id) or None."""
         self._calls += 1
-        k = (self._calls - 1) if step is None else int(step)
-        if k % self.every:
+        n = (self._calls - 1) if step is None else int(step)
+        if n % self.every:
             return None
         limit = self.threshold * self.target_dt
         ids, dms = [], []
         for k, (part, b, exact) in enumerate(zip(self.parts, self.base, self.exact)):
-            if part._dt_crit * self.base_min[k] >= limit:
+            if part.stable_dt() * self.base_min[k] >= limit:
                 continue
             cand = np.flatnonzero(part.active & (part.dt_el * b < limit))
             if cand.size == 0:
@@ -494,9 +503,9 @@ class DynamicMassScaling:
             g = self.headroom * self.target_dt / dt_c[low]
             m_eff = part.rho * part.V0[bad] * part.dt_scale[bad] ** 2
             dm = m_eff * (g * g - 1.0)
-            part.dt_scale[bad] *= g
-            part.dt_el[bad] *= g
-            part._dt_crit = float(np.min(np.where(part.active, part.dt_el, np.inf)))
+            factor = part.dt_scale.copy()
+            factor[bad] *= g
+            part.set_mass_scaling(factor)
             nn = part.cells.shape[1]
             nodes = part.cells[bad].ravel()
             per = np.repeat(dm / nn, nn)

@@ -68,7 +68,8 @@ class ShearConfig:
     dt_target : the run's time step after mass scaling, s (None: TSSFAC × the median critical
         step of the inner-soil particles that lie at least soil_size/growth from the stubble, where
         the graded mesh has returned to the soil size — all particles when soil only — so that a
-        composite runs at the step of the soil-only mesh of its preset; mass is added only where the
+        composite runs near the step of the soil-only mesh of its preset (default mesh: Δt* 9.42e-5
+        s at site II, 1.19e-4 s soil only); mass is added only where the
         step is below that: the graded soil around the roots, the root elements and stiff nodes in
         contact with the blade). Before 2026-12-18 the median was taken over all particles, which
         at site II is a root-size step (2.2e-5 s against 1.19e-4 s, 16 678 steps for the stroke).
@@ -114,7 +115,8 @@ class ShearConfig:
     dynamic_mass_scaling : add lumped mass during the run to the stubble elements whose step falls
         below the target as they are compressed (:class:`spgfem.mass_scaling.DynamicMassScaling`,
         LS-DYNA DT2MS < 0). Default on: at site I without it the run diverged at step 556 (the
-        deep roots' steps fell 25 % below the fixed one). The summary's mass_scaling reports it.
+        deep roots' steps fell 25 % below the fixed one); with it at step 708 (a crushed stem
+        element fell below the step between two checks). The summary's mass_scaling reports it.
     soil : overrides of the inner-soil card ``maize_inner_soil`` (``fhwa_soil``), LS-DYNA field names
         and SI units, e.g. ``{"COH": 1.2e5, "PHIMAX": 0.5}`` — what a calibration study varies. Outer
         soil particles (``outer_soil = "particles"``) use the same card, as in the paper's simulation;
@@ -559,7 +561,8 @@ def _mass_scaling(cfg, model, providers, spg_parts, region, imscl: int = 0, far_
     added, report = added_mass_for_dt(target, model.n_nodes, fem_parts=fem_parts, nodal=nodal)
     dyn = None
     if dynamic and all_fem:
-        dyn = DynamicMassScaling(target, all_fem, selective_parts=all_fem if selective is not None else ())
+        dyn = DynamicMassScaling(target, all_fem, selective_parts=all_fem if selective is not None else (),
+                                 exact_steps=selective.element_steps if selective is not None else None)
     if selective is not None:
         report = combine_reports(report, srep)
     reg = np.asarray(region, dtype=bool)
@@ -580,7 +583,8 @@ def _far_field(soil_dt: np.ndarray, model, spg_parts, far_from, far_distance: fl
 
     The composite's soil is graded down to the root size at the interface; the median over all
     particles is then a root-size step (site II, default mesh: 2.2e-5 s, 16 678 steps for the stroke),
-    while the median of the far field is the soil-size step of the soil-only mesh of the same preset.
+    while the median of the far field is a soil-size step (9.42e-5 s; the soil-only mesh of the same
+    preset: 1.19e-4 s).
     """
     if far_from is None or np.size(far_from) == 0:
         return soil_dt

@@ -13,7 +13,7 @@ deep roots of levels 6–8 under the stem are crushed (dozens of eroded elements
 broken by step 590) and the run diverged — at step 556 before the dynamic mass scaling, at step
 708 with it (a stem element's step fell to 9e-6 s between two checks, KE 17 kJ). Cutting the stem
 needs a stem failure model that lets the blade through; until then the site I − site II row
-cannot be measured. Site II (same settings, one thread, 62 min) reached 104 mm of the 150 mm cut
+cannot be measured. Site II (same settings, one thread, 53 min) reached 104 mm of the 150 mm cut
 and stopped at step 2 856 (a soil node pushed through the blade after particles freed by bond
 failure were shot out: KE 0.83 → 2.26 J). Up to there: F_max 500.9 N at 94 mm against 224.7 N
 soil only (the third row would pass), peak shear stress 216.7 kPa at 19 mm — the brace roots near
