@@ -117,6 +117,14 @@ class ShearConfig:
         LS-DYNA DT2MS < 0). Default on: at site I without it the run diverged at step 556 (the
         deep roots' steps fell 25 % below the fixed one); with it at step 708 (a crushed stem
         element fell below the step between two checks). The summary's mass_scaling reports it.
+    root_erosion_strain : erosion of the root elements (*MAT_ADD_EROSION MXEPS, maximum principal
+        strain), default 0.5. *MAT_012 has no failure field and the paper gives none: a numerical
+        choice that lets the blade cut the roots.
+    stem_erosion_strain : the stem's *MAT_003 FS, effective plastic strain at which a stem element
+        erodes (0 = off), default 0.5. The paper gives none (its site I data omit the stem cut, §3.2).
+        Without it the blade cannot cut the stem: at site I (2026-12-18, default mesh) it drove the
+        whole stubble down (about 1 900 N at step 472, the bearing load 12 MPa × the 5 × 29 mm
+        contact) until a crushed stem element's step fell to 9e-6 s and the run diverged (step 708).
     soil : overrides of the inner-soil card ``maize_inner_soil`` (``fhwa_soil``), LS-DYNA field names
         and SI units, e.g. ``{"COH": 1.2e5, "PHIMAX": 0.5}`` — what a calibration study varies. Outer
         soil particles (``outer_soil = "particles"``) use the same card, as in the paper's simulation;
@@ -142,6 +150,7 @@ class ShearConfig:
     friction_stubble: float = FRICTION["stubble"]
     friction_straw: float = FRICTION["straw"]
     root_erosion_strain: float = 0.5
+    stem_erosion_strain: float = 0.5
     contact_sfs: float = 10.0
     contact_sst_factor: float = 0.5
     contact_sst: float | None = None
@@ -204,6 +213,8 @@ class ShearConfig:
             bad("contact_sst", self.contact_sst, "[0, 0.02] m")
         if not (self.root_erosion_strain > 0):
             bad("root_erosion_strain", self.root_erosion_strain, "(0, inf)")
+        if not (self.stem_erosion_strain >= 0 and math.isfinite(self.stem_erosion_strain)):
+            bad("stem_erosion_strain", self.stem_erosion_strain, "[0, inf) (0 = no erosion)")
         if not (0 < self.output_every <= self.stroke):
             bad("output_every", self.output_every, f"(0, stroke = {self.stroke:g}] m")
         if not (0 < self.checkpoint_every):
@@ -265,6 +276,7 @@ class ShearConfig:
             d.pop("imscl", None)
         if not self.stubble:                           # no FEM part to scale
             d.pop("dynamic_mass_scaling", None)
+            d.pop("stem_erosion_strain", None)         # added later; no stem when soil only
         return d
 
 
@@ -333,7 +345,7 @@ def build(cfg: ShearConfig) -> ShearModel:
         if name in ("inner_soil", "outer_soil"):
             parts[name] = dict(kind="spg", cell_type=ctype, cells=conn, material=soil_card)
         elif name == "stem":
-            parts[name] = dict(kind="fem", cell_type=ctype, cells=conn, material=_card("maize_stem"))
+            parts[name] = dict(kind="fem", cell_type=ctype, cells=conn, material=_card("maize_stem", FS=cfg.stem_erosion_strain))
         elif name.startswith("root_level_"):
             card = _card(f"maize_{name}")
             card["erosion"] = {"MXEPS": cfg.root_erosion_strain}

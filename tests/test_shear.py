@@ -80,6 +80,7 @@ def test_resume_from_another_case_is_refused(tmp_path, mesh_cache):
     (dict(contact_vdc=150.0), r"contact_vdc = 150.0 is outside the allowed range \[0, 100\]"),
     (dict(contact_sst=-1e-3), r"contact_sst = -0.001 is outside the allowed range \[0, 0.02\] m"),
     (dict(imscl=2), r"imscl = 2 is outside the allowed range 0 \(conventional"),
+    (dict(stem_erosion_strain=-0.1), r"stem_erosion_strain = -0.1 is outside the allowed range \[0, inf\)"),
 ])
 def test_bad_input_is_refused_before_any_work(kw, match):
     with pytest.raises(UserError, match=match):
@@ -181,3 +182,21 @@ def test_composite_step_is_the_far_field_soil_step(mesh_cache):
     assert b.mass_scaling.dt_target == pytest.approx(np.median(far))
     assert np.median(far) > np.median(d)
     assert _far_field(d, b.model, {"inner_soil": soil}, None, reach) is d
+
+
+def test_stem_erosion_strain_is_the_stem_cards_fs(mesh_cache):
+    """The stem erodes at ε̄p ≥ stem_erosion_strain (*MAT_003 FS, folded into the erosion add-on as
+    FAIL); 0 switches it off; a soil-only run's fingerprint does not carry it."""
+    from materials import erosion
+
+    def stem(**kw):
+        b = build(tiny(mesh_cache, site="I", vtu=False, **kw))
+        return next(p for p in b.providers if getattr(p, "name", "") == "stem")
+
+    s = stem()
+    assert s.erosion_on and s.erosion_params[erosion.P_FAIL] == 0.5
+    s = stem(stem_erosion_strain=0.2)
+    assert s.erosion_params[erosion.P_FAIL] == 0.2
+    assert not stem(stem_erosion_strain=0.0).erosion_on
+    assert "stem_erosion_strain" not in ShearConfig(site="soil-only").fingerprint_inputs()
+    assert ShearConfig(site="I").fingerprint_inputs()["stem_erosion_strain"] == 0.5

@@ -170,3 +170,46 @@ def test_mark_kernel_row_skip_is_exact_for_the_plastic_strain_criterion():
     newly = np.zeros(ops.nnz, dtype=np.uint8)
     assert bonds.mark_broken_kernel(ops.indptr, ops.indices, ops.alive, part.X_ref, X, eps, True, 0.3, False, 1e10,
                                     newly) == 0 and not newly.any()
+
+
+def _one_sided(dilation):
+    """The centre particle of a 7³ lattice keeps only its bonds in the plane x = x_i and one to the
+    (+h, +h, +h) corner, which at dilation 1.44 lies near the edge of its support: the moment
+    matrix is then ill-conditioned but not singular (κ₁ ≈ 1.4e4)."""
+    X, cells = lattice_hex_mesh(7, 7, 7, 1.0, 1.0, 1.0)
+    part = SPGPart(X, np.arange(X.shape[0]), cells, "hexahedron", CARD, SPGOptions(stretch=1.5, dilation=dilation))
+    st = State(X=X, u=np.zeros_like(X), v=np.zeros_like(X), mass=np.zeros(X.shape[0]), dt=1e-6)
+    part.initialize(st)
+    i = int(np.argmin(np.linalg.norm(X - 0.5, axis=1)))
+    ops = part.ops
+    ent = np.arange(ops.indptr[i], ops.indptr[i + 1])
+    d = X[ops.indices[ent]] - X[i]
+    h = 1.0 / 6.0
+    keep = (np.abs(d[:, 0]) < 1e-9) | (np.linalg.norm(d - h, axis=1) < 1e-9)
+    part.break_entries(ent[~keep])
+    return part, i
+
+
+def test_a_damaged_particle_with_an_ill_conditioned_moment_matrix_becomes_free(monkeypatch):
+    """κ₁ > COND_FREE frees a particle that lost bonds (its gradients would be amplified ~κ₁: the
+    kick measured at site II, see rk.COND_FREE); the construction limit COND_MAX alone would keep it."""
+    from spgfem.spg import rk
+
+    part, i = _one_sided(1.44)
+    assert part.free[i] == 1 and part.free.sum() == 1
+    monkeypatch.setattr(rk, "COND_FREE", rk.COND_MAX)   # the rule before 2026-12-18
+    part, i = _one_sided(1.44)
+    assert part.free[i] == 0 and 1.0e4 < part.ops.cond[i] < rk.COND_MAX
+
+
+def test_an_intact_particle_is_not_freed_by_conditioning_below_the_construction_limit():
+    from spgfem.spg import rk
+
+    X, part, st = make(SPGOptions(stretch=1.5))
+    i, j = 40, 100
+    ops = part.ops
+    e = np.arange(ops.indptr[j], ops.indptr[j + 1])
+    part.break_entries(e[ops.indices[e] != j][:1])         # j loses one bond
+    ops.cond[[i, j]] = 10 * rk.COND_FREE
+    part._free_cascade(np.array([i, j]))
+    assert part.free[i] == 0 and part.free[j] == 1

@@ -33,6 +33,9 @@ def register(sub) -> None:
     p.add_argument("--imscl", type=int, default=None, choices=(0, 1),
                    help="mass scaling of the FEM stubble: 1 selective (LS-DYNA IMSCL; its translational mass stays "
                         "physical; default), 0 conventional")
+    p.add_argument("--stem-fs", type=float, default=None,
+                   help="effective plastic strain at which a stem element erodes (*MAT_003 FS; 0 = never; "
+                        "default 0.5, a numerical choice: the paper gives none)")
     p.add_argument("--cut-band-mm", type=float, default=None,
                    help="soil mesh size (mm) in a ±10 mm band around the cutting plane (default: none)")
     p.add_argument("--soil", action="append", default=[], metavar="FIELD=VALUE",
@@ -66,6 +69,8 @@ def config_from_args(args):
         kw["contact_sst"] = args.sst_mm * 1e-3
     if args.imscl is not None:
         kw["imscl"] = args.imscl
+    if args.stem_fs is not None:
+        kw["stem_erosion_strain"] = args.stem_fs
     if args.cut_band_mm is not None:
         kw["cut_band_size"] = args.cut_band_mm * 1e-3
     soil = {}

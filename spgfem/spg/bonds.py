@@ -12,7 +12,10 @@ Both criteria are symmetric in (N, J), so each row marks its own entries and the
 both directions; breaking is permanent. The caller zeroes the kernel weight of broken entries,
 rebuilds the affected rows of S and G (moment matrices re-inverted: the reproducing conditions hold
 for the remaining neighbours) and turns particles with a singular moment matrix into free
-particles (all bonds broken, no internal force, mass and velocity kept).
+particles (all bonds broken, no internal force, mass and velocity kept). "Singular" after bond
+failure means κ₁ > :data:`spgfem.spg.rk.COND_FREE` (1e4) for a particle that has lost a bond, not
+only the construction limit ``COND_MAX`` (1e8): between the two the remaining neighbours lie on one
+side, the gradients are amplified ~κ₁ and the particle is kicked (measured, see ``COND_FREE``).
 """
 from __future__ import annotations
 
@@ -76,6 +79,19 @@ def bond_counts_kernel(indptr, indices, alive, out):
             if indices[p] != i and alive[p] != 0:
                 c += 1
         out[i] = c
+
+
+@njit(parallel=True, cache=True)
+def damaged_rows_kernel(indptr, indices, alive, rows, out):
+    """out[q] = 1 when particle rows[q] has at least one broken bond (a dead off-diagonal entry)."""
+    for q in prange(rows.shape[0]):
+        i = rows[q]
+        d = 0
+        for p in range(indptr[i], indptr[i + 1]):
+            if indices[p] != i and alive[p] == 0:
+                d = 1
+                break
+        out[q] = d
 
 
 def pair_keys(rows: np.ndarray, cols: np.ndarray, n: int) -> np.ndarray:

@@ -197,15 +197,24 @@ class SPGPart(ForceProvider):
         return self._merged_broken_keys()
 
     def _free_cascade(self, candidates: np.ndarray) -> list[np.ndarray]:
-        """Make particles with a singular moment matrix free, breaking their remaining bonds, and
-        rebuild the neighbours' rows until no new free particle appears; returns the rebuilt rows."""
-        from .rk import COND_MAX
+        """Make particles with a singular moment matrix (κ₁ > COND_MAX, or > COND_FREE after losing a
+        bond) free, breaking their remaining bonds, and rebuild the neighbours' rows until no new
+        free particle appears; returns the rebuilt rows."""
+        from .rk import COND_FREE, COND_MAX
 
         ops = self.ops
         cand = np.asarray(candidates, dtype=np.int64)
         rebuilt = []
         while True:
-            bad = cand[~(ops.cond[cand] <= COND_MAX) & (self.free[cand] == 0)]
+            c = ops.cond[cand]
+            live = self.free[cand] == 0
+            bad = ~(c <= COND_MAX) & live
+            weak = live & ~bad & (c > COND_FREE)
+            if weak.any():  # ill-conditioned: free only the particles that lost a bond
+                dmg = np.zeros(int(weak.sum()), dtype=np.uint8)
+                bonds.damaged_rows_kernel(ops.indptr, ops.indices, ops.alive, cand[weak], dmg)
+                bad[np.flatnonzero(weak)[dmg != 0]] = True
+            bad = cand[bad]
             if bad.size == 0:
                 return rebuilt
             self.free[bad] = 1
@@ -277,7 +286,8 @@ class SPGPart(ForceProvider):
         """Reset the reference to the configuration of the last force evaluation (SPG.md §4):
         X_ref ← X_ref + d, u_ref ← u_ref + d, V⁰ ← det F · V⁰, rebuild neighbours and operators
         (broken bonds stay broken, free particles stay free), F ← I; the accumulated stress is kept.
-        A particle whose new moment matrix is ill-conditioned (κ₁ > COND_MAX) becomes free.
+        A particle whose new moment matrix is ill-conditioned (κ₁ > COND_MAX, or > COND_FREE when it has
+        lost a bond) becomes free.
 
         The stabilisation acts on the displacement since the last reset (SPG.md §4): its force
         (I − S)ᵀ W (I − S) d is dropped at the reset (the penalty energy it stored is lost, never

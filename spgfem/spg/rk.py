@@ -30,7 +30,8 @@ dimensionless), M(X) = Σ_J φ_J H Hᵀ,  b = M⁻¹ H(0),  Ψ_J(X) = bᵀ H(X �
 ∂_k b = −M⁻¹ (∂_k M) b,  ∂_k Ψ_J = (∂_k b)ᵀ H φ_J + bᵀ (∂_k H) φ_J + bᵀ H ∂_k φ_J   (exact).
 Evaluated at the particles: S_NJ = Ψ_J(X_N), G^k_NJ = ∂_k Ψ_J(X_N).
 Conditioning: κ₁(M) = ‖M‖₁ ‖M⁻¹‖₁ of the scaled 4×4 matrix; rows with κ₁ > ``COND_MAX`` are
-refused at construction (particle id named) or, after bond failure, make the particle free.
+refused at construction (particle id named) or, after bond failure, make the particle free; a
+particle that has lost a bond is freed already above ``COND_FREE``.
 """
 from __future__ import annotations
 
@@ -42,6 +43,14 @@ from spgfem.errors import ModelError
 COND_MAX = 1.0e8
 """Largest accepted 1-norm condition number of the scaled moment matrix. A regular grid gives
 κ₁ ≈ 10–100 at dilations 1.2–2.0 (verification A1); too few or coplanar neighbours give ≫ 1e8."""
+
+COND_FREE = 1.0e4
+"""Bond failure: a particle that has lost a bond becomes free when its moment matrix has κ₁ above
+this (the rows stay valid up to ``COND_MAX``, but their gradients are amplified ~κ₁). Our choice,
+from a measurement (site II, default mesh, 2026-12-18, the cut at 104 mm): unbroken particles have a
+median κ₁ of 10 (99 % below 51); particle 87489 kept 5 of its bonds with κ₁ = 6.7e6, its internal
+force jumped to 30 N in one step (0.95 g: 0.18 → 2.7 m/s; in the original run 31 m/s, through the
+blade) and only then became free. Fifteen freed particles moved at 4–31 m/s against the blade's 0.5."""
 
 
 # --------------------------------------------------------------------------------------------
