@@ -121,10 +121,14 @@ class ShearConfig:
         strain), default 0.5. *MAT_012 has no failure field and the paper gives none: a numerical
         choice that lets the blade cut the roots.
     stem_erosion_strain : the stem's *MAT_003 FS, effective plastic strain at which a stem element
-        erodes (0 = off), default 0.5. The paper gives none (its site I data omit the stem cut, §3.2).
-        Without it the blade cannot cut the stem: at site I (2026-12-18, default mesh) it drove the
-        whole stubble down (about 1 900 N at step 472, the bearing load 12 MPa × the 5 × 29 mm
-        contact) until a crushed stem element's step fell to 9e-6 s and the run diverged (step 708).
+        erodes (0 = off), default 0.1. The paper gives none (its site I data omit the stem cut, §3.2);
+        our choice: plant tissue fails a few yield strains past yield (the stem's yield strain is
+        SIGY/E = 4.3 %), not at the metal-like 0.5 we tried first. Measured at site I, default mesh
+        (2026-12-18): without erosion the blade drove the whole stubble down (about 1 900 N, the
+        bearing load 12 MPa × the 5 × 29 mm contact) until a crushed stem element's step fell to
+        9e-6 s and the run diverged (step 708); with 0.5 no stem element had eroded after 950 steps
+        (40 mm of travel); with 0.1, 111 had by step 1 100, where the blade had cut 32 mm into the
+        stem and pushed the stubble down 9.6 mm.
     soil : overrides of the inner-soil card ``maize_inner_soil`` (``fhwa_soil``), LS-DYNA field names
         and SI units, e.g. ``{"COH": 1.2e5, "PHIMAX": 0.5}`` — what a calibration study varies. Outer
         soil particles (``outer_soil = "particles"``) use the same card, as in the paper's simulation;
@@ -150,7 +154,7 @@ class ShearConfig:
     friction_stubble: float = FRICTION["stubble"]
     friction_straw: float = FRICTION["straw"]
     root_erosion_strain: float = 0.5
-    stem_erosion_strain: float = 0.5
+    stem_erosion_strain: float = 0.1
     contact_sfs: float = 10.0
     contact_sst_factor: float = 0.5
     contact_sst: float | None = None

@@ -194,9 +194,9 @@ def test_stem_erosion_strain_is_the_stem_cards_fs(mesh_cache):
         return next(p for p in b.providers if getattr(p, "name", "") == "stem")
 
     s = stem()
-    assert s.erosion_on and s.erosion_params[erosion.P_FAIL] == 0.5
-    s = stem(stem_erosion_strain=0.2)
-    assert s.erosion_params[erosion.P_FAIL] == 0.2
+    assert s.erosion_on and s.erosion_params[erosion.P_FAIL] == 0.1
+    s = stem(stem_erosion_strain=0.3)
+    assert s.erosion_params[erosion.P_FAIL] == 0.3
     assert not stem(stem_erosion_strain=0.0).erosion_on
     assert "stem_erosion_strain" not in ShearConfig(site="soil-only").fingerprint_inputs()
-    assert ShearConfig(site="I").fingerprint_inputs()["stem_erosion_strain"] == 0.5
+    assert ShearConfig(site="I").fingerprint_inputs()["stem_erosion_strain"] == 0.1

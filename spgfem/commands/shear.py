@@ -35,7 +35,7 @@ def register(sub) -> None:
                         "physical; default), 0 conventional")
     p.add_argument("--stem-fs", type=float, default=None,
                    help="effective plastic strain at which a stem element erodes (*MAT_003 FS; 0 = never; "
-                        "default 0.5, a numerical choice: the paper gives none)")
+                        "default 0.1, our choice: the paper gives none)")
     p.add_argument("--cut-band-mm", type=float, default=None,
                    help="soil mesh size (mm) in a ±10 mm band around the cutting plane (default: none)")
     p.add_argument("--soil", action="append", default=[], metavar="FIELD=VALUE",
