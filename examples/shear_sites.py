@@ -3,12 +3,14 @@
     python examples/shear_sites.py [--resolution default] [--out results/examples/sites]
 
 Prints the peak shear stress and its depth at both sites; the paper found site II > site I and the
-peak at 100–150 mm (simulated 116 mm).
+peak at 100–150 mm (simulated 116 mm). Writes OUT/force_displacement_sites.png with both sites (and
+the soil-only run of OUT/soil_only when it is there, e.g. from examples/shear_soil_only.py).
 """
 import argparse
+import json
 from pathlib import Path
 
-from spgfem.shear import ShearConfig, run
+from spgfem.shear import ShearConfig, ShearRecord, plot_cases, run
 
 
 def main(resolution="default", out="results/examples/sites", sites=("I", "II"), **kw):
@@ -21,6 +23,13 @@ def main(resolution="default", out="results/examples/sites", sites=("I", "II"), 
               f"{r['peak_shear_stress_Pa'] / 1e3:.1f} kPa at {r['peak_shear_stress_depth_m'] * 1e3:.0f} mm")
         assert s["status"] == "completed" or s["status"].startswith("stopped"), s["status"]
         assert s["counts"]["elements"] > 0
+    recs, z0 = {}, {}
+    dirs = {"soil only": Path(out) / "soil_only"} | {f"site {site}": Path(out) / f"site_{site}" for site in sites}
+    for label, d in dirs.items():
+        if (d / "force_displacement.csv").is_file():
+            recs[label] = ShearRecord.read_csv(d / "force_displacement.csv")
+            z0[label] = json.loads((d / "summary.json").read_text())["inputs"]["blade_start_edge_z"]
+    plot_cases(recs, Path(out) / "force_displacement_sites.png", title=f"in-situ shear, {resolution} mesh", edge_z0=z0)
     return res
 
 

@@ -705,6 +705,17 @@ def plot(rec: ShearRecord, path: Path, title: str = "", reference: dict | None =
     ax[0].legend()
     sel = a["depth"] > 0
     ax[1].plot(a["shear_stress"][sel] / 1e3, a["depth"][sel] * 1e3, "-")
+    if reference and "peak_depth_range_mm" in reference:
+        lo, hi = reference["peak_depth_range_mm"]
+        ax[1].axhspan(lo, hi, color="0.85", label=f"paper: peak at {lo:g}–{hi:g} mm")
+        if "peak_depth_simulated_mm" in reference:
+            ax[1].axhline(reference["peak_depth_simulated_mm"], color="k", ls="--",
+                          label=f"paper's simulation: {reference['peak_depth_simulated_mm']:g} mm")
+    if "tau_min_depth_mm" in (reference or {}):
+        ax[1].axhline(reference["tau_min_depth_mm"], color="0.5", ls=":", lw=1,
+                      label=f"peak taken below {reference['tau_min_depth_mm']:g} mm")
+    if ax[1].get_legend_handles_labels()[0]:
+        ax[1].legend(fontsize=8, loc="lower right")
     ax[1].invert_yaxis()
     ax[1].set_xlabel("shear stress F/(w·d) (kPa)")
     ax[1].set_ylabel("cut depth (mm)")
@@ -713,6 +724,50 @@ def plot(rec: ShearRecord, path: Path, title: str = "", reference: dict | None =
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def plot_cases(records: dict, path: Path, title: str = "in-situ shear", edge_z0: dict | None = None) -> Path:
+    """Force and shear stress of several runs on one figure (e.g. soil only, site I, site II).
+
+    ``records``: label → :class:`ShearRecord`. The force is drawn against the edge position below
+    the ground, −z_edge = s − z₀ (mm; negative while the blade is still above the ground, e.g. cutting
+    the stem at site I; s the displacement), with the start height z₀ from ``edge_z0`` (label → m, the
+    summary's ``blade_start_edge_z``) or recovered from the record's last row, z₀ = s − d.
+    The paper's published values are marked: the measured soil-only maximum (200.1 N) and the
+    peak shear-stress depth (100–150 mm, its simulation 116 mm)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4.2))
+    for label, rec in records.items():
+        a = rec.arrays()
+        if a["depth"].size == 0:
+            continue
+        if edge_z0 and label in edge_z0:
+            z0 = float(edge_z0[label])
+        else:
+            z0 = a["displacement"][-1] - a["depth"][-1] if a["depth"][-1] > 0 else np.nan
+        ax[0].plot((a["displacement"] - z0) * 1e3, a["force"], "-", label=label)
+        sel = a["depth"] > 0
+        ax[1].plot(a["shear_stress"][sel] / 1e3, a["depth"][sel] * 1e3, "-", label=label)
+    ax[0].axhline(200.1, color="k", ls="--", lw=1, label="measured max, soil only (200.1 N)")
+    ax[0].axvline(0.0, color="0.6", lw=0.8)
+    ax[0].set_xlabel("blade edge below the ground (mm)")
+    ax[0].set_ylabel("vertical blade force (N)")
+    ax[0].legend(fontsize=8)
+    ax[1].axhspan(100.0, 150.0, color="0.88", label="paper: peak at 100–150 mm")
+    ax[1].axhline(116.0, color="k", ls="--", lw=1, label="paper's simulation: 116 mm")
+    ax[1].invert_yaxis()
+    ax[1].set_xlabel("shear stress F/(w·d) (kPa)")
+    ax[1].set_ylabel("cut depth (mm)")
+    ax[1].legend(fontsize=8, loc="lower right")
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -866,7 +921,11 @@ def _finish(cfg, sm, sim, rec, out, out_dir, status, wall):
 
     rec.write_csv(out_dir / "force_displacement.csv")
     res = analyse(rec, cfg.tau_min_depth)
-    ref = {"max_force_N": 200.1, "label": "measured max, soil only (200.1 N)"} if cfg.site == "soil-only" else None
+    # the paper's published values (maize_composite.toml [results]): the soil-only measured maximum;
+    # for the composite the peak shear-stress depth (100–150 mm, its simulation 116 mm, §3.3.2)
+    ref = ({"max_force_N": 200.1, "label": "measured max, soil only (200.1 N)"} if cfg.site == "soil-only"
+           else {"peak_depth_range_mm": (100.0, 150.0), "peak_depth_simulated_mm": 116.0})
+    ref["tau_min_depth_mm"] = cfg.tau_min_depth * 1e3
     plot(rec, out_dir / "force_displacement.png", title=f"in-situ shear, site {cfg.site}, {cfg.resolution}",
          reference=ref)
     hist = read_history(out_dir / "energies.csv") if (out_dir / "energies.csv").is_file() else {}

@@ -29,6 +29,7 @@ def test_sites_example(tmp_path, cache):
     # the composite runs are slow (graded soil around the roots): the test takes the first steps only
     res = load("shear_sites").main("tiny", tmp_path, mesh_cache=cache, max_steps=15, **FAST)
     assert set(res) == {"I", "II"}
+    assert (tmp_path / "force_displacement_sites.png").stat().st_size > 0
 
 
 def test_speed_study_example(tmp_path, cache):
