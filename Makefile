@@ -26,7 +26,7 @@ install: $(VENV)/.installed
 install-test: $(VENV)/.installed-test
 
 run: $(VENV)/.installed
-	$(BIN)/spgfem shear --site soil-only --resolution default --out results/shear/soil-only_default
+	$(BIN)/spgfem shear --site II --resolution default --out results/shear/II_default
 
 test: $(VENV)/.installed-test
 	$(BIN)/python -m pytest -q

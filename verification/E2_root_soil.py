@@ -4,21 +4,15 @@ root–soil peak force above the soil-only peak (primary paper §3.3.1–3.3.2, 
 Shear stress τ = F_z / (w · d) (blade width w = 100 mm, cut depth d); its peak is taken over
 d ≥ 10 mm (see :mod:`spgfem.shear`). The paper's simulated peak lies at 116 mm.
 
-Status (2026-12-18, default mesh, one thread per run): the site runs now take the far-field soil
-step (8.5e-5 s, 3 912 steps at site II instead of 16 678) with selective mass scaling from the
-exact element steps and dynamic mass scaling of compressed elements (``spgfem.shear.ShearConfig``).
-Site I does not run through: the blade meets the stem top 84 mm above the ground and, instead of
-cutting it, drives the whole stubble down (instantaneous blade force ≈ 1 900 N at step 472); the
-deep roots of levels 6–8 under the stem are crushed (dozens of eroded elements, 2.7 % of the bonds
-broken by step 590) and the run diverged — at step 556 before the dynamic mass scaling, at step
-708 with it (a stem element's step fell to 9e-6 s between two checks, KE 17 kJ). Cutting the stem
-needs a stem failure model that lets the blade through; until then the site I − site II row
-cannot be measured. Site II (same settings, one thread, 53 min) reached 104 mm of the 150 mm cut
-and stopped at step 2 856 (a soil node pushed through the blade after particles freed by bond
-failure were shot out: KE 0.83 → 2.26 J). Up to there: F_max 500.9 N at 94 mm against 224.7 N
-soil only (the third row would pass), peak shear stress 216.7 kPa at 19 mm — the brace roots near
-the surface, not the paper's 100–150 mm (the depth rows would fail) — and KE/IE up to 0.087 before
-the jump, so the run is not quasi-static (E3).
+Status (2026-12-18, default mesh, one thread per run, far-field step 8.5e-5 s, selective and
+dynamic mass scaling — ``spgfem.shear.ShearConfig``):
+
+- Site II runs the whole stroke (3 912 steps, 63 min) since a particle that has lost bonds becomes
+  free at κ₁ > 1e4 (``spgfem.spg.rk.COND_FREE``; before, one was shot through the blade at step
+  2 856). F_max 499.9 N at 84 mm depth against 224.7 N soil only (the third row passes); peak shear
+  stress 216.7 kPa at 19 mm — the brace roots of levels 1–2 near the surface; in 100–150 mm τ is
+  9–31 kPa, so the depth rows fail; KE/IE max 0.042 (quasi-static), energy balance error 1.2e-15.
+- Site I: SITE_I_STATUS
 """
 from __future__ import annotations
 
