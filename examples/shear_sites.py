@@ -4,7 +4,7 @@
 
 Prints the peak shear stress and its depth at both sites; the paper found site II > site I and the
 peak at 100–150 mm (simulated 116 mm). Writes OUT/force_displacement_sites.png with both sites (and
-the soil-only run of OUT/soil_only when it is there, e.g. from examples/shear_soil_only.py).
+the soil-only run of examples/shear_soil_only.py when it is there: OUT/../soil_only, its default).
 """
 import argparse
 import json
@@ -24,7 +24,7 @@ def main(resolution="default", out="results/examples/sites", sites=("I", "II"), 
         assert s["status"] == "completed" or s["status"].startswith("stopped"), s["status"]
         assert s["counts"]["elements"] > 0
     recs, z0 = {}, {}
-    dirs = {"soil only": Path(out) / "soil_only"} | {f"site {site}": Path(out) / f"site_{site}" for site in sites}
+    dirs = {"soil only": Path(out).parent / "soil_only"} | {f"site {site}": Path(out) / f"site_{site}" for site in sites}
     for label, d in dirs.items():
         if (d / "force_displacement.csv").is_file():
             recs[label] = ShearRecord.read_csv(d / "force_displacement.csv")

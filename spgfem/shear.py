@@ -748,10 +748,14 @@ def plot_cases(records: dict, path: Path, title: str = "in-situ shear", edge_z0:
         if edge_z0 and label in edge_z0:
             z0 = float(edge_z0[label])
         else:
-            z0 = a["displacement"][-1] - a["depth"][-1] if a["depth"][-1] > 0 else np.nan
-        ax[0].plot((a["displacement"] - z0) * 1e3, a["force"], "-", label=label)
+            z0 = a["displacement"][-1] - a["depth"][-1] if a["depth"][-1] > 0 else None
+        line = None
+        if z0 is not None:   # unknown start height (no edge_z0, never below the ground): no force curve
+            line, = ax[0].plot((a["displacement"] - z0) * 1e3, a["force"], "-", label=label)
         sel = a["depth"] > 0
-        ax[1].plot(a["shear_stress"][sel] / 1e3, a["depth"][sel] * 1e3, "-", label=label)
+        if sel.any():
+            ax[1].plot(a["shear_stress"][sel] / 1e3, a["depth"][sel] * 1e3, "-", label=label,
+                       color=None if line is None else line.get_color())
     ax[0].axhline(200.1, color="k", ls="--", lw=1, label="measured max, soil only (200.1 N)")
     ax[0].axvline(0.0, color="0.6", lw=0.8)
     ax[0].set_xlabel("blade edge below the ground (mm)")

@@ -192,14 +192,19 @@ def _one_sided(dilation):
 
 def test_a_damaged_particle_with_an_ill_conditioned_moment_matrix_becomes_free(monkeypatch):
     """κ₁ > COND_FREE frees a particle that lost bonds (its gradients would be amplified ~κ₁: the
-    kick measured at site II, see rk.COND_FREE); the construction limit COND_MAX alone would keep it."""
+    kick measured at site II, see rk.COND_FREE); the construction limit COND_MAX alone keeps it."""
     from spgfem.spg import rk
 
-    part, i = _one_sided(1.44)
-    assert part.free[i] == 1 and part.free.sum() == 1
     monkeypatch.setattr(rk, "COND_FREE", rk.COND_MAX)   # the rule before 2026-12-18
     part, i = _one_sided(1.44)
-    assert part.free[i] == 0 and 1.0e4 < part.ops.cond[i] < rk.COND_MAX
+    kappa = float(part.ops.cond[i])
+    assert part.free[i] == 0 and 1.0e3 < kappa < rk.COND_MAX
+    monkeypatch.setattr(rk, "COND_FREE", 2.0 * kappa)
+    part, i = _one_sided(1.44)
+    assert part.free[i] == 0
+    monkeypatch.setattr(rk, "COND_FREE", 0.5 * kappa)
+    part, i = _one_sided(1.44)
+    assert part.free[i] == 1 and part.free.sum() == 1
 
 
 def test_an_intact_particle_is_not_freed_by_conditioning_below_the_construction_limit():

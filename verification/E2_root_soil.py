@@ -9,7 +9,7 @@ dynamic mass scaling — ``spgfem.shear.ShearConfig``):
 
 - Site II runs the whole stroke (3 912 steps, 63 min) since a particle that has lost bonds becomes
   free at κ₁ > 1e4 (``spgfem.spg.rk.COND_FREE``; before, one was shot through the blade at step
-  2 856). F_max 499.9 N at 84 mm depth against 224.7 N soil only (the third row passes); peak shear
+  2 856). F_max 499.9 N at 84 mm depth against 224.7 N soil only (the max-force row passes); peak shear
   stress 216.7 kPa at 19 mm — the brace roots of levels 1–2 near the surface; in 100–150 mm τ is
   9–31 kPa, so the depth rows fail; KE/IE max 0.042 (quasi-static), energy balance error 1.2e-15.
 - Site I: SITE_I_STATUS
@@ -28,12 +28,12 @@ def run(ctx):
     import os
 
     if os.environ.get("SPGFEM_VERIFY_COMPOSITE") != "1":
-        reason = ("composite shear runs (sites I, II): about an hour each on one core at the default mesh, and "
-                  "site I diverges where the blade drives the uncut stem down (docstring); "
+        reason = ("composite shear runs (sites I, II): about an hour each on one core at the default mesh "
+                  "(site II 63 min, site I longer: its blade starts above the 84 mm stem; see the docstring); "
                   "set SPGFEM_VERIFY_COMPOSITE=1 to run them")
         return [harness.not_run("E2_root_soil", reason, q) for q in
-                ("peak shear stress site II − site I", "peak shear stress depth, site II",
-                 "max force site II − soil only")]
+                ("peak shear stress site II − site I", "peak shear stress depth, site II (≥ 100 mm)",
+                 "peak shear stress depth, site II (≤ 150 mm)", "max force site II − soil only")]
     s1 = shear_run(ctx, "I")
     s2 = shear_run(ctx, "II")
     s0 = shear_run(ctx, "soil-only")

@@ -13,7 +13,7 @@ both directions; breaking is permanent. The caller zeroes the kernel weight of b
 rebuilds the affected rows of S and G (moment matrices re-inverted: the reproducing conditions hold
 for the remaining neighbours) and turns particles with a singular moment matrix into free
 particles (all bonds broken, no internal force, mass and velocity kept). "Singular" after bond
-failure means κ₁ > :data:`spgfem.spg.rk.COND_FREE` (1e4) for a particle that has lost a bond, not
+failure means κ₁ > :data:`spgfem.spg.rk.COND_FREE` (1e4) for a particle with a dead entry, not
 only the construction limit ``COND_MAX`` (1e8): between the two the remaining neighbours lie on one
 side, the gradients are amplified ~κ₁ and the particle is kicked (measured, see ``COND_FREE``).
 """
@@ -83,7 +83,8 @@ def bond_counts_kernel(indptr, indices, alive, out):
 
 @njit(parallel=True, cache=True)
 def damaged_rows_kernel(indptr, indices, alive, rows, out):
-    """out[q] = 1 when particle rows[q] has at least one broken bond (a dead off-diagonal entry)."""
+    """out[q] = 1 when particle rows[q] has a dead off-diagonal entry in the current pattern: a broken
+    bond, or a free particle inside its support."""
     for q in prange(rows.shape[0]):
         i = rows[q]
         d = 0

@@ -45,8 +45,11 @@ COND_MAX = 1.0e8
 κ₁ ≈ 10–100 at dilations 1.2–2.0 (verification A1); too few or coplanar neighbours give ≫ 1e8."""
 
 COND_FREE = 1.0e4
-"""Bond failure: a particle that has lost a bond becomes free when its moment matrix has κ₁ above
-this (the rows stay valid up to ``COND_MAX``, but their gradients are amplified ~κ₁). Our choice,
+"""Bond failure: a damaged particle becomes free when its moment matrix has κ₁ above this (the rows
+stay valid up to ``COND_MAX``, but their gradients are amplified ~κ₁). "Damaged" is read from the
+current neighbour pattern: the particle's row has a dead entry — a broken bond, or a free particle
+inside its support (:func:`bonds.damaged_rows_kernel`). A particle whose broken partners have left
+its support after a reference update counts as intact again (known limitation). Our choice,
 from a measurement (site II, default mesh, 2026-12-18, the cut at 104 mm): unbroken particles have a
 median κ₁ of 10 (99 % below 51); particle 87489 kept 5 of its bonds with κ₁ = 6.7e6, its internal
 force jumped to 30 N in one step (0.95 g: 0.18 → 2.7 m/s; in the original run 31 m/s, through the
