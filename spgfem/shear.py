@@ -674,10 +674,16 @@ class ShearRecord:
 
 
 def analyse(rec: ShearRecord, tau_min_depth: float) -> dict:
-    """Maximum and mean force (over the cut, d > 0), peak shear stress and its depth."""
+    """Maximum force (whole stroke, and below the ground only), mean force (over the cut, d > 0),
+    peak shear stress and its depth.
+
+    ``max_force_below_ground_N`` leaves out the blade's travel above the ground — at site I the
+    stem's above-ground cut, which the paper omitted from its site I data (§3.2: the stems' lengths
+    above ground differed)."""
     a = rec.arrays()
     cut = a["depth"] > 0
     out = {"max_force_N": float(a["force"].max()) if a["force"].size else math.nan,
+           "max_force_below_ground_N": float(a["force"][cut].max()) if cut.any() else math.nan,
            "mean_force_N": float(a["force"][cut].mean()) if cut.any() else math.nan,
            "final_depth_m": float(a["depth"].max()) if a["depth"].size else 0.0}
     sel = a["depth"] >= tau_min_depth

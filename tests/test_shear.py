@@ -105,6 +105,15 @@ def test_analyse_peak_shear_depth_ignores_the_first_millimetres():
     assert r["peak_shear_stress_Pa"] == pytest.approx(300.0 / (0.1 * 0.05))
 
 
+def test_analyse_max_force_below_ground_leaves_out_the_stem_above_it():
+    rec = ShearRecord()
+    for s, f, d in ((0.01, 1800.0, 0.0), (0.05, 900.0, 0.0), (0.08, 700.0, 0.01), (0.1, 500.0, 0.03)):
+        rec.add(s, s, f, d, 0.1)
+    r = analyse(rec, tau_min_depth=0.01)
+    assert r["max_force_N"] == 1800.0 and r["max_force_below_ground_N"] == 700.0
+    assert r["mean_force_N"] == pytest.approx(600.0)
+
+
 def test_outer_soil_as_particles_with_gap_contact(tmp_path, mesh_cache):
     s = run(tiny(mesh_cache, outer_soil="particles", vtu=False, max_steps=30), tmp_path, progress=False)
     assert s["status"].startswith("stopped")

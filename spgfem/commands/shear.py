@@ -97,7 +97,9 @@ def _run(args) -> int:
     qs = s["quasi_static"]["energy_ratio"]
     print(f"{s['status']}: site {cfg.site}, {s['counts']['particles']} particles, {s['counts']['elements']} elements, "
           f"{s['steps']} steps, {s['run_wall_time_s']:.0f} s")
-    print(f"  max force {r['max_force_N']:.1f} N, mean force {r['mean_force_N']:.1f} N, peak shear stress "
+    below = r.get("max_force_below_ground_N", float("nan"))
+    extra = f" (below the ground {below:.1f} N)" if below == below and below < r["max_force_N"] else ""
+    print(f"  max force {r['max_force_N']:.1f} N{extra}, mean force {r['mean_force_N']:.1f} N, peak shear stress "
           f"{r['peak_shear_stress_Pa'] / 1e3:.1f} kPa at {r['peak_shear_stress_depth_m'] * 1e3:.0f} mm")
     print(f"  quasi-static: KE/IE max {qs.get('ke_ie_max', float('nan')):.3f} -> "
           f"{'passed' if s['quasi_static']['verdict'] else 'NOT passed'}; energy balance error "
