@@ -732,7 +732,8 @@ def plot(rec: ShearRecord, path: Path, title: str = "", reference: dict | None =
     return path
 
 
-def plot_cases(records: dict, path: Path, title: str = "in-situ shear", edge_z0: dict | None = None) -> Path:
+def plot_cases(records: dict, path: Path, title: str = "in-situ shear", edge_z0: dict | None = None,
+               tau_min_depth: float = 10.0 * MM) -> Path:
     """Force and shear stress of several runs on one figure (e.g. soil only, site I, site II).
 
     ``records``: label → :class:`ShearRecord`. The force is drawn against the edge position below
@@ -740,7 +741,9 @@ def plot_cases(records: dict, path: Path, title: str = "in-situ shear", edge_z0:
     the stem at site I; s the displacement), with the start height z₀ from ``edge_z0`` (label → m, the
     summary's ``blade_start_edge_z``) or recovered from the record's last row, z₀ = s − d.
     The paper's published values are marked: the measured soil-only maximum (200.1 N) and the
-    peak shear-stress depth (100–150 mm, its simulation 116 mm)."""
+    peak shear-stress depth (100–150 mm, its simulation 116 mm). The shear stress is drawn where the
+    cut is at least ``tau_min_depth`` deep (the range its peak is taken over: τ = F/(w·d) divides by
+    d → 0 in the first millimetres)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -758,7 +761,7 @@ def plot_cases(records: dict, path: Path, title: str = "in-situ shear", edge_z0:
         line = None
         if z0 is not None:   # unknown start height (no edge_z0, never below the ground): no force curve
             line, = ax[0].plot((a["displacement"] - z0) * 1e3, a["force"], "-", label=label)
-        sel = a["depth"] > 0
+        sel = a["depth"] >= tau_min_depth
         if sel.any():
             ax[1].plot(a["shear_stress"][sel] / 1e3, a["depth"][sel] * 1e3, "-", label=label,
                        color=None if line is None else line.get_color())
@@ -770,8 +773,9 @@ def plot_cases(records: dict, path: Path, title: str = "in-situ shear", edge_z0:
     ax[1].axhspan(100.0, 150.0, color="0.88", label="paper: peak at 100–150 mm")
     ax[1].axhline(116.0, color="k", ls="--", lw=1, label="paper's simulation: 116 mm")
     ax[1].invert_yaxis()
-    ax[1].set_xlabel("shear stress F/(w·d) (kPa)")
+    ax[1].set_xlabel(f"shear stress F/(w·d) (kPa), d ≥ {tau_min_depth * 1e3:g} mm")
     ax[1].set_ylabel("cut depth (mm)")
+    ax[1].set_ylim(155.0, 0.0)
     ax[1].legend(fontsize=8, loc="lower right")
     fig.suptitle(title)
     fig.tight_layout()

@@ -12,7 +12,11 @@ dynamic mass scaling — ``spgfem.shear.ShearConfig``):
   2 856). F_max 499.9 N at 84 mm depth against 224.7 N soil only (the max-force row passes); peak shear
   stress 216.7 kPa at 19 mm — the brace roots of levels 1–2 near the surface; in 100–150 mm τ is
   9–31 kPa, so the depth rows fail; KE/IE max 0.042 (quasi-static), energy balance error 1.2e-15.
-- Site I: SITE_I_STATUS
+- Site I: the stem now erodes at ε̄p ≥ 0.1 (``ShearConfig.stem_erosion_strain``) and the run had reached 36 mm of the 150 mm cut at step 2949 when it was stopped for lack of time (it had not failed)
+  (energy balance error ≤ 2.3e-14). Max force 1859 N (the stem above the ground), 1162 N below it;
+  KE/IE up to 0.50 (not quasi-static); 29 % of the bonds broken, 22981 particles free (all
+  with ε̄p ≥ 0.4: the soil under the pushed-down stubble fails). Peak shear stress 949 kPa at 11 mm —
+  the stem is still being cut below the ground — so the site II > site I row fails.
 """
 from __future__ import annotations
 
