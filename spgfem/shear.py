@@ -48,6 +48,12 @@ MM = 1e-3
 SITES = {"I": 0.0, "II": 40.0 * MM, "soil-only": 0.0}
 REAL_SPEED = 120.0 * MM / 60.0   # 120 mm/min (paper §2.4.1), m/s
 FRICTION = {"soil": 0.313, "stubble": 0.6, "straw": 0.3}   # paper Table 2, static
+PAPER = {  # the primary paper's published results (§3.2, §3.3.2; shared/data/maize_composite.toml [results])
+    "soil_only_max_force_measured_N": 200.1,
+    "soil_only_max_force_lsdyna_N": 221.61,
+    "peak_shear_stress_depth_range_mm": (100.0, 150.0),
+    "peak_shear_stress_depth_simulated_mm": 116.0,
+}
 RESOLUTIONS = ("tiny", "coarse", "default", "fine")
 BLADE_SURFACE_SIZE = 4.0 * MM   # flat faces; the arc edge's chord error at 4 mm is 0.015 mm (R = 130 mm)
 BLADE_SDF_SPACING = 1.0 * MM
@@ -695,55 +701,28 @@ def analyse(rec: ShearRecord, tau_min_depth: float) -> dict:
     return out
 
 
-def plot(rec: ShearRecord, path: Path, title: str = "", reference: dict | None = None) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    a = rec.arrays()
-    fig, ax = plt.subplots(1, 2, figsize=(10, 4))
-    ax[0].plot(a["displacement"] * 1e3, a["force"], "-", label="spgfem")
-    ax[0].set_xlabel("blade displacement (mm)")
-    ax[0].set_ylabel("vertical blade force (N)")
-    if reference and "max_force_N" in reference:
-        ax[0].axhline(reference["max_force_N"], color="k", ls="--", label=reference.get("label", "measured max"))
-    ax[0].legend()
-    sel = a["depth"] > 0
-    ax[1].plot(a["shear_stress"][sel] / 1e3, a["depth"][sel] * 1e3, "-")
-    if reference and "peak_depth_range_mm" in reference:
-        lo, hi = reference["peak_depth_range_mm"]
-        ax[1].axhspan(lo, hi, color="0.85", label=f"paper: peak at {lo:g}–{hi:g} mm")
-        if "peak_depth_simulated_mm" in reference:
-            ax[1].axhline(reference["peak_depth_simulated_mm"], color="k", ls="--",
-                          label=f"paper's simulation: {reference['peak_depth_simulated_mm']:g} mm")
-    if "tau_min_depth_mm" in (reference or {}):
-        ax[1].axhline(reference["tau_min_depth_mm"], color="0.5", ls=":", lw=1,
-                      label=f"peak taken below {reference['tau_min_depth_mm']:g} mm")
-    if ax[1].get_legend_handles_labels()[0]:
-        ax[1].legend(fontsize=8, loc="lower right")
-    ax[1].invert_yaxis()
-    ax[1].set_xlabel("shear stress F/(w·d) (kPa)")
-    ax[1].set_ylabel("cut depth (mm)")
-    fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+def plot(rec: ShearRecord, path: Path, title: str = "", site: str = "soil-only", edge_z0: float | None = None,
+         tau_min_depth: float = 10.0 * MM) -> Path:
+    """The figure of one run (``force_displacement.png``): :func:`plot_cases` with the paper's value
+    that applies to the site — the measured maximum for soil only, the peak-depth band otherwise."""
+    soil = site == "soil-only"
+    return plot_cases({f"spgfem, site {site}": rec}, path, title,
+                      edge_z0=None if edge_z0 is None else {f"spgfem, site {site}": edge_z0},
+                      tau_min_depth=tau_min_depth, show_soil_max=soil, show_peak_depth=not soil)
 
 
 def plot_cases(records: dict, path: Path, title: str = "in-situ shear", edge_z0: dict | None = None,
-               tau_min_depth: float = 10.0 * MM) -> Path:
+               tau_min_depth: float = 10.0 * MM, show_soil_max: bool = True, show_peak_depth: bool = True) -> Path:
     """Force and shear stress of several runs on one figure (e.g. soil only, site I, site II).
 
     ``records``: label → :class:`ShearRecord`. The force is drawn against the edge position below
     the ground, −z_edge = s − z₀ (mm; negative while the blade is still above the ground, e.g. cutting
     the stem at site I; s the displacement), with the start height z₀ from ``edge_z0`` (label → m, the
     summary's ``blade_start_edge_z``) or recovered from the record's last row, z₀ = s − d.
-    The paper's published values are marked: the measured soil-only maximum (200.1 N) and the
-    peak shear-stress depth (100–150 mm, its simulation 116 mm). The shear stress is drawn where the
-    cut is at least ``tau_min_depth`` deep (the range its peak is taken over: τ = F/(w·d) divides by
-    d → 0 in the first millimetres)."""
+    The paper's published values (:data:`PAPER`) are marked: the measured soil-only maximum and the
+    peak shear-stress depth band with its simulated peak. The shear stress is drawn where the cut is
+    at least ``tau_min_depth`` deep (the range its peak is taken over: τ = F/(w·d) divides by d → 0 in
+    the first millimetres)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -765,18 +744,23 @@ def plot_cases(records: dict, path: Path, title: str = "in-situ shear", edge_z0:
         if sel.any():
             ax[1].plot(a["shear_stress"][sel] / 1e3, a["depth"][sel] * 1e3, "-", label=label,
                        color=None if line is None else line.get_color())
-    ax[0].axhline(200.1, color="k", ls="--", lw=1, label="measured max, soil only (200.1 N)")
+    if show_soil_max:
+        f = PAPER["soil_only_max_force_measured_N"]
+        ax[0].axhline(f, color="k", ls="--", lw=1, label=f"measured max, soil only ({f:g} N)")
     ax[0].axvline(0.0, color="0.6", lw=0.8)
     ax[0].set_xlabel("blade edge below the ground (mm)")
     ax[0].set_ylabel("vertical blade force (N)")
     ax[0].legend(fontsize=8)
-    ax[1].axhspan(100.0, 150.0, color="0.88", label="paper: peak at 100–150 mm")
-    ax[1].axhline(116.0, color="k", ls="--", lw=1, label="paper's simulation: 116 mm")
-    ax[1].invert_yaxis()
+    if show_peak_depth:
+        lo, hi = PAPER["peak_shear_stress_depth_range_mm"]
+        sim = PAPER["peak_shear_stress_depth_simulated_mm"]
+        ax[1].axhspan(lo, hi, color="0.88", label=f"paper: peak at {lo:g}–{hi:g} mm")
+        ax[1].axhline(sim, color="k", ls="--", lw=1, label=f"paper's simulation: {sim:g} mm")
     ax[1].set_xlabel(f"shear stress F/(w·d) (kPa), d ≥ {tau_min_depth * 1e3:g} mm")
     ax[1].set_ylabel("cut depth (mm)")
     ax[1].set_ylim(155.0, 0.0)
-    ax[1].legend(fontsize=8, loc="lower right")
+    if ax[1].get_legend_handles_labels()[0]:
+        ax[1].legend(fontsize=8, loc="lower right")
     fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -935,13 +919,8 @@ def _finish(cfg, sm, sim, rec, out, out_dir, status, wall):
 
     rec.write_csv(out_dir / "force_displacement.csv")
     res = analyse(rec, cfg.tau_min_depth)
-    # the paper's published values (maize_composite.toml [results]): the soil-only measured maximum;
-    # for the composite the peak shear-stress depth (100–150 mm, its simulation 116 mm, §3.3.2)
-    ref = ({"max_force_N": 200.1, "label": "measured max, soil only (200.1 N)"} if cfg.site == "soil-only"
-           else {"peak_depth_range_mm": (100.0, 150.0), "peak_depth_simulated_mm": 116.0})
-    ref["tau_min_depth_mm"] = cfg.tau_min_depth * 1e3
     plot(rec, out_dir / "force_displacement.png", title=f"in-situ shear, site {cfg.site}, {cfg.resolution}",
-         reference=ref)
+         site=cfg.site, edge_z0=sm.edge_z0, tau_min_depth=cfg.tau_min_depth)
     hist = read_history(out_dir / "energies.csv") if (out_dir / "energies.csv").is_file() else {}
     qs = {}
     if hist and len(hist.get("kinetic_energy", [])) > 2:
@@ -973,7 +952,8 @@ def _finish(cfg, sm, sim, rec, out, out_dir, status, wall):
         "peak_rss_bytes": _peak_rss(),
     }
     if cfg.site == "soil-only":
-        extra["reference"] = {"max_force_measured_N": 200.1, "max_force_lsdyna_N": 221.61}
+        extra["reference"] = {"max_force_measured_N": PAPER["soil_only_max_force_measured_N"],
+                              "max_force_lsdyna_N": PAPER["soil_only_max_force_lsdyna_N"]}
     path = out.finish(sim, status=status, extra=extra)
     return json.loads(path.read_text())
 
