@@ -127,7 +127,8 @@ def test_bookkeeping_after_breaks_matches_a_full_rebuild():
     part.add_forces(st, f)
     ops = part.ops
     n_marked = bonds.mark_broken_kernel(ops.indptr, ops.indices, ops.alive, part.X_ref, X + part.d,
-                                        np.zeros(part.n), False, 0.0, True, 1.5, part._newly)
+                                        np.zeros(part.n), False, 0.0, True, 1.5, part._newly,
+                                        np.full(part.n, np.nan))
     assert n_marked == int(part._newly.sum()) > 0
     part._newly[:] = 0                                     # the kernel's contract: all zero on entry
     part.post_step(st)
@@ -163,13 +164,72 @@ def test_mark_kernel_row_skip_is_exact_for_the_plastic_strain_criterion():
         eps[rng.integers(part.n)] = 0.55
         newly = np.zeros(ops.nnz, dtype=np.uint8)
         n = bonds.mark_broken_kernel(ops.indptr, ops.indices, ops.alive, part.X_ref, X, eps, True, 0.3, False, 1e10,
-                                     newly)
+                                     newly, np.full(part.n, np.nan))
         brute = (rows != cols) & (ops.alive != 0) & (0.5 * (eps[rows] + eps[cols]) >= 0.3)
         assert n == int(brute.sum()) and np.array_equal(newly.astype(bool), brute)
     eps = np.full(part.n, 0.29)
     newly = np.zeros(ops.nnz, dtype=np.uint8)
     assert bonds.mark_broken_kernel(ops.indptr, ops.indices, ops.alive, part.X_ref, X, eps, True, 0.3, False, 1e10,
-                                    newly) == 0 and not newly.any()
+                                    newly, np.full(part.n, np.nan)) == 0 and not newly.any()
+
+
+def test_incremental_bond_scan_finds_every_pair_a_full_scan_finds():
+    """The eps_seen skip (scan only rows whose ε̄p changed since their last scan): over a sequence of
+    steps in which random particles gain plastic strain, the pairs broken equal those of a full
+    scan of every alive entry, step by step, with the bonds broken as the part breaks them (both
+    directions)."""
+    from spgfem.spg import bonds
+
+    X, part, st = make(SPGOptions())
+    ops = part.ops
+    rows = np.repeat(np.arange(part.n), np.diff(ops.indptr))
+    cols = ops.indices
+    rng = np.random.default_rng(5)
+    eps = np.zeros(part.n)
+    seen = np.full(part.n, np.nan)
+    alive = ops.alive.copy()
+    newly = np.zeros(ops.nnz, dtype=np.uint8)
+    n_broken = 0
+    for step in range(40):
+        grow = rng.random(part.n) < 0.1                  # a tenth of the particles yield a little
+        eps[grow] += rng.uniform(0.0, 0.08, int(grow.sum()))
+        brute = (rows != cols) & (alive != 0) & (0.5 * (eps[rows] + eps[cols]) >= 0.3)
+        bonds.mark_broken_kernel(ops.indptr, ops.indices, alive, part.X_ref, X, eps, True, 0.3, False, 1e10,
+                                 newly, seen)
+        ent = np.flatnonzero(newly)
+        newly[ent] = 0
+        found = np.zeros(ops.nnz, dtype=bool)
+        found[ent] = True
+        found[ops.tpos[ent]] = True                     # the part breaks both directions
+        assert np.array_equal(found, brute), step
+        alive[found] = 0
+        n_broken += int(found.sum())
+        assert np.array_equal(seen, eps)
+    assert n_broken > 50                                 # the sequence did break bonds
+
+
+def test_alive_mask_of_a_new_pattern_matches_the_pair_keys():
+    """The per-particle broken-partner lookup of a rebuilt pattern marks exactly the entries whose
+    pair key is broken or that touch a free particle (the diagonal stays alive)."""
+    from spgfem.spg import bonds
+
+    X, part, st = make(SPGOptions())
+    ops = part.ops
+    n = part.n
+    rows = np.repeat(np.arange(n), np.diff(ops.indptr))
+    cols = ops.indices.astype(np.int64)
+    rng = np.random.default_rng(2)
+    off = np.flatnonzero(rows != cols)
+    keys = np.unique(bonds.pair_keys(rows[off], cols[off], n)[rng.random(off.size) < 0.05])
+    free = (rng.random(n) < 0.03).astype(np.uint8)
+    bptr, bcol = bonds.broken_partners(keys, n)
+    alive = np.full(ops.nnz, 7, dtype=np.uint8)
+    bonds.alive_mask_kernel(ops.indptr, ops.indices, free, bptr, bcol, alive)
+    dead = (np.isin(bonds.pair_keys(rows, cols, n), keys) | (free[rows] != 0) | (free[cols] != 0)) & (rows != cols)
+    assert np.array_equal(alive, (~dead).astype(np.uint8))
+    assert keys.size > 10 and free.sum() > 0
+    ent = part._row_entries(np.array([0, 5, 17]))
+    assert np.array_equal(ent, np.flatnonzero(np.isin(rows, [0, 5, 17]) & (rows != cols)))
 
 
 def _one_sided(dilation):

@@ -24,24 +24,42 @@ from numba import njit, prange
 
 
 @njit(parallel=True, cache=True)
-def mark_broken_kernel(indptr, indices, alive, X_ref, x, eps_p, use_fs, fs, use_stretch, stretch, newly):
-    """newly[p] = 1 where the alive bond p = (N, J), J ≠ N, meets a criterion; returns how many.
+def mark_broken_kernel(indptr, indices, alive, X_ref, x, eps_p, use_fs, fs, use_stretch, stretch, newly,
+                       eps_seen):
+    """newly[p] = 1 where the alive bond p = (N, J), J ≠ N, meets a criterion; returns how many
+    entries were marked.
 
     ``newly`` must be all zero on entry (the caller clears the entries it used); only the broken
-    entries are written. Without STRETCH a row N is skipped when ½(ε̄p_N + max_J ε̄p_J) < FS: then no
-    bond of N can meet the IDAM criterion (floating-point addition is monotone, so the skip is
-    exact), and a step in which no particle is near FS touches no entry."""
+    entries are written. Without STRETCH two exact row skips apply:
+
+    * ½(ε̄p_N + max_J ε̄p_J) < FS: no bond of N can meet the IDAM criterion (floating-point addition
+      is monotone), so a step in which no particle is near FS touches no entry;
+    * ε̄p_N == eps_seen[N], the value row N was last scanned with (the row's entry in ``eps_seen`` is
+      updated whenever it is scanned or skipped). Invariant: after each call, no alive bond meets the
+      criterion with the current strains. A bond (N, J) can only start to meet it when ε̄p_N or ε̄p_J
+      changed, and then row N or row J is scanned — the pattern is symmetric and a bond is alive in
+      both directions, so the pair is found from either side and breaks in both. Hence only a row
+      whose strain changed needs a scan; the caller sets ``eps_seen`` to NaN (scan every row) whenever
+      the neighbour pattern changes. With this skip a pair may be marked from one side only, so the
+      count is of marked entries, not of broken pairs.
+
+    With STRETCH every row is scanned (λ changes with every displacement) and ``eps_seen`` is unused."""
     n = indptr.shape[0] - 1
     inv = 1.0 / stretch
     eps_max = -np.inf
-    if use_fs and not use_stretch:
+    skip_rows = use_fs and not use_stretch
+    if skip_rows:
         for i in range(n):
             if eps_p[i] > eps_max:
                 eps_max = eps_p[i]
     total = 0
     for i in prange(n):
-        if use_fs and not use_stretch and 0.5 * (eps_p[i] + eps_max) < fs:
-            continue
+        if skip_rows:
+            if eps_p[i] == eps_seen[i]:
+                continue
+            eps_seen[i] = eps_p[i]
+            if 0.5 * (eps_p[i] + eps_max) < fs:
+                continue
         cnt = 0
         for p in range(indptr[i], indptr[i + 1]):
             j = indices[p]
@@ -93,6 +111,55 @@ def damaged_rows_kernel(indptr, indices, alive, rows, out):
                 d = 1
                 break
         out[q] = d
+
+
+@njit(parallel=True, cache=True)
+def alive_mask_kernel(indptr, indices, free, bptr, bcol, alive):
+    """alive[p] = 0 for the off-diagonal entries p = (N, J) of a new pattern that are broken bonds or
+    touch a free particle, 1 otherwise.
+
+    The broken bonds come as a per-particle CSR (``bptr``, ``bcol``: the broken partners of N, sorted,
+    both directions listed — :func:`broken_partners`), so each row looks its columns up in its own
+    short list (binary search) instead of searching all pair keys for every entry."""
+    n = indptr.shape[0] - 1
+    for i in prange(n):
+        s = bptr[i]
+        e = bptr[i + 1]
+        fi = free[i] != 0
+        for p in range(indptr[i], indptr[i + 1]):
+            j = indices[p]
+            if j == i:
+                alive[p] = 1
+                continue
+            if fi or free[j] != 0:
+                alive[p] = 0
+                continue
+            dead = False
+            if e > s:
+                lo = s
+                hi = e
+                while lo < hi:  # first position with bcol >= j
+                    mid = (lo + hi) // 2
+                    if bcol[mid] < j:
+                        lo = mid + 1
+                    else:
+                        hi = mid
+                dead = lo < e and bcol[lo] == j
+            alive[p] = 0 if dead else 1
+
+
+def broken_partners(keys: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per-particle CSR (bptr int64 (n+1), bcol int64) of the broken partners of each particle, from
+    the sorted pair keys min·n + max (:func:`pair_keys`); each row's columns sorted ascending."""
+    keys = np.asarray(keys, dtype=np.int64)
+    lo, hi = np.divmod(keys, n)
+    rows = np.concatenate([lo, hi])
+    cols = np.concatenate([hi, lo])
+    order = np.argsort(rows * n + cols, kind="stable")
+    rows, cols = rows[order], cols[order]
+    bptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(rows, minlength=n), out=bptr[1:])
+    return bptr, np.ascontiguousarray(cols)
 
 
 def pair_keys(rows: np.ndarray, cols: np.ndarray, n: int) -> np.ndarray:

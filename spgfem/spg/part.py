@@ -132,7 +132,6 @@ class SPGPart(ForceProvider):
         self.diag = np.zeros((n, materials.N_DIAG))
         self._ell = np.empty(n)
         self._xcur = np.empty((n, 3))
-        self._newly = np.zeros(self.ops.nnz, dtype=np.uint8)
         self.step = 0
 
     # ------------------------------------------------------------------------------ operators
@@ -150,17 +149,8 @@ class SPGPart(ForceProvider):
 
         def mask(ops):
             if keys.size or free.any():
-                rows = ops.row_of()
-                cols = ops.indices.astype(np.int64)
-                dead = np.zeros(ops.nnz, dtype=bool)
-                if keys.size:
-                    k = bonds.pair_keys(rows, cols, n)
-                    pos = np.clip(np.searchsorted(keys, k), 0, keys.size - 1)
-                    dead |= keys[pos] == k
-                if free.any():
-                    dead |= (free[rows] != 0) | (free[cols] != 0)
-                dead &= rows != cols
-                ops.alive[dead] = 0
+                bptr, bcol = bonds.broken_partners(keys, n)
+                bonds.alive_mask_kernel(ops.indptr, ops.indices, free, bptr, bcol, ops.alive)
 
         self.ops = SPGOperators(self.X_ref, self.a, self.sphere, alive_fn=mask, check=False)
         if check:
@@ -170,6 +160,7 @@ class SPGPart(ForceProvider):
         self.hN = self.h.max(axis=1)
         self._update_weights()
         self._newly = np.zeros(self.ops.nnz, dtype=np.uint8)
+        self._eps_seen = np.full(self.n, np.nan)  # a new pattern: the next bond check scans every row
 
     def _update_weights(self) -> None:
         """W_N = V_N η C / h_N² (N/m), zero for free particles; VCI vectors ξ."""
@@ -218,10 +209,7 @@ class SPGPart(ForceProvider):
             if bad.size == 0:
                 return rebuilt
             self.free[bad] = 1
-            rowof = ops.row_of()
-            mark = np.zeros(self.n, dtype=bool)
-            mark[bad] = True
-            ent = np.flatnonzero(mark[rowof] & (ops.indices != rowof))
+            ent = self._row_entries(bad)
             ops.alive[ent] = 0
             ops.alive[ops.tpos[ent]] = 0
             nb = np.unique(ops.indices[ent].astype(np.int64))
@@ -231,6 +219,15 @@ class SPGPart(ForceProvider):
             rebuilt += [bad, nb]
             ops.cond[bad] = np.inf  # stays free
             cand = nb
+
+    def _row_entries(self, rows: np.ndarray) -> np.ndarray:
+        """The off-diagonal CSR entries of ``rows`` (sorted, distinct rows), ascending when the rows are."""
+        ops = self.ops
+        start = ops.indptr[rows]
+        length = ops.indptr[rows + 1] - start
+        ent = np.repeat(start - np.concatenate([[0], np.cumsum(length)[:-1]]), length) + np.arange(int(length.sum()))
+        own = np.repeat(rows, length)
+        return ent[ops.indices[ent] != own]
 
     # ------------------------------------------------------------------------------ provider
     def nodes(self) -> np.ndarray:
@@ -332,7 +329,8 @@ class SPGPart(ForceProvider):
         eps = self.hist[:, self.eps_col] if self.eps_col >= 0 else self._ell
         n_new = bonds.mark_broken_kernel(ops.indptr, ops.indices, ops.alive, self.X_ref, self._xcur,
                                          np.ascontiguousarray(eps), self.use_fs, float(self.options.fs),
-                                         self.use_stretch, float(self.options.stretch), self._newly)
+                                         self.use_stretch, float(self.options.stretch), self._newly,
+                                         self._eps_seen)
         if n_new == 0:  # the usual step: no pass over the entries to find none
             return 0
         ent = np.flatnonzero(self._newly)
