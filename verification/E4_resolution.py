@@ -1,12 +1,21 @@
 """E4 — resolution: the maximum soil-only blade force changes by < 10 % between the default and the
 next finer resolution (VERIFICATION.md E4).
 
-The fine resolution (≥ 100 000 soil particles) takes hours on a 2-core machine; it runs only when
-``SPGFEM_VERIFY_FINE=1``. Otherwise the coarse → default change is measured and the default → fine
-row is reported as not run.
+Rows: coarse → default (informative) and default → fine (the bar). The soil-only fine mesh has
+37 390 particles (201 758 tetrahedra) and runs the whole stroke in about 10 min on one thread, so
+it is part of the case; ``SPGFEM_VERIFY_FINE=0`` skips it (reported as not run).
 
-Measured (soil only, 2026-12-14/15, 2 cores; README "Status"): coarse 183.6 N → default 224.7 N
-(+22 %); fine (66 k particles) stopped at 86 mm with ≥ 269 N. Refining only the blade path
+Measured 2026-12-18, after the COND_FREE rule (``spgfem.spg.rk``) — the fine run no longer stops
+on the blade's penetration guard: ``spgfem shear --site soil-only --resolution fine`` completed,
+4 640 steps, 579 s on one thread (cores shared), F_max 304.0 N at 101 mm cut depth, mean 207.1 N,
+KE/IE max 0.013, energy balance error 2.2e-15. Against the default mesh (224.7 N at 115 mm, mean
+132.5 N): **+35.3 %** maximum, +56 % mean — E4 fails, and so would E1 on the fine mesh (+51.9 %
+of the measured 200.1 N). Over 0–111 mm the fine maximum is 304.0 N, the 308.9 N of the stopped
+run below within 1.6 %. (The 66 434 recorded for the runs below is the node count geometry/mesh.py
+lists for the fine soil-only mesh, outer soil included; today's inner soil has 37 390 particles.)
+
+Measured earlier (soil only, 2026-12-14/15, 2 cores; README "Status"): coarse 183.6 N → default
+224.7 N (+22 %); fine stopped at 86 mm with ≥ 269 N. Refining only the blade path
 (``--cut-band-mm``, ±10 mm around the cutting plane, on the default mesh): 4 mm band 223.9 N
 (18 808 particles), 2.5 mm band 161.8 N (47 090 particles, −28 %). The maximum force is not
 converged under either refinement, and it depends on the SPG support relative to the 5 mm blade
@@ -65,10 +74,10 @@ def run(ctx):
     default = shear_run(ctx, "soil-only", "default")["results"]["max_force_N"]
     rows.append(harness.compare("E4_resolution", "max force coarse → default (informative)", default, coarse, 0.10,
                                 unit="N", source=SOURCE, note="the bar itself is default → fine"))
-    if os.environ.get("SPGFEM_VERIFY_FINE") == "1":
+    if os.environ.get("SPGFEM_VERIFY_FINE") != "0":
         fine = shear_run(ctx, "soil-only", "fine")["results"]["max_force_N"]
         rows.append(harness.compare("E4_resolution", "max force default → fine", fine, default, 0.10, unit="N", source=SOURCE))
     else:
-        rows.append(harness.not_run("E4_resolution", "fine resolution not run (set SPGFEM_VERIFY_FINE=1; hours on 2 cores)",
-                                    "max force default → fine"))
+        rows.append(harness.not_run("E4_resolution", "fine resolution skipped (SPGFEM_VERIFY_FINE=0; about 10 min "
+                                    "on one thread)", "max force default → fine"))
     return rows

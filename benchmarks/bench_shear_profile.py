@@ -1,0 +1,101 @@
+"""``spgfem bench shear_profile``: where the time of a blade-shear step goes.
+
+Builds the case (``--site``, ``--resolution``), optionally loads a checkpoint of a run of the same
+case (``--checkpoint DIR/checkpoint.npz``: the blade already in the soil, where contact, bond
+failure and erosion cost most), runs ``--steps`` steps (default 60, i.e. four SPG reference updates
+at the default interval of 15) and reports the wall time of each force provider's ``add_forces``
+and ``post_step``, of the SPG part's reference update, bond check and bond breaking, of the
+neighbour search and RK shape functions inside them, and of the selective-mass solve and
+refactorisation — seconds and share of the measured loop. The timers wrap the methods (a few µs
+per call); the numbers depend on the machine, its load and the numba thread count. Not a test.
+
+Example (the figures in the README's speed paragraph)::
+
+    spgfem shear --site II --out runs/II               # a run with checkpoints
+    spgfem bench shear_profile --site II --checkpoint runs/II/checkpoint.npz --steps 120
+"""
+from __future__ import annotations
+
+import argparse
+import collections
+import time
+
+
+def _wrap(obj, method: str, key: str, totals: collections.Counter) -> None:
+    f = getattr(obj, method)
+
+    def timed(*a, **k):
+        t = time.perf_counter()
+        try:
+            return f(*a, **k)
+        finally:
+            totals[key] += time.perf_counter() - t
+
+    setattr(obj, method, timed)
+
+
+def measure(site: str, resolution: str, steps: int, checkpoint_path: str | None, stem_fs: float | None) -> dict:
+    from spgfem import checkpoint
+    from spgfem.integrator import Simulation, new_state
+    from spgfem.shear import ShearConfig, build
+    from spgfem.spg import rk
+
+    kw = {} if stem_fs is None else {"stem_erosion_strain": stem_fs}
+    cfg = ShearConfig(site=site, resolution=resolution, vtu=False, **kw).validate()
+    t0 = time.perf_counter()
+    sm = build(cfg)
+    build_s = time.perf_counter() - t0
+    state = new_state(sm.model.X)
+    sim = Simulation(state, sm.providers, sm.constraints, damping=cfg.damping, **sm.mass_scaling.simulation_kwargs())
+    if checkpoint_path:
+        checkpoint.load(sim, checkpoint_path, checkpoint.fingerprint(cfg.fingerprint_inputs()))
+    totals: collections.Counter = collections.Counter()
+    for p in sim.providers:
+        _wrap(p, "add_forces", f"{p.name}.add_forces", totals)
+        _wrap(p, "post_step", f"{p.name}.post_step", totals)
+    soil = next((p for p in sim.providers if p.name == "inner_soil"), None)
+    if soil is not None:
+        for m in ("update_reference", "check_bonds", "break_entries"):
+            _wrap(soil, m, f"inner_soil.{m}", totals)
+        _wrap(rk, "neighbour_search", "spg.neighbour_search", totals)
+        _wrap(rk, "shape_functions", "spg.shape_functions", totals)
+    if sim.selective_mass is not None:
+        for m in ("solve", "factorize", "quadratic"):
+            _wrap(sim.selective_mass, m, f"selective_mass.{m}", totals)
+    if sim.dynamic_mass is not None:
+        _wrap(sim.dynamic_mass, "update", "dynamic_mass.update", totals)
+    sim.step()  # compile / warm caches outside the measurement
+    totals.clear()
+    start = state.step
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        sim.step()
+    wall = time.perf_counter() - t0
+    rows = {k: {"s": round(v, 3), "share": round(v / wall, 4)} for k, v in totals.most_common()}
+    return {"bench": "shear_profile", "site": site, "resolution": resolution, "checkpoint": checkpoint_path,
+            "first_step": start, "steps": steps, "build_s": round(build_s, 2), "wall_s": round(wall, 3),
+            "steps_per_second": round(steps / wall, 4), "counts": {"nodes": int(sm.model.n_nodes)},
+            "note": "nested timers: the SPG sub-items are part of inner_soil.post_step / add_forces",
+            "timers": rows}
+
+
+def main(argv: list[str]) -> list[dict]:
+    ap = argparse.ArgumentParser(prog="spgfem bench shear_profile", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--site", choices=["I", "II", "soil-only"], default="II")
+    ap.add_argument("--resolution", choices=["tiny", "coarse", "default", "fine"], default="default")
+    ap.add_argument("--steps", type=int, default=60)
+    ap.add_argument("--checkpoint", default=None, help="checkpoint.npz of a run of the same case")
+    ap.add_argument("--stem-fs", type=float, default=None, help="the run's stem erosion strain, if not the default")
+    a = ap.parse_args(argv)
+    if a.steps < 1:
+        ap.error(f"--steps = {a.steps} must be ≥ 1")
+    return [measure(a.site, a.resolution, a.steps, a.checkpoint, a.stem_fs)]
+
+
+if __name__ == "__main__":  # pragma: no cover
+    import json
+    import sys
+
+    for r in main(sys.argv[1:]):
+        print(json.dumps(r))
