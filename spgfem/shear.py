@@ -109,15 +109,6 @@ class ShearConfig:
         contact zone are shot out by the penalty spring — KE/IE 26.8, internal energy −1.2 J at
         40–60 mm; with VDC = 20 KE/IE 0.137 and the internal energy stays positive (max force
         181.0 N vs 176.3 N). With the default bond_fs = 0.3 almost no bond breaks and VDC = 0.
-    conode_contact : penalty stiffness of the blade contact at the co-nodes (soil particles that are
-        also stubble nodes, SPG–FEM coupling): "stubble" (default) — the bulk modulus of the stiffest
-        stubble material at the node, k = SLSFAC·SFS·K·V^{1/3}, capped at the contact's stability
-        limit ω·Δt = 2·TSSFAC for the node's mass (so that it adds no mass), never below the soil's
-        value; "soil" — the soil's bulk modulus (the rule before 2026-12-18). Our choice, the paper
-        does not say. Measured at site I, default mesh: with "soil" the run stopped at step 3 821 on
-        the penetration guard — co-node 92823 (soil, root levels 3 and 4; its soil bonds broken)
-        was pressed 1.8 mm into the 5 mm blade by the roots, against k = 6.5·10³ N/m (13 N at 2 mm);
-        the root's bulk modulus is a median 61× the soil's at these nodes.
     cut_band_size : soil mesh size in a ±10 mm band around the cutting plane, m (None: no band).
     imscl : mass scaling of the FEM stubble (stem and roots): 0 conventional (lumped added mass, the
         stubble is heavier in translation), 1 selective (LS-DYNA IMSCL; the added mass acts on the
@@ -174,7 +165,6 @@ class ShearConfig:
     contact_sst_factor: float = 0.5
     contact_sst: float | None = None
     contact_vdc: float = 0.0
-    conode_contact: str = "stubble"
     cut_band_size: float | None = None
     imscl: int = 1
     dynamic_mass_scaling: bool = True
@@ -225,8 +215,6 @@ class ShearConfig:
             bad("contact_vdc", self.contact_vdc, "[0, 100] % of critical")
         if self.imscl not in (0, 1):
             bad("imscl", self.imscl, "0 (conventional mass scaling) or 1 (selective)")
-        if self.conode_contact not in ("stubble", "soil"):
-            bad("conode_contact", self.conode_contact, "'stubble' or 'soil'")
         if not isinstance(self.dynamic_mass_scaling, bool):
             bad("dynamic_mass_scaling", self.dynamic_mass_scaling, "true or false")
         if not (0 <= self.contact_sst_factor <= 2):
@@ -299,7 +287,6 @@ class ShearConfig:
         if not self.stubble:                           # no FEM part to scale
             d.pop("dynamic_mass_scaling", None)
             d.pop("stem_erosion_strain", None)         # added later; no stem when soil only
-            d.pop("conode_contact", None)              # no co-nodes when soil only
         return d
 
 
@@ -502,49 +489,11 @@ def build(cfg: ShearConfig) -> ShearModel:
     ms = _mass_scaling(cfg, model, providers, spg_parts, reach, imscl=cfg.imscl, far_from=far,
                        far_distance=params.size("soil_size") / params.size("growth"),
                        dynamic=cfg.dynamic_mass_scaling)
-    if cfg.stubble and cfg.conode_contact == "stubble" and "inner_soil" in model.parts:
-        info["conode_contact"] = _stiffen_conode_contact(blade, model, providers, ms)
     info.update({"mesh_seconds": t_mesh, "build_seconds": time.perf_counter() - t0,
                  "mesh_quality": mesh.quality, "blade_start_edge_z": edge_z0, "highest_material_z": top,
                  "contact_groups": {g.name: int(np.size(g.node_ids)) for g in groups}})
     return ShearModel(cfg=cfg, mesh=mesh, model=model, providers=providers, constraints=constraints,
                       blade=blade, edge_z0=edge_z0, mass_scaling=ms, info=info)
-
-
-def _stiffen_conode_contact(blade, model, providers, ms) -> dict:
-    """Blade penalty of the co-nodes from the stiffest stubble material at the node
-    (``ShearConfig.conode_contact = "stubble"``):
-
-        k_i = max(k_soil,i, min(SLSFAC·SFS·K_stubble,i·V_i^{1/3}, m_i (2/Δt*)²))
-
-    V_i the soil particle's volume (the contact group's), m_i the node's lumped mass after mass
-    scaling, Δt* the critical step before TSSFAC: ω_i·Δt = Δt·√(k_i/m_i) ≤ 2·TSSFAC, so the
-    contact's own step 2√(m_i/k_i) stays ≥ Δt* and the plan's added mass is unchanged. Called after
-    the mass-scaling plan; the contact stiffness is frozen at the first force evaluation (SOFT = 1)."""
-    import materials
-
-    K_node = np.zeros(model.n_nodes)
-    for name, part in model.parts.items():
-        if part.kind == "fem":
-            nodes = np.unique(part.cells)
-            K = materials.get(part.material["model"]).bulk_modulus(part.material)
-            K_node[nodes] = np.maximum(K_node[nodes], K)
-    soil_group = blade.group_names.index("soil")
-    q = np.flatnonzero((blade.group_of == soil_group) & (K_node[blade.ids] > 0.0))
-    if q.size == 0:
-        return {"nodes": 0}
-    mass = np.zeros(model.n_nodes)
-    for p in providers:
-        p.add_mass(mass)
-    m = mass[blade.ids[q]] + ms.added_mass[blade.ids[q]]
-    k_soil = blade.k_bulk[q]
-    k_stub = blade.slsfac * blade.sfs[q] * K_node[blade.ids[q]] * blade.V[q] ** (1.0 / 3.0)
-    k_cap = m * (2.0 / ms.dt_target) ** 2
-    k = np.maximum(k_soil, np.minimum(k_stub, k_cap))
-    blade.k_bulk[q] = k
-    return {"nodes": int(q.size), "capped_at_stability": int(np.sum(k_cap < k_stub)),
-            "stiffness_ratio_median": float(np.median(k / k_soil)),
-            "stiffness_ratio_min": float(np.min(k / k_soil))}
 
 
 @dataclass

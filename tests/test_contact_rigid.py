@@ -85,6 +85,27 @@ def test_penalty_stiffness_formula_and_force_direction():
         assert h["contact_nodes"] == 1 and h["max_penetration"] == pytest.approx(0.002, rel=1e-9)
 
 
+def test_soft_term_follows_mass_added_during_the_run():
+    """SOFT = 1: when the node's mass grows (dynamic mass scaling), the soft term 0.5·SOFSCL·m/Δt₀²
+    follows it at the next force evaluation, Δt₀ staying the first step; the stiffness never
+    drops; SOFT = 0 keeps the bulk-modulus term."""
+    K, V, m, dt = 1e6, 1e-6, 2.0, 1e-3
+    for soft in (1, 0):
+        st, sim, tool = _one_node_against_sphere(np.zeros(3) + [0.0, 0.0, 0.098], soft=soft)
+        sim.step()
+        k0 = float(tool.k[0])
+        st.mass[0] *= 10.0                       # what DynamicMassScaling does to a crushed element's nodes
+        sim.step()
+        k_bulk = 0.1 * K * V ** (1 / 3)
+        expect = max(k_bulk, 0.5 * 0.1 * 10.0 * m / dt ** 2) if soft == 1 else k_bulk
+        assert tool.k[0] == pytest.approx(expect) and tool.k[0] >= k0
+        if soft == 1:
+            assert tool.k[0] == pytest.approx(10.0 * k0)   # the soft term governed at 2 kg already
+            st.mass[0] /= 10.0                   # never lowered
+            sim.step()
+            assert tool.k[0] == pytest.approx(10.0 * k0)
+
+
 def test_reaction_moment_about_center():
     st, sim, tool = _one_node_against_sphere(np.array([0.06, 0.0, 0.07]))
     sim.step()

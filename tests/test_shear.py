@@ -81,7 +81,6 @@ def test_resume_from_another_case_is_refused(tmp_path, mesh_cache):
     (dict(contact_sst=-1e-3), r"contact_sst = -0.001 is outside the allowed range \[0, 0.02\] m"),
     (dict(imscl=2), r"imscl = 2 is outside the allowed range 0 \(conventional"),
     (dict(stem_erosion_strain=-0.1), r"stem_erosion_strain = -0.1 is outside the allowed range \[0, inf\)"),
-    (dict(conode_contact="fem"), r"conode_contact = 'fem' is outside the allowed range 'stubble' or 'soil'"),
 ])
 def test_bad_input_is_refused_before_any_work(kw, match):
     with pytest.raises(UserError, match=match):
@@ -210,33 +209,3 @@ def test_stem_erosion_strain_is_the_stem_cards_fs(mesh_cache):
     assert not stem(stem_erosion_strain=0.0).erosion_on
     assert "stem_erosion_strain" not in ShearConfig(site="soil-only").fingerprint_inputs()
     assert ShearConfig(site="I").fingerprint_inputs()["stem_erosion_strain"] == 0.1
-
-
-def test_conode_contact_takes_the_stubble_stiffness_within_the_stability_limit(mesh_cache):
-    """Soil particles shared with the stubble (co-nodes) meet the blade with the stubble's bulk
-    modulus, capped so that the contact's step 2√(m/k) stays ≥ Δt*, never below the soil's value;
-    "soil" keeps the soil's; the other contact nodes are untouched; soil only carries no field."""
-    import materials
-
-    a = build(tiny(mesh_cache, site="II", vtu=False, conode_contact="soil"))
-    b = build(tiny(mesh_cache, site="II", vtu=False))
-    info = b.info["conode_contact"]
-    assert "conode_contact" not in a.info and info["nodes"] > 0
-    ka, kb = a.blade.k_bulk, b.blade.k_bulk
-    assert np.array_equal(a.blade.ids, b.blade.ids)
-    changed = kb != ka
-    assert 0 < changed.sum() <= info["nodes"]
-    soil = b.blade.group_of == b.blade.group_names.index("soil")
-    assert np.all(kb >= ka) and not np.any(changed & ~soil)
-    mass = np.zeros(b.model.n_nodes)
-    for p in b.providers:
-        p.add_mass(mass)
-    m = (mass + b.mass_scaling.added_mass)[b.blade.ids]
-    assert np.all(2.0 * np.sqrt(m[changed] / kb[changed]) >= b.mass_scaling.dt_target * (1 - 1e-12))
-    K_root = max(materials.get(p.material["model"]).bulk_modulus(p.material)
-                 for p in b.model.parts.values() if p.kind == "fem")
-    k_root = b.blade.slsfac * b.blade.sfs * K_root * b.blade.V ** (1.0 / 3.0)
-    assert np.all(kb[changed] <= k_root[changed] * (1 + 1e-12))
-    assert changed.sum() > 0.5 * info["nodes"]
-    assert "conode_contact" not in ShearConfig(site="soil-only").fingerprint_inputs()
-    assert ShearConfig(site="II").fingerprint_inputs()["conode_contact"] == "stubble"

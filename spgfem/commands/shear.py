@@ -36,9 +36,6 @@ def register(sub) -> None:
     p.add_argument("--stem-fs", type=float, default=None,
                    help="effective plastic strain at which a stem element erodes (*MAT_003 FS; 0 = never; "
                         "default 0.1, our choice: the paper gives none)")
-    p.add_argument("--conode-contact", choices=["stubble", "soil"], default=None,
-                   help="blade penalty stiffness at the soil particles shared with the stubble: the stubble's "
-                        "bulk modulus, capped at the contact's stability limit (default), or the soil's")
     p.add_argument("--cut-band-mm", type=float, default=None,
                    help="soil mesh size (mm) in a ±10 mm band around the cutting plane (default: none)")
     p.add_argument("--soil", action="append", default=[], metavar="FIELD=VALUE",
@@ -74,8 +71,6 @@ def config_from_args(args):
         kw["imscl"] = args.imscl
     if args.stem_fs is not None:
         kw["stem_erosion_strain"] = args.stem_fs
-    if args.conode_contact is not None:
-        kw["conode_contact"] = args.conode_contact
     if args.cut_band_mm is not None:
         kw["cut_band_size"] = args.cut_band_mm * 1e-3
     soil = {}

@@ -323,7 +323,8 @@ class SPGPart(ForceProvider):
     # ------------------------------------------------------------------------------ bond failure
     def check_bonds(self, state: State) -> int:
         """Apply the bond criteria to the configuration of the last force evaluation; returns the
-        number of newly broken (directed) entries."""
+        number of marked (directed) entries — a pair found from one side only counts once, both
+        directions break."""
         ops = self.ops
         np.add(self.X_ref, self.d, out=self._xcur)
         eps = self.hist[:, self.eps_col] if self.eps_col >= 0 else self._ell
