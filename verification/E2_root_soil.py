@@ -12,11 +12,13 @@ dynamic mass scaling — ``spgfem.shear.ShearConfig``):
   2 856). F_max 499.9 N at 84 mm depth against 224.7 N soil only (the max-force row passes); peak shear
   stress 216.7 kPa at 19 mm — the brace roots of levels 1–2 near the surface; in 100–150 mm τ is
   9–31 kPa, so the depth rows fail; KE/IE max 0.042 (quasi-static), energy balance error 1.2e-15.
-- Site I: the stem now erodes at ε̄p ≥ 0.1 (``ShearConfig.stem_erosion_strain``) and the run stopped at step 3 821, 71 mm into the 150 mm cut, on the blade's penetration guard: soil particle 92823, moving at only 1.0 m/s beside the stem, was pressed 1.8 mm into the 5 mm blade
-  (energy balance error ≤ 2.3e-14). Max force 1859 N (the stem above the ground), 1162 N below it;
-  KE/IE up to 0.50 (not quasi-static); 31 % of the bonds broken, 27618 particles free (95 %
-  with ε̄p ≥ 0.4: the soil under the pushed-down stubble fails). Peak shear stress 949 kPa at 11 mm —
-  the stem is still being cut below the ground — so the site II > site I row fails.
+- Site I: the stem erodes at ε̄p ≥ 0.1 (``ShearConfig.stem_erosion_strain``). Since the blade contact's
+  soft term follows the mass added by dynamic mass scaling (``RigidTool._follow_mass``; before, the run
+  stopped at step 3 821 when root co-node 92823, grown to 23 g, was pressed 1.8 mm into the blade) the
+  run completes: 5635 steps; max force 1859 N (the stem above the ground),
+  1162 N below it, mean 401.4 N; KE/IE max 0.087 (not quasi-static); energy balance
+  error 3.0e-15. Peak shear stress 949 kPa at 11 mm — the stem is still being cut below
+  the ground — so the site II > site I row fails.
 """
 from __future__ import annotations
 
