@@ -80,10 +80,12 @@ def measure(site: str, resolution: str, steps: int, checkpoint_path: str | None,
 
 
 def main(argv: list[str]) -> list[dict]:
+    from spgfem.shear import RESOLUTIONS, SITES
+
     ap = argparse.ArgumentParser(prog="spgfem bench shear_profile", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--site", choices=["I", "II", "soil-only"], default="II")
-    ap.add_argument("--resolution", choices=["tiny", "coarse", "default", "fine"], default="default")
+    ap.add_argument("--site", choices=list(SITES), default="II")
+    ap.add_argument("--resolution", choices=list(RESOLUTIONS), default="default")
     ap.add_argument("--steps", type=int, default=60)
     ap.add_argument("--checkpoint", default=None, help="checkpoint.npz of a run of the same case")
     ap.add_argument("--stem-fs", type=float, default=None, help="the run's stem erosion strain, if not the default")

@@ -110,4 +110,7 @@ def load(sim, path: Path | str, fp: str) -> dict:
             prefix = f"provider/{p.name}/"
             sd = {k[len(prefix):]: data[k] for k in data.files if k.startswith(prefix)}
             p.load_state_dict(sd)
+        every = np.arange(st.mass.shape[0])
+        for p in sim.providers:   # after their own state: the restored mass may have grown in the run
+            p.mass_changed(st, every)
     return meta.get("extra", {})

@@ -309,6 +309,8 @@ class Simulation:
                 self.inv_mass[ids] = 1.0 / st.mass[ids]
                 if sms is not None:
                     sms.factorize(st.mass)
+                for p in self.providers:
+                    p.mass_changed(st, ids)
         if sms is None:
             velocity_update(st.v, f, self.inv_mass, dt_avg, self.damping, self.active)
         else:

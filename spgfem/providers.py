@@ -68,6 +68,10 @@ class ForceProvider:
     def initialize(self, state: State) -> None:
         """Called once after the global mass is assembled, before the first step."""
 
+    def mass_changed(self, state: State, ids: np.ndarray) -> None:
+        """Called when the lumped mass of nodes ``ids`` changed after :meth:`initialize`: mass added
+        during the run (dynamic mass scaling) or restored from a checkpoint (then ``ids`` = all)."""
+
     def stable_dt(self, state: State) -> float:
         """Critical time step estimate of this provider (s) WITHOUT the TSSFAC safety factor
         (the integrator multiplies the minimum over providers by TSSFAC); inf when it imposes none."""

@@ -86,23 +86,41 @@ def test_penalty_stiffness_formula_and_force_direction():
 
 
 def test_soft_term_follows_mass_added_during_the_run():
-    """SOFT = 1: when the node's mass grows (dynamic mass scaling), the soft term 0.5·SOFSCL·m/Δt₀²
-    follows it at the next force evaluation, Δt₀ staying the first step; the stiffness never
-    drops; SOFT = 0 keeps the bulk-modulus term."""
+    """SOFT = 1: when the integrator adds mass to the node (dynamic mass scaling), the soft term
+    0.5·SOFSCL·m/Δt₀² follows it, Δt₀ staying the first step; the stiffness never drops; SOFT = 0
+    keeps the bulk-modulus term."""
     K, V, m, dt = 1e6, 1e-6, 2.0, 1e-3
+
+    class GrowOnce:  # the DynamicMassScaling interface: update() adds mass, returns (ids, dm) or None
+        def __init__(self, factor):
+            self.factor, self.done = factor, False
+
+        def update(self, mass, u, step):
+            if self.done or step < 1:
+                return None
+            self.done = True
+            dm = (self.factor - 1.0) * mass[[0]]
+            mass[[0]] += dm
+            return np.array([0]), dm
+
     for soft in (1, 0):
-        st, sim, tool = _one_node_against_sphere(np.zeros(3) + [0.0, 0.0, 0.098], soft=soft)
+        X = np.array([[0.0, 0.0, 0.5]])
+        st = new_state(X)
+        tool = RigidTool(sphere_sdf((0.0, 0.0, 0.0), 0.1, 0.01), [ContactGroup("node", [0], K, V)],
+                         center=(0, 0, 0), soft=soft)
+        sim = Simulation(st, [PointMasses([m]), tool], dt=dt, allow_unstable_dt=True, dynamic_mass=GrowOnce(10.0))
+        st.u[0] = [0.0, 0.0, 0.098 - 0.5]
         sim.step()
         k0 = float(tool.k[0])
-        st.mass[0] *= 10.0                       # what DynamicMassScaling does to a crushed element's nodes
-        sim.step()
+        sim.step()                                  # the mass grows tenfold in this step
+        assert st.mass[0] == pytest.approx(10.0 * m)
         k_bulk = 0.1 * K * V ** (1 / 3)
         expect = max(k_bulk, 0.5 * 0.1 * 10.0 * m / dt ** 2) if soft == 1 else k_bulk
         assert tool.k[0] == pytest.approx(expect) and tool.k[0] >= k0
         if soft == 1:
             assert tool.k[0] == pytest.approx(10.0 * k0)   # the soft term governed at 2 kg already
-            st.mass[0] /= 10.0                   # never lowered
-            sim.step()
+            st.mass[0] = m                          # never lowered
+            tool.mass_changed(st, np.array([0]))
             assert tool.k[0] == pytest.approx(10.0 * k0)
 
 

@@ -13,7 +13,7 @@ dynamic mass scaling — ``spgfem.shear.ShearConfig``):
   stress 216.7 kPa at 19 mm — the brace roots of levels 1–2 near the surface; in 100–150 mm τ is
   9–31 kPa, so the depth rows fail; KE/IE max 0.042 (quasi-static), energy balance error 1.2e-15.
 - Site I: the stem erodes at ε̄p ≥ 0.1 (``ShearConfig.stem_erosion_strain``). Since the blade contact's
-  soft term follows the mass added by dynamic mass scaling (``RigidTool._follow_mass``; before, the run
+  soft term follows the mass added by dynamic mass scaling (``RigidTool.mass_changed``; before, the run
   stopped at step 3 821 when root co-node 92823, grown to 23 g, was pressed 1.8 mm into the blade) the
   run completes: 5635 steps; max force 1859 N (the stem above the ground),
   1162 N below it, mean 401.4 N; KE/IE max 0.087 (not quasi-static); energy balance

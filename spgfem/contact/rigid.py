@@ -18,8 +18,8 @@ Penalty (LS-DYNA *CONTACT, SOFT = 1, SLSFAC = 0.1, SOFSCL = 0.1), per contact no
 K_i the bulk modulus (Pa) of the node's material, V_i its volume (m³), m_i its lumped mass (kg), Δt
 the step of the first force evaluation (frozen afterwards, as LS-DYNA's SOFT = 1 uses the initial
 step). m_i is the current mass: mass added during the run (dynamic mass scaling) raises the soft
-term at the next force evaluation, never lowers k (:meth:`RigidTool._follow_mass`). Normal force, VDC damping and friction μ = FD + (FS − FD)e^{−DC|v_t|} with the elastic
-predictor / return on the friction cone: :mod:`spgfem.contact.friction`. Coefficients (FS, FD, DC,
+term, never lowers k (:meth:`RigidTool.mass_changed`). Normal force, VDC damping and friction
+μ = FD + (FS − FD)e^{−DC|v_t|} with the elastic predictor / return on the friction cone: :mod:`spgfem.contact.friction`. Coefficients (FS, FD, DC,
 VDC, SFS) are given per node group = per (part, tool) pair (:class:`ContactGroup`).
 
 Outputs: the tool's reaction (the force ON the tool, R = −Σ_i f_i, N) and its moment about c(t)
@@ -332,7 +332,6 @@ class RigidTool(ForceProvider):
         self.k_bulk = self.slsfac * self.sfs * self.K * self.V ** (1.0 / 3.0)
         self.cdamp = np.zeros(n)
         self.m = np.zeros(n)
-        self._m_now = np.zeros(n)
         self.ft = np.zeros((n, 3))
         self.fc = np.zeros((n, 3))
         self.gap = np.full(n, FAR)
@@ -391,18 +390,23 @@ class RigidTool(ForceProvider):
             return math.inf
         return float(2.0 * np.sqrt(m[ok] / self.k_bulk[ok]).min())
 
-    def _follow_mass(self, state: State) -> None:
-        """SOFT = 1: the soft term 0.5·SOFSCL·m_i/Δt₀² follows the current nodal mass (mass added
-        during the run by dynamic mass scaling; Δt₀ stays the first step). Our reading, the LS-DYNA
+    def mass_changed(self, state: State, ids: np.ndarray) -> None:
+        """SOFT = 1: the soft term 0.5·SOFSCL·m_i/Δt₀² follows the nodal mass added during the run
+        (dynamic mass scaling; Δt₀ stays the first step); k never drops. Our reading, the LS-DYNA
         manual does not say whether m_i is updated: the term keeps ω·Δt₀ = √(0.5·SOFSCL) for any
         mass, while a frozen one lets a node that became heavy press through the tool (site I,
-        default mesh: a co-node at 23 g moving at 1 m/s against 6.5·10³ N/m, 1.8 mm deep)."""
-        np.take(state.mass, self.ids, out=self._m_now)
-        if not np.array_equal(self._m_now, self.m):
-            grew = self._m_now != self.m
-            self.m[grew] = self._m_now[grew]
+        default mesh: a co-node at 23 g moving at 1 m/s against 6.5·10³ N/m, 1.8 mm deep).
+        Before the first force evaluation only m_i is updated (:meth:`_set_stiffness` uses it)."""
+        m_now = state.mass[self.ids]
+        grew = np.flatnonzero(m_now != self.m)
+        if grew.size == 0:
+            return
+        self.m[grew] = m_now[grew]
+        if self.dt_k == 0.0:
+            return
+        if self.soft == 1:
             self.k[grew] = np.maximum(self.k[grew], 0.5 * self.sofscl * self.m[grew] / self.dt_k ** 2)
-            self.cdamp[grew] = self.vdc[grew] / 100.0 * 2.0 * np.sqrt(self.k[grew] * self.m[grew])
+        self.cdamp[grew] = self.vdc[grew] / 100.0 * 2.0 * np.sqrt(self.k[grew] * self.m[grew])
 
     def add_forces(self, state: State, f: np.ndarray) -> None:
         dt = float(state.dt)
@@ -410,8 +414,6 @@ class RigidTool(ForceProvider):
             if dt <= 0:
                 raise UserError(f"tool {self.name!r}: the contact stiffness needs the time step (state.dt = {dt})")
             self._set_stiffness(dt)
-        elif self.soft == 1:
-            self._follow_mass(state)
         t = state.t
         R, c = self.pose(t)
         self._R, self._c = R, c
