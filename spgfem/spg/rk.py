@@ -96,25 +96,18 @@ def _cell_keys(X, lo, cs, dims, keys):
 
 
 @njit(cache=True, inline="always")
-def _in_support(X, a, sphere, i, j):
-    """X_j inside the support of particle i (sphere: |ΔX| < a_i; box: |ΔX_k| < a_{i,k} for all k)."""
-    if sphere:
-        d2 = 0.0
-        for k in range(3):
-            d = X[i, k] - X[j, k]
-            d2 += d * d
-        return d2 < a[i, 0] * a[i, 0]
-    for k in range(3):
-        if abs(X[i, k] - X[j, k]) >= a[i, k]:
-            return False
-    return True
+def _cell_index(x, lo, c, nc):
+    return min(max(int((x - lo) / c), 0), nc - 1)
 
 
 @njit(parallel=True, cache=True)
-def _gather(X, a, sphere, lo, cs, dims, skeys, items, level_of, indptr, indices, fill):
-    """Row i of the one-sided pattern {j : X_j in the support of i} ∪ {i}, from the 27 cells around
-    i on i's own level (cell edge ≥ i's reach, so the support lies within them). ``fill`` False:
-    counts into indptr[i+1]; True: the sorted row into indices[indptr[i]:indptr[i+1]]."""
+def _gather(X, a, sphere, lo, cs, dims, skeys, Xs, items, level_of, indptr, indices, fill):
+    """Row i of the one-sided pattern {j : X_j in the support of i} ∪ {i}, from the cells of i's own
+    level that overlap the box [X_i − r_i, X_i + r_i] (r_i = a_i per axis, or a_i for a sphere,
+    widened by a relative 1e-9 against rounding): they hold every particle of the support whatever
+    the cell edge. ``Xs[lv]`` are the positions in the level's cell order, so a cell's candidates
+    are read contiguously. ``fill`` False: counts into indptr[i+1]; True: the sorted row into
+    indices[indptr[i]:indptr[i+1]]."""
     n = X.shape[0]
     for i in prange(n):
         lv = level_of[i]
@@ -122,24 +115,43 @@ def _gather(X, a, sphere, lo, cs, dims, skeys, items, level_of, indptr, indices,
         nx = dims[lv, 0]
         ny = dims[lv, 1]
         nz = dims[lv, 2]
-        cx = min(max(int((X[i, 0] - lo[0]) / c), 0), nx - 1)
-        cy = min(max(int((X[i, 1] - lo[1]) / c), 0), ny - 1)
-        cz = min(max(int((X[i, 2] - lo[2]) / c), 0), nz - 1)
+        rx = a[i, 0]
+        ry = a[i, 0] if sphere else a[i, 1]
+        rz = a[i, 0] if sphere else a[i, 2]
+        xi = X[i, 0]
+        yi = X[i, 1]
+        zi = X[i, 2]
+        wx = rx * (1.0 + 1e-9) + 1e-12 * abs(xi)
+        wy = ry * (1.0 + 1e-9) + 1e-12 * abs(yi)
+        wz = rz * (1.0 + 1e-9) + 1e-12 * abs(zi)
+        x0 = _cell_index(xi - wx, lo[0], c, nx)
+        x1 = _cell_index(xi + wx, lo[0], c, nx) + 1
+        y0 = _cell_index(yi - wy, lo[1], c, ny)
+        y1 = _cell_index(yi + wy, lo[1], c, ny) + 1
+        z0 = _cell_index(zi - wz, lo[2], c, nz)
+        z1 = _cell_index(zi + wz, lo[2], c, nz) + 1
         sk = skeys[lv]
         it = items[lv]
+        xs = Xs[lv]
+        r2 = rx * rx
         cnt = 0
         base = indptr[i] if fill else 0
-        for z in range(max(cz - 1, 0), min(cz + 2, nz)):
-            for y in range(max(cy - 1, 0), min(cy + 2, ny)):
+        for z in range(z0, z1):
+            for y in range(y0, y1):
                 k0 = nx * (y + ny * z)
-                x0 = max(cx - 1, 0)
-                x1 = min(cx + 2, nx)
                 # the cells x0..x1-1 of this (y, z) line are contiguous keys: one range
                 p0 = np.searchsorted(sk, k0 + x0)
                 p1 = np.searchsorted(sk, k0 + x1)
                 for p in range(p0, p1):
+                    dx = xi - xs[p, 0]
+                    dy = yi - xs[p, 1]
+                    dz = zi - xs[p, 2]
+                    if sphere:
+                        inside = dx * dx + dy * dy + dz * dz < r2
+                    else:
+                        inside = abs(dx) < rx and abs(dy) < ry and abs(dz) < rz
                     j = it[p]
-                    if j == i or _in_support(X, a, sphere, i, j):
+                    if inside or j == i:
                         if fill:
                             indices[base + cnt] = j
                         cnt += 1
@@ -208,18 +220,22 @@ def _transpose_positions(indptr, indices, tpos):
 
 
 def _levels(X, reach):
-    """Grid levels for the gather: cell edges c_ℓ = r_max/2^ℓ; particle i goes to the finest level
-    with c_ℓ ≥ its reach r_i, so its support lies in the 27 cells around it and the cells it scans
-    are at most twice its reach (unless r_max/r_i > 2^MAX_LEVELS, or the finer grids would need more
-    cells than int64 keys hold: then it stays on the finest level there is). Levels no particle is on
-    are not binned."""
+    """Grid levels for the gather: cell edges c_ℓ = r_max/2^(ℓ+1); particle i goes to the finest level
+    with c_ℓ ≥ r_i/2, so the cells overlapping its support box are at most 3–5 per axis and the
+    volume they cover at most (3 r_i)³ against the box's (2 r_i)³ (unless r_max/r_i > 2^MAX_LEVELS, or
+    the finer grids would need more cells than int64 keys hold: then it stays on the finest level
+    there is, and scans more, smaller cells). Levels no particle is on are not binned.
+
+    Returns lo, cs, dims, skeys, Xs, items, level_of: per level the sorted cell keys, the positions
+    and the particle indices in that order."""
     if not (reach.size and np.all(np.isfinite(reach)) and reach.max() > 0):
         raise ModelError("neighbour search: the supports must be finite and not all zero "
                          f"(largest reach {float(reach.max()) if reach.size else float('nan'):g} m)")
     lo = X.min(axis=0)
     ext = X.max(axis=0) - lo
-    r_max = float(reach.max()) * (1.0 + 1e-12)
-    pos = reach[reach > 0]
+    half = 0.5 * reach
+    r_max = float(half.max()) * (1.0 + 1e-12)
+    pos = half[half > 0]
     r_min = float(pos.min())
     n_lv = int(min(MAX_LEVELS, max(1, np.floor(np.log2(r_max / r_min)) + 1)))
     cs = r_max / 2.0 ** np.arange(n_lv)
@@ -231,12 +247,13 @@ def _levels(X, reach):
         cs = cs * 2.0
     level_of = np.zeros(X.shape[0], dtype=np.int64)
     for lv in range(1, n_lv):
-        level_of[reach <= cs[lv]] = lv
+        level_of[half <= cs[lv]] = lv
     used = np.bincount(level_of, minlength=n_lv) > 0
     n = X.shape[0]
     dims = np.ones((n_lv, 3), dtype=np.int64)
     skeys = np.zeros((n_lv, n), dtype=np.int64)
     items = np.zeros((n_lv, n), dtype=np.int64)
+    Xs = np.zeros((n_lv, n, 3))
     keys = np.empty(n, dtype=np.int64)
     for lv in np.flatnonzero(used):
         d = np.maximum((ext / cs[lv]).astype(np.int64) + 1, 1)
@@ -245,7 +262,8 @@ def _levels(X, reach):
         order = np.argsort(keys, kind="stable")
         items[lv] = order
         skeys[lv] = keys[order]
-    return lo, cs, dims, skeys, items, level_of
+        Xs[lv] = X[order]
+    return lo, cs, dims, skeys, Xs, items, level_of
 
 
 def neighbour_search(X: np.ndarray, a: np.ndarray, sphere: bool):
@@ -259,13 +277,14 @@ def neighbour_search(X: np.ndarray, a: np.ndarray, sphere: bool):
     a = np.ascontiguousarray(a, dtype=np.float64)
     n = X.shape[0]
     reach = a[:, 0].copy() if sphere else a.max(axis=1)
-    lo, cs, dims, skeys, items, level_of = _levels(X, reach)
+    lo, cs, dims, skeys, Xs, items, level_of = _levels(X, reach)
     gptr = np.zeros(n + 1, dtype=np.int64)
     dummy = np.empty(0, dtype=np.int32)
-    _gather(X, a, sphere, lo, cs, dims, skeys, items, level_of, gptr, dummy, False)
+    _gather(X, a, sphere, lo, cs, dims, skeys, Xs, items, level_of, gptr, dummy, False)
     np.cumsum(gptr, out=gptr)
     gind = np.empty(gptr[-1], dtype=np.int32)
-    _gather(X, a, sphere, lo, cs, dims, skeys, items, level_of, gptr, gind, True)
+    _gather(X, a, sphere, lo, cs, dims, skeys, Xs, items, level_of, gptr, gind, True)
+    del Xs, skeys, items
     tptr = np.zeros(n + 1, dtype=np.int64)
     tind = np.empty(gind.size, dtype=np.int32)
     _transpose_pattern(gptr, gind, tptr, tind)
@@ -386,36 +405,59 @@ def _norm1(M):
 
 @njit(cache=True)
 def _build_row(i, X, a, sphere, indptr, indices, alive, S, Gx, Gy, Gz, cond):
+    """Row i: M = Σ_J φ_J H Hᵀ and its derivatives ∂_k M over the alive entries, b = M⁻¹ e₀ and
+    ∂_k b = −M⁻¹ ∂_k M b, then S_iJ = bᵀH φ_J and G^k_iJ = ∂_k(bᵀH φ_J) (SPG.md §2).
+
+    M and ∂_k M are symmetric: only the upper triangle is accumulated and then mirrored (the
+    products H_r H_c are commutative, so this is the full sum to the bit). φ_J, ∇φ_J and H of each
+    entry are kept from the first pass for the second."""
+    start = indptr[i]
+    m = indptr[i + 1] - start
     M = np.zeros((4, 4))
     dM = np.zeros((3, 4, 4))
     H = np.empty(4)
     dphi = np.empty(3)
+    row = np.empty((m, 7))   # φ, ∂φ/∂x, ∂φ/∂y, ∂φ/∂z, H1, H2, H3 of each entry
     s0 = a[i, 0]
     s1 = a[i, 1]
     s2 = a[i, 2]
-    for p in range(indptr[i], indptr[i + 1]):
+    for q in range(m):
+        p = start + q
         if alive[p] == 0:
             continue
         j = indices[p]
         w = _weight(X, a, sphere, i, j, dphi)
-        if w == 0.0 and dphi[0] == 0.0 and dphi[1] == 0.0 and dphi[2] == 0.0:
-            continue
         H[0] = 1.0
         H[1] = (X[i, 0] - X[j, 0]) / s0
         H[2] = (X[i, 1] - X[j, 1]) / s1
         H[3] = (X[i, 2] - X[j, 2]) / s2
+        row[q, 0] = w
+        row[q, 1] = dphi[0]
+        row[q, 2] = dphi[1]
+        row[q, 3] = dphi[2]
+        row[q, 4] = H[1]
+        row[q, 5] = H[2]
+        row[q, 6] = H[3]
+        if w == 0.0 and dphi[0] == 0.0 and dphi[1] == 0.0 and dphi[2] == 0.0:
+            continue
         for r in range(4):
-            for c in range(4):
+            for c in range(r, 4):
                 hh = H[r] * H[c]
                 M[r, c] += w * hh
                 for k in range(3):
                     dM[k, r, c] += dphi[k] * hh
-        # φ (∂_k H Hᵀ + H ∂_k Hᵀ), ∂_k H = e_{k+1} / s_k
+        # φ (∂_k H Hᵀ + H ∂_k Hᵀ), ∂_k H = e_{k+1} / s_k: row k+1 and column k+1 of the upper triangle
         for k in range(3):
             sk = s0 if k == 0 else (s1 if k == 1 else s2)
-            for c in range(4):
+            for c in range(k + 1, 4):
                 dM[k, k + 1, c] += w * H[c] / sk
+            for c in range(0, k + 2):
                 dM[k, c, k + 1] += w * H[c] / sk
+    for r in range(4):
+        for c in range(r + 1, 4):
+            M[c, r] = M[r, c]
+            for k in range(3):
+                dM[k, c, r] = dM[k, r, c]
     Mi = np.empty((4, 4))
     ok = _inv4(M, Mi)
     if not ok:
@@ -423,7 +465,7 @@ def _build_row(i, X, a, sphere, indptr, indices, alive, S, Gx, Gy, Gz, cond):
     else:
         cond[i] = _norm1(M) * _norm1(Mi)
     if not ok or not (cond[i] <= COND_MAX):
-        for p in range(indptr[i], indptr[i + 1]):
+        for p in range(start, start + m):
             S[p] = 0.0
             Gx[p] = 0.0
             Gy[p] = 0.0
@@ -445,27 +487,26 @@ def _build_row(i, X, a, sphere, indptr, indices, alive, S, Gx, Gy, Gz, cond):
             for c in range(4):
                 acc += Mi[r, c] * t[c]
             db[k, r] = -acc
-    for p in range(indptr[i], indptr[i + 1]):
+    for q in range(m):
+        p = start + q
         if alive[p] == 0:
             S[p] = 0.0
             Gx[p] = 0.0
             Gy[p] = 0.0
             Gz[p] = 0.0
             continue
-        j = indices[p]
-        w = _weight(X, a, sphere, i, j, dphi)
-        H[0] = 1.0
-        H[1] = (X[i, 0] - X[j, 0]) / s0
-        H[2] = (X[i, 1] - X[j, 1]) / s1
-        H[3] = (X[i, 2] - X[j, 2]) / s2
-        bH = b[0] * H[0] + b[1] * H[1] + b[2] * H[2] + b[3] * H[3]
+        w = row[q, 0]
+        h1 = row[q, 4]
+        h2 = row[q, 5]
+        h3 = row[q, 6]
+        bH = b[0] * 1.0 + b[1] * h1 + b[2] * h2 + b[3] * h3
         S[p] = bH * w
-        d0 = db[0, 0] * H[0] + db[0, 1] * H[1] + db[0, 2] * H[2] + db[0, 3] * H[3]
-        d1 = db[1, 0] * H[0] + db[1, 1] * H[1] + db[1, 2] * H[2] + db[1, 3] * H[3]
-        d2 = db[2, 0] * H[0] + db[2, 1] * H[1] + db[2, 2] * H[2] + db[2, 3] * H[3]
-        Gx[p] = d0 * w + b[1] / s0 * w + bH * dphi[0]
-        Gy[p] = d1 * w + b[2] / s1 * w + bH * dphi[1]
-        Gz[p] = d2 * w + b[3] / s2 * w + bH * dphi[2]
+        d0 = db[0, 0] * 1.0 + db[0, 1] * h1 + db[0, 2] * h2 + db[0, 3] * h3
+        d1 = db[1, 0] * 1.0 + db[1, 1] * h1 + db[1, 2] * h2 + db[1, 3] * h3
+        d2 = db[2, 0] * 1.0 + db[2, 1] * h1 + db[2, 2] * h2 + db[2, 3] * h3
+        Gx[p] = d0 * w + b[1] / s0 * w + bH * row[q, 1]
+        Gy[p] = d1 * w + b[2] / s1 * w + bH * row[q, 2]
+        Gz[p] = d2 * w + b[3] / s2 * w + bH * row[q, 3]
 
 
 @njit(parallel=True, cache=True)
