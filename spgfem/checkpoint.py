@@ -53,6 +53,10 @@ def save(sim, path: Path | str, fp: str, extra: dict | None = None) -> Path:
     if dyn is not None:  # its re-anchored step ratios decide which elements it checks next
         for key, val in dyn.state_dict().items():
             arrays[f"dynamic_mass/{key}"] = np.asarray(val)
+    sms = getattr(sim, "selective_mass", None)
+    if sms is not None:  # the factorised diagonal and its low-rank update, so a resume repeats the arithmetic
+        for key, val in sms.state_dict().items():
+            arrays[f"selective_mass/{key}"] = np.asarray(val)
     arrays["meta"] = np.frombuffer(json.dumps(meta, default=float).encode(), dtype=np.uint8)
     tmp = path.with_name(path.name + ".tmp.npz")
     np.savez(tmp, **arrays)
@@ -100,7 +104,11 @@ def load(sim, path: Path | str, fp: str) -> dict:
         sim.inv_mass[:] = 0.0
         sim.inv_mass[sim.active] = 1.0 / st.mass[sim.active]
         if getattr(sim, "selective_mass", None) is not None:  # the lumped diagonal may have grown in the run
-            sim.selective_mass.factorize(st.mass)
+            sd = {k[len("selective_mass/"):]: data[k] for k in data.files if k.startswith("selective_mass/")}
+            if sd:
+                sim.selective_mass.load_state_dict(sd, st.mass)
+            else:  # a checkpoint from before the low-rank update
+                sim.selective_mass.factorize(st.mass)
         dyn = getattr(sim, "dynamic_mass", None)
         if dyn is not None:
             sd = {k[len("dynamic_mass/"):]: data[k] for k in data.files if k.startswith("dynamic_mass/")}

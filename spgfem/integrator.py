@@ -308,7 +308,7 @@ class Simulation:
                 self.energies.added_mass_energy += 0.5 * float(np.dot(dm, np.einsum("ij,ij->i", st.v[ids], st.v[ids])))
                 self.inv_mass[ids] = 1.0 / st.mass[ids]
                 if sms is not None:
-                    sms.factorize(st.mass)
+                    sms.update_diagonal(st.mass)
                 for p in self.providers:
                     p.mass_changed(st, ids)
         if sms is None:

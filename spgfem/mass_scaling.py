@@ -207,6 +207,40 @@ def _sms_solve(f, acc, nodes, perm_r, perm_c, Lp, Li, Lx, Ld, Up, Ui, Ux, Ud, w)
 
 
 @njit(cache=True)
+def _lu_unit_solve(q, perm_r, perm_c, Lp, Li, Lx, Ld, Up, Ui, Ux, Ud, w, out):
+    """out = A⁻¹ e_q (local index q), with Pr A Pc = L U: one column of the Woodbury correction."""
+    n = w.shape[0]
+    for i in range(n):
+        w[i] = 0.0
+    w[perm_r[q]] = 1.0
+    _csc_lower_solve(Lp, Li, Lx, Ld, w)
+    _csc_upper_solve(Up, Ui, Ux, Ud, w)
+    for i in range(n):
+        out[i] = w[perm_c[i]]
+
+
+@njit(cache=True)
+def _sms_correct(acc, nodes, mod, Z, W, t, s):
+    """acc[R] ← acc[R] − Z W acc[R][mod] for each component: with acc[R] = A⁻¹ f this makes it
+    (A + U Δ Uᵀ)⁻¹ f (Woodbury; W = (I + Δ UᵀZ)⁻¹ Δ, Z = A⁻¹ U, U the unit columns of ``mod``)."""
+    k = mod.shape[0]
+    n = nodes.shape[0]
+    for c in range(3):
+        for a in range(k):
+            t[a] = acc[nodes[mod[a]], c]
+        for a in range(k):
+            acc_a = 0.0
+            for b in range(k):
+                acc_a += W[a, b] * t[b]
+            s[a] = acc_a
+        for i in range(n):
+            corr = 0.0
+            for a in range(k):
+                corr += Z[i, a] * s[a]
+            acc[nodes[i], c] -= corr
+
+
+@njit(cache=True)
 def _sms_quadratic(a, b, cells, dm_node):
     """Σ_e (Δm_e/n) Σ_{i∈e} (a_i − ā_e)·(b_i − b̄_e): the added matrix's bilinear form aᵀ M_s b (J/(m/s)²·...)."""
     s = 0.0
@@ -226,6 +260,12 @@ def _sms_quadratic(a, b, cells, dm_node):
             for q in range(nn):
                 s += w * (a[cells[e, q], k] - ma) * (b[cells[e, q], k] - mb)
     return s
+
+
+SMS_UPDATE_MAX = 48
+"""Most coupled nodes whose lumped diagonal may have changed since the last factorisation of
+D_R + M_s; up to it the change is applied as a low-rank (Woodbury) correction, beyond it the matrix
+is refactorised (:meth:`SelectiveMassScaling.update_diagonal`)."""
 
 
 class SelectiveMassScaling:
@@ -286,7 +326,11 @@ class SelectiveMassScaling:
         self.lumped = np.zeros(self.n_nodes)
         self.matrix = None        # D_R + M_s (scipy CSC) after factorize
         self.nnz_factor = 0
+        self.refactorizations = 0
+        self.low_rank_updates = 0
         self._factor = None
+        self._assembled = None    # (nodes, M_s on them as CSC): constant until lump_constrained
+        self._reset_update(np.zeros(0))
         self.element_steps = {}   # part name -> exact unscaled element steps (for_dt), s
 
     @property
@@ -342,7 +386,33 @@ class SelectiveMassScaling:
             self.dm = self.dm[~touch]
             self.dm_node = self.dm_node[~touch]
             self._factor = None
+            self._assembled = None
         return int(np.count_nonzero(touch))
+
+    def _assemble(self):
+        """(nodes R, M_s on R as CSC); cached: the cells and their added masses stay constant."""
+        import scipy.sparse as sp
+
+        if self._assembled is None:
+            nodes = self.nodes
+            loc = np.full(self.n_nodes, -1, dtype=np.int64)
+            loc[nodes] = np.arange(nodes.size)
+            c = loc[self.cells]
+            nn = c.shape[1]
+            rows = np.repeat(c, nn, axis=1).ravel()
+            cols = np.tile(c, (1, nn)).ravel()
+            w = self.dm_node[:, None, None] * (np.eye(nn)[None] - 1.0 / nn)
+            self._assembled = (nodes, sp.csc_matrix((w.ravel(), (rows, cols)), shape=(nodes.size, nodes.size)))
+        return self._assembled
+
+    def _reset_update(self, base: np.ndarray) -> None:
+        self._base = base                                 # D_R the factor was computed with, kg
+        self._mod = np.zeros(0, dtype=np.int64)           # local indices whose diagonal changed since, in order
+        self._Z = np.zeros((base.size, 0))                # A⁻¹ U, one column per entry of _mod
+        self._W = np.zeros((0, 0))                        # (I + Δ UᵀZ)⁻¹ Δ
+        self._dmod = np.zeros(0)                          # D of the _mod nodes when _W was formed
+        self._tk = np.zeros(0)
+        self._sk = np.zeros(0)
 
     def factorize(self, mass: np.ndarray) -> None:
         """Assemble A = D_R + Σ_e M_s,e on the nodes R (``mass`` the lumped diagonal, kg) and factorise it."""
@@ -357,14 +427,8 @@ class SelectiveMassScaling:
         if np.any(d <= 0):
             bad = int(nodes[np.flatnonzero(d <= 0)[0]])
             raise UserError(f"selective mass scaling: node {bad} has no lumped mass (it belongs to no part)")
-        loc = np.full(self.n_nodes, -1, dtype=np.int64)
-        loc[nodes] = np.arange(nodes.size)
-        c = loc[self.cells]
-        nn = c.shape[1]
-        rows = np.repeat(c, nn, axis=1).ravel()
-        cols = np.tile(c, (1, nn)).ravel()
-        w = self.dm_node[:, None, None] * (np.eye(nn)[None] - 1.0 / nn)
-        A = sp.csc_matrix((w.ravel(), (rows, cols)), shape=(nodes.size, nodes.size)) + sp.diags(d, format="csc")
+        nodes, Ms = self._assemble()
+        A = Ms + sp.diags(d, format="csc")
         lu = splu(A.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
         L, U = lu.L.tocsc(), lu.U.tocsc()
         L.sort_indices()
@@ -375,6 +439,74 @@ class SelectiveMassScaling:
                         np.zeros(nodes.size))
         self.nnz_factor = int(L.nnz + U.nnz)
         self.matrix = A
+        self.refactorizations += 1
+        self._reset_update(d.copy())
+
+    def update_diagonal(self, mass: np.ndarray, order: np.ndarray | None = None) -> None:
+        """The lumped diagonal grew on some nodes (dynamic mass scaling): solve with
+        A' = A + U Δ Uᵀ without refactorising (A the factorised matrix, U the unit columns of the k
+        changed nodes, Δ their mass increase, kg), by the Woodbury identity
+
+            A'⁻¹ f = A⁻¹ f − Z (I + Δ UᵀZ)⁻¹ Δ Uᵀ A⁻¹ f,     Z = A⁻¹ U   (k solves, once per change)
+
+        — exact up to round-off, O(n k) a step instead of a refactorisation (at site II a growth
+        event touches one tetrahedron's four nodes). Beyond :data:`SMS_UPDATE_MAX` changed nodes
+        the matrix is refactorised with the current diagonal. ``order`` (checkpoint restore) gives
+        the changed nodes in the order their columns were added, so a resumed run repeats the same
+        arithmetic."""
+        if self._factor is None:
+            raise RuntimeError("selective mass scaling: update_diagonal before factorize")
+        if not self._factor:
+            return
+        nodes = self._factor[0]
+        d = np.asarray(mass, dtype=np.float64)[nodes]
+        changed = np.flatnonzero(d != self._base)
+        if order is not None:
+            order = np.asarray(order, dtype=np.int64)
+            if not np.array_equal(np.sort(order), changed):
+                raise UserError("selective mass scaling: the checkpoint's changed nodes do not match its masses")
+            new = order
+        else:
+            new = changed[~np.isin(changed, self._mod)]
+        if new.size == 0 and changed.size == self._mod.size and np.array_equal(d[self._mod], self._dmod):
+            return
+        mod = np.concatenate([self._mod, new])
+        if mod.size > SMS_UPDATE_MAX:
+            self.factorize(mass)
+            return
+        (_, perm_r, perm_c, Lp, Li, Lx, Ld, Up, Ui, Ux, Ud, w) = self._factor
+        Z = np.empty((nodes.size, mod.size))
+        Z[:, :self._mod.size] = self._Z
+        col = np.empty(nodes.size)
+        for a in range(self._mod.size, mod.size):
+            _lu_unit_solve(int(mod[a]), perm_r, perm_c, Lp, Li, Lx, Ld, Up, Ui, Ux, Ud, w, col)
+            Z[:, a] = col
+        delta = d[mod] - self._base[mod]
+        k = mod.size
+        self._W = np.linalg.solve(np.eye(k) + delta[:, None] * Z[mod, :], np.diag(delta))
+        self._Z = np.ascontiguousarray(Z)
+        self._mod = mod
+        self._dmod = d[mod].copy()
+        self._tk = np.zeros(k)
+        self._sk = np.zeros(k)
+        self.low_rank_updates += 1
+
+    def state_dict(self) -> dict:
+        """What a restore needs to repeat the run's arithmetic: the diagonal of the last
+        factorisation and the changed nodes in their order."""
+        return {"base": self._base, "mod": self._mod}
+
+    def load_state_dict(self, data: dict, mass: np.ndarray) -> None:
+        """Factorise with the saved base diagonal, then re-apply the low-rank update to ``mass``."""
+        base = np.asarray(data["base"], dtype=np.float64)
+        nodes = self.nodes
+        if base.shape != nodes.shape:
+            raise UserError(f"selective mass scaling: the checkpoint has {base.size} coupled nodes, this model "
+                            f"{nodes.size}")
+        m = np.array(mass, dtype=np.float64)
+        m[nodes] = base
+        self.factorize(m)
+        self.update_diagonal(mass, order=np.asarray(data["mod"], dtype=np.int64))
 
     def solve(self, f: np.ndarray, acc: np.ndarray) -> None:
         """acc[R] = (D_R + M_s)⁻¹ f[R] (m/s²); the other rows of ``acc`` are left as they are."""
@@ -382,6 +514,8 @@ class SelectiveMassScaling:
             raise RuntimeError("selective mass scaling: solve before factorize")
         if self._factor:
             _sms_solve(f, acc, *self._factor)
+            if self._mod.size:
+                _sms_correct(acc, self._factor[0], self._mod, self._Z, self._W, self._tk, self._sk)
 
     def quadratic(self, a: np.ndarray, b: np.ndarray) -> float:
         """aᵀ M_s b over the three components (kg·[a][b])."""
@@ -390,7 +524,8 @@ class SelectiveMassScaling:
     def summary(self) -> dict:
         return {"imscl": 1, "selective_added": self.total_added, "lumped_back_constrained": self.lumped_back,
                 "parts": self.part_names, "coupled_nodes": int(self.nodes.size),
-                "factor_nonzeros": self.nnz_factor}
+                "factor_nonzeros": self.nnz_factor, "refactorizations": self.refactorizations,
+                "low_rank_updates": self.low_rank_updates}
 
 
 class DynamicMassScaling:

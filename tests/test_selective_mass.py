@@ -283,3 +283,68 @@ def test_dynamic_mass_run_balances_energy_and_resumes_identically(selective, tmp
     b.run(n_steps=29)
     assert np.array_equal(b.state.u, full.state.u) and np.array_equal(b.state.mass, full.state.mass)
     assert dyn_b.added == pytest.approx(dyn.added, rel=1e-12)
+
+
+def _dense_solve(sms, mass, f):
+    """(D_R + M_s)⁻¹ f on R from a fresh assembly (no factor reuse)."""
+    fresh = SelectiveMassScaling(sms.n_nodes, sms.cells, sms.dm)
+    fresh.factorize(mass)
+    return sla.spsolve(fresh.matrix.tocsc(), f[fresh.nodes])
+
+
+def test_diagonal_growth_low_rank_update_equals_refactorised_solve():
+    """Dynamic mass scaling grows the lumped diagonal on a few nodes at a time: the Woodbury
+    correction gives the solve of the refactorised matrix to round-off, keeps the factor while at
+    most SMS_UPDATE_MAX nodes changed, and refactorises beyond."""
+    from spgfem import mass_scaling
+
+    X, cells, p, sms, _, _ = scaled_bar()
+    mass = np.zeros(X.shape[0])
+    p.add_mass(mass)
+    sms.factorize(mass)
+    rng = np.random.default_rng(7)
+    f = rng.normal(size=X.shape)
+    nodes = sms.nodes
+    assert nodes.size > mass_scaling.SMS_UPDATE_MAX + 8
+    grown = rng.permutation(nodes)[:mass_scaling.SMS_UPDATE_MAX + 8]
+    for event in range(0, grown.size, 4):           # one tetrahedron's four nodes per event
+        ids = grown[event:event + 4]
+        mass[ids] *= 1.0 + rng.uniform(0.5, 30.0, ids.size)
+        mass[grown[0]] *= 1.1                        # a node that keeps growing
+        before = sms.refactorizations
+        sms.update_diagonal(mass)
+        n_changed = np.unique(np.concatenate([grown[:event + 4], grown[:1]])).size
+        assert sms.refactorizations == before + (n_changed > mass_scaling.SMS_UPDATE_MAX and sms._mod.size == 0)
+        acc = np.full_like(f, np.nan)
+        sms.solve(f, acc)
+        ref = _dense_solve(sms, mass, f)
+        assert np.abs(acc[nodes] - ref).max() <= 1e-10 * np.abs(ref).max()
+    assert sms.low_rank_updates >= mass_scaling.SMS_UPDATE_MAX // 4 - 1 and sms.refactorizations == 2
+    # no change: nothing recomputed
+    n_up = sms.low_rank_updates
+    sms.update_diagonal(mass)
+    assert sms.low_rank_updates == n_up
+
+
+def test_low_rank_state_restores_the_same_arithmetic():
+    """A restore factorises with the saved base diagonal and re-adds the changed nodes in their
+    order: its solve equals the running object's bit for bit."""
+    X, cells, p, sms, _, _ = scaled_bar()
+    mass = np.zeros(X.shape[0])
+    p.add_mass(mass)
+    sms.factorize(mass)
+    rng = np.random.default_rng(2)
+    for ids in (sms.nodes[[5, 1, 9, 3]], sms.nodes[[2, 7, 9, 11]]):
+        mass[ids] *= 3.0
+        sms.update_diagonal(mass)
+    sd = {k: np.array(v) for k, v in sms.state_dict().items()}
+    other = SelectiveMassScaling(sms.n_nodes, sms.cells, sms.dm)
+    other.load_state_dict(sd, mass)
+    f = rng.normal(size=X.shape)
+    a1, a2 = np.zeros_like(f), np.zeros_like(f)
+    sms.solve(f, a1)
+    other.solve(f, a2)
+    assert np.array_equal(a1, a2) and sms._mod.size == 7
+    bad = dict(sd, mod=sd["mod"][:-1])
+    with pytest.raises(UserError, match="changed nodes"):
+        SelectiveMassScaling(sms.n_nodes, sms.cells, sms.dm).load_state_dict(bad, mass)
