@@ -221,23 +221,33 @@ def _lu_unit_solve(q, perm_r, perm_c, Lp, Li, Lx, Ld, Up, Ui, Ux, Ud, w, out):
 
 @njit(cache=True)
 def _sms_correct(acc, nodes, mod, Z, W, t, s):
-    """acc[R] ← acc[R] − Z W acc[R][mod] for each component: with acc[R] = A⁻¹ f this makes it
-    (A + U Δ Uᵀ)⁻¹ f (Woodbury; W = (I + Δ UᵀZ)⁻¹ Δ, Z = A⁻¹ U, U the unit columns of ``mod``)."""
+    """acc[R] ← acc[R] − Z W acc[R][mod] (each component): with acc[R] = A⁻¹ f this makes it
+    (A + U Δ Uᵀ)⁻¹ f (Woodbury; W = (I + Δ UᵀZ)⁻¹ Δ, Z = A⁻¹ U, U the unit columns of ``mod``).
+    t, s: (k, 3) work arrays; one pass over the rows of Z for the three components."""
     k = mod.shape[0]
     n = nodes.shape[0]
-    for c in range(3):
-        for a in range(k):
-            t[a] = acc[nodes[mod[a]], c]
-        for a in range(k):
-            acc_a = 0.0
+    for a in range(k):
+        for c in range(3):
+            t[a, c] = acc[nodes[mod[a]], c]
+    for a in range(k):
+        for c in range(3):
+            v = 0.0
             for b in range(k):
-                acc_a += W[a, b] * t[b]
-            s[a] = acc_a
-        for i in range(n):
-            corr = 0.0
-            for a in range(k):
-                corr += Z[i, a] * s[a]
-            acc[nodes[i], c] -= corr
+                v += W[a, b] * t[b, c]
+            s[a, c] = v
+    for i in range(n):
+        c0 = 0.0
+        c1 = 0.0
+        c2 = 0.0
+        for a in range(k):
+            z = Z[i, a]
+            c0 += z * s[a, 0]
+            c1 += z * s[a, 1]
+            c2 += z * s[a, 2]
+        g = nodes[i]
+        acc[g, 0] -= c0
+        acc[g, 1] -= c1
+        acc[g, 2] -= c2
 
 
 @njit(cache=True)
@@ -266,6 +276,10 @@ SMS_UPDATE_MAX = 48
 """Most coupled nodes whose lumped diagonal may have changed since the last factorisation of
 D_R + M_s; up to it the change is applied as a low-rank (Woodbury) correction, beyond it the matrix
 is refactorised (:meth:`SelectiveMassScaling.update_diagonal`)."""
+SMS_UPDATE_MAX_GROWTH = 1.0e4
+"""Largest growth D'/D of a node's diagonal kept in the low-rank correction: its round-off grows
+with the ratio (measured on a scaled bar: 1.6e-13 relative at 1e4, 2e-9 at 1e8), so beyond it the
+matrix is refactorised."""
 
 
 class SelectiveMassScaling:
@@ -411,8 +425,8 @@ class SelectiveMassScaling:
         self._Z = np.zeros((base.size, 0))                # A⁻¹ U, one column per entry of _mod
         self._W = np.zeros((0, 0))                        # (I + Δ UᵀZ)⁻¹ Δ
         self._dmod = np.zeros(0)                          # D of the _mod nodes when _W was formed
-        self._tk = np.zeros(0)
-        self._sk = np.zeros(0)
+        self._tk = np.zeros((0, 3))
+        self._sk = np.zeros((0, 3))
 
     def factorize(self, mass: np.ndarray) -> None:
         """Assemble A = D_R + Σ_e M_s,e on the nodes R (``mass`` the lumped diagonal, kg) and factorise it."""
@@ -422,6 +436,7 @@ class SelectiveMassScaling:
         nodes = self.nodes
         if nodes.size == 0:
             self._factor = ()
+            self._reset_update(np.zeros(0))
             return
         d = np.asarray(mass, dtype=np.float64)[nodes]
         if np.any(d <= 0):
@@ -451,7 +466,9 @@ class SelectiveMassScaling:
 
         — exact up to round-off, O(n k) a step instead of a refactorisation (at site II a growth
         event touches one tetrahedron's four nodes). Beyond :data:`SMS_UPDATE_MAX` changed nodes
-        the matrix is refactorised with the current diagonal. ``order`` (checkpoint restore) gives
+        the matrix is refactorised with the current diagonal, and also when a node's diagonal grew
+        more than :data:`SMS_UPDATE_MAX_GROWTH` times (round-off). :attr:`matrix` stays the factorised
+        A (the base diagonal), not A'. ``order`` (checkpoint restore) gives
         the changed nodes in the order their columns were added, so a resumed run repeats the same
         arithmetic."""
         if self._factor is None:
@@ -463,7 +480,8 @@ class SelectiveMassScaling:
         changed = np.flatnonzero(d != self._base)
         if order is not None:
             order = np.asarray(order, dtype=np.int64)
-            if not np.array_equal(np.sort(order), changed):
+            if (np.unique(order).size != order.size or not np.all(np.isin(changed, order))
+                    or (order.size and not (0 <= order.min() and order.max() < nodes.size))):
                 raise UserError("selective mass scaling: the checkpoint's changed nodes do not match its masses")
             new = order
         else:
@@ -471,7 +489,7 @@ class SelectiveMassScaling:
         if new.size == 0 and changed.size == self._mod.size and np.array_equal(d[self._mod], self._dmod):
             return
         mod = np.concatenate([self._mod, new])
-        if mod.size > SMS_UPDATE_MAX:
+        if mod.size > SMS_UPDATE_MAX or np.any(d[mod] > SMS_UPDATE_MAX_GROWTH * self._base[mod]):
             self.factorize(mass)
             return
         (_, perm_r, perm_c, Lp, Li, Lx, Ld, Up, Ui, Ux, Ud, w) = self._factor
@@ -487,8 +505,8 @@ class SelectiveMassScaling:
         self._Z = np.ascontiguousarray(Z)
         self._mod = mod
         self._dmod = d[mod].copy()
-        self._tk = np.zeros(k)
-        self._sk = np.zeros(k)
+        self._tk = np.zeros((k, 3))
+        self._sk = np.zeros((k, 3))
         self.low_rank_updates += 1
 
     def state_dict(self) -> dict:

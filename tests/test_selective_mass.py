@@ -348,3 +348,31 @@ def test_low_rank_state_restores_the_same_arithmetic():
     bad = dict(sd, mod=sd["mod"][:-1])
     with pytest.raises(UserError, match="changed nodes"):
         SelectiveMassScaling(sms.n_nodes, sms.cells, sms.dm).load_state_dict(bad, mass)
+
+
+def test_low_rank_update_regrowth_and_large_growth():
+    """A node that grows again without new nodes recomputes the correction (same factor); a node
+    grown beyond SMS_UPDATE_MAX_GROWTH refactorises; both equal the refactorised solve."""
+    from spgfem import mass_scaling
+
+    X, cells, p, sms, _, _ = scaled_bar()
+    mass = np.zeros(X.shape[0])
+    p.add_mass(mass)
+    sms.factorize(mass)
+    f = np.random.default_rng(4).normal(size=X.shape)
+    ids = sms.nodes[[3, 8]]
+    for factor in (2.0, 1.5):
+        mass[ids] *= factor
+        sms.update_diagonal(mass)
+        acc = np.zeros_like(f)
+        sms.solve(f, acc)
+        ref = _dense_solve(sms, mass, f)
+        assert np.abs(acc[sms.nodes] - ref).max() <= 1e-10 * np.abs(ref).max()
+    assert (sms.refactorizations, sms.low_rank_updates, sms._mod.size) == (1, 2, 2)
+    mass[ids[0]] *= 2.0 * mass_scaling.SMS_UPDATE_MAX_GROWTH
+    sms.update_diagonal(mass)
+    assert (sms.refactorizations, sms._mod.size) == (2, 0)
+    acc = np.zeros_like(f)
+    sms.solve(f, acc)
+    ref = _dense_solve(sms, mass, f)
+    assert np.abs(acc[sms.nodes] - ref).max() <= 1e-10 * np.abs(ref).max()

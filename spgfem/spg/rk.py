@@ -2,12 +2,15 @@
 
 Neighbour pattern
 -----------------
-Multi-level linked cells, O(N): grid levels of cell edge r_max/2^ℓ (r the reach max_k a_k); each
-particle gathers the particles in its support from the 27 cells around it on the finest level whose
-edge is ≥ its reach, and the symmetric pattern is the union of those one-sided rows with their
-transpose. (One grid of edge max(a) made a graded set — 1–3 mm particles at the roots, 8–30 mm in
-the soil — scan cells of the largest support for every small particle: 6.1 s per search on the
-site II default, 108 419 particles, 19.0 M entries; 1.5–1.9 s multi-level, the same pattern.)
+Multi-level linked cells, O(N): grid levels of cell edge r_max/2^(ℓ+1) (r the reach max_k a_k);
+each particle gathers the particles in its support from the cells that overlap its support box on
+the finest level whose edge is ≥ half its reach (3–5 cells per axis), reading the positions in cell
+order, and the symmetric pattern is the union of those one-sided rows with their transpose. (One
+grid of edge max(a) made a graded set — 1–3 mm particles at the roots, 8–30 mm in the soil — scan
+cells of the largest support for every small particle: 6.1 s per search on the site II default,
+108 419 particles, 19.0 M entries; 1.5–1.9 s multi-level with the 27 cells of edge ≥ the reach
+around each particle; 0.74–0.81 s with the overlapping cells of edge ≥ half the reach — the same
+pattern each time.)
 The pattern is SYMMETRIC: (N, J) is an entry when X_N lies in J's support *or* X_J in N's support
 (cubic box: |ΔX_k| < a_k for all k; sphere: |ΔX| < a). The symmetric pattern is the bond set of
 SPG.md §5 and lets the force gather Gᵀ(σV) run row by row: ``tpos`` is the position of the
@@ -83,7 +86,7 @@ def dcubic(z):
 # neighbour search (multi-level cells)
 # --------------------------------------------------------------------------------------------
 MAX_LEVELS = 12
-"""Most grid levels of :func:`neighbour_search` (cell edges r_max, r_max/2, …)."""
+"""Most grid levels of :func:`neighbour_search` (cell edges r_max/2, r_max/4, …)."""
 
 
 @njit(cache=True)
@@ -121,9 +124,9 @@ def _gather(X, a, sphere, lo, cs, dims, skeys, Xs, items, level_of, indptr, indi
         xi = X[i, 0]
         yi = X[i, 1]
         zi = X[i, 2]
-        wx = rx * (1.0 + 1e-9) + 1e-12 * abs(xi)
-        wy = ry * (1.0 + 1e-9) + 1e-12 * abs(yi)
-        wz = rz * (1.0 + 1e-9) + 1e-12 * abs(zi)
+        wx = max(rx, 0.0) * (1.0 + 1e-9) + 1e-12 * abs(xi)   # a negative support still finds i itself
+        wy = max(ry, 0.0) * (1.0 + 1e-9) + 1e-12 * abs(yi)
+        wz = max(rz, 0.0) * (1.0 + 1e-9) + 1e-12 * abs(zi)
         x0 = _cell_index(xi - wx, lo[0], c, nx)
         x1 = _cell_index(xi + wx, lo[0], c, nx) + 1
         y0 = _cell_index(yi - wy, lo[1], c, ny)
