@@ -7,18 +7,24 @@ d ≥ 10 mm (see :mod:`spgfem.shear`). The paper's simulated peak lies at 116 mm
 Status (2026-12-18, default mesh, one thread per run, far-field step 8.5e-5 s, selective and
 dynamic mass scaling — ``spgfem.shear.ShearConfig``):
 
-- Site II runs the whole stroke (3 912 steps, 63 min) since a particle that has lost bonds becomes
-  free at κ₁ > 1e4 (``spgfem.spg.rk.COND_FREE``; before, one was shot through the blade at step
-  2 856). F_max 499.9 N at 84 mm depth against 224.7 N soil only (the max-force row passes); peak shear
-  stress 216.7 kPa at 19 mm — the brace roots of levels 1–2 near the surface; in 100–150 mm τ is
-  9–31 kPa, so the depth rows fail; KE/IE max 0.042 (quasi-static), energy balance error 1.2e-15.
+- Site II runs the whole stroke since a particle that has lost bonds becomes free at κ₁ > 1e4
+  (``spgfem.spg.rk.COND_FREE``; before, one was shot through the blade at step 2 856). Rerun on
+  2026-12-18 with the contact soft term that follows the added mass and the faster reference
+  update (``make run``, 2 threads: 3 912 steps, 24.0 min): F_max 467.4 N at 24 mm depth, a second
+  peak of 460 N at 74 mm, against 224.7 N soil only (the max-force row passes); mean 271.5 N; peak
+  shear stress 216.8 kPa at 19 mm — the brace roots of levels 1–2 near the surface; in 100–150 mm τ
+  is 10–31 kPa, so the depth rows fail; KE/IE max 0.045 (quasi-static), energy balance error
+  4.3e-15. (The run before the soft-term change: 499.9 N at 84 mm, 273.3 N, 216.7 kPa at 19 mm,
+  KE/IE 0.042.)
 - Site I: the stem erodes at ε̄p ≥ 0.1 (``ShearConfig.stem_erosion_strain``). Since the blade contact's
   soft term follows the mass added by dynamic mass scaling (``RigidTool.mass_changed``; before, the run
   stopped at step 3 821 when root co-node 92823, grown to 23 g, was pressed 1.8 mm into the blade) the
   run completes: 5635 steps; max force 1859 N (the stem above the ground),
   1162 N below it, mean 401.4 N; KE/IE max 0.087 (not quasi-static); energy balance
   error 3.0e-15. Peak shear stress 949 kPa at 11 mm — the stem is still being cut below
-  the ground — so the site II > site I row fails.
+  the ground — so the site II > site I row fails. At the last step 2.5 J of its 5.4 J kinetic energy
+  are in the 31 082 free SPG particles (29 % of the soil; up to 15.6 m/s), 1.7 J in the selective
+  added mass of the stubble's deformation modes, 0.26 J in 82 nodes left by eroded elements.
 """
 from __future__ import annotations
 
