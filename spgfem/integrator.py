@@ -442,6 +442,30 @@ class Simulation:
             callback(self)
         return self
 
+    def detached_kinetic_energy(self) -> float:
+        """½ Σ m v² (J, lumped mass) over the nodes that no ``"internal"`` provider holds any more —
+        free SPG particles and nodes of eroded elements that no other part holds: debris, which a
+        quasi-static reading may want apart from the kinetic energy of the loaded body."""
+        n = self.state.mass.size
+        held = np.zeros(n, dtype=np.int64)
+        seen = np.zeros(n, dtype=bool)
+        any_detached = False
+        for p in self.providers:
+            if p.energy_kind != "internal":
+                continue
+            ids = p.nodes()
+            det = p.detached_nodes()
+            seen[ids] = True
+            held[ids] += 1
+            if det.size:
+                held[det] -= 1
+                any_detached = True
+        if not any_detached:
+            return 0.0
+        m = seen & (held == 0)
+        v = self.state.v[m]
+        return float(0.5 * np.dot(self.state.mass[m], np.einsum("ij,ij->i", v, v)))
+
     def history_row(self) -> dict:
         """Scalars for the CSV history at the current state."""
         E = self.energies
@@ -449,7 +473,8 @@ class Simulation:
                "kinetic_energy": E.kinetic, "internal_energy": E.internal,
                "external_work": E.external_work, "constraint_work": E.constraint_work,
                "contact_energy": E.contact, "boundary_energy": E.boundary,
-               "damping_energy": E.damping, "energy_balance_error": E.balance_error()}
+               "damping_energy": E.damping, "energy_balance_error": E.balance_error(),
+               "kinetic_energy_detached": self.detached_kinetic_energy()}
         for p in self.providers:
             for k, v in p.history().items():
                 row[f"{p.name}.{k}"] = v

@@ -72,6 +72,12 @@ class ForceProvider:
         """Called when the lumped mass of nodes ``ids`` changed after :meth:`initialize`: mass added
         during the run (dynamic mass scaling) or restored from a checkpoint (then ``ids`` = all)."""
 
+    def detached_nodes(self) -> np.ndarray:
+        """Global ids of nodes this provider no longer holds (no internal force of it acts on them):
+        free SPG particles, nodes whose every element eroded. The integrator reports the kinetic
+        energy of the nodes that no ``"internal"`` provider holds any more (``kinetic_energy_detached``)."""
+        return np.empty(0, dtype=np.int64)
+
     def stable_dt(self, state: State) -> float:
         """Critical time step estimate of this provider (s) WITHOUT the TSSFAC safety factor
         (the integrator multiplies the minimum over providers by TSSFAC); inf when it imposes none."""

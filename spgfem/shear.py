@@ -923,8 +923,12 @@ def _finish(cfg, sm, sim, rec, out, out_dir, status, wall):
          site=cfg.site, edge_z0=sm.edge_z0, tau_min_depth=cfg.tau_min_depth)
     hist = read_history(out_dir / "energies.csv") if (out_dir / "energies.csv").is_file() else {}
     qs = {}
+    qs_bound = {}
     if hist and len(hist.get("kinetic_energy", [])) > 2:
         qs = energy_ratio_check(hist["kinetic_energy"], hist["internal_energy"])
+        if "kinetic_energy_detached" in hist:  # informative: the verdict keeps the total kinetic energy
+            qs_bound = energy_ratio_check(np.asarray(hist["kinetic_energy"]) - np.asarray(hist["kinetic_energy_detached"]),
+                                          hist["internal_energy"])
     counts = {"particles": int(sum(p.node_ids.size for p in sm.model.parts.values() if p.kind == "spg")),
               "elements": int(sum(p.n_cells for p in sm.model.parts.values() if p.kind == "fem")),
               "nodes": sm.model.n_nodes}
@@ -939,6 +943,9 @@ def _finish(cfg, sm, sim, rec, out, out_dir, status, wall):
     extra = {
         "results": res,
         "quasi_static": {"energy_ratio": qs, "verdict": bool(qs.get("passed", False)),
+                         "energy_ratio_without_detached": qs_bound,
+                         "detached_note": ("the kinetic energy without the free SPG particles and the nodes "
+                                           "of eroded elements (debris); informative, not the verdict"),
                          "criterion": "max E_kin/E_int ≤ 0.05 over the loading phase (spgfem.quasistatic)",
                          "loading_rate": loading_rate_scaling(REAL_SPEED, cfg.speed)},
         "mass_scaling": sm.mass_scaling.summary(),

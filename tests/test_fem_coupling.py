@@ -227,3 +227,32 @@ def test_gmsh_fragment_interface_is_accepted_and_unfragmented_overlap_refused():
         else:
             with pytest.raises(ModelError, match="overlap without sharing nodes|coincide within tol"):
                 check_interfaces(model)
+
+
+def test_detached_kinetic_energy_counts_debris_only():
+    """kinetic_energy_detached: free SPG particles and nodes whose every element eroded, unless
+    another part still holds them (a shared node of an eroded element stays held by the soil)."""
+    from spgfem.fem import FEMPart
+    from spgfem.integrator import Simulation, new_state
+    from spgfem.spg import SPGOptions, SPGPart
+
+    X, cl, cr = split_block()
+    spg = SPGPart(X, np.unique(cl), cl, "tetra", SOIL, SPGOptions(), name="soil")
+    fem = FEMPart(X, cr, "tetra", ELASTIC, name="root")
+    st = new_state(X)
+    sim = Simulation(st, [spg, fem], [])
+    rng = np.random.default_rng(1)
+    st.v[:] = rng.normal(size=X.shape)
+    ke = 0.5 * st.mass * np.einsum("ij,ij->i", st.v, st.v)
+    assert sim.history_row()["kinetic_energy_detached"] == 0.0
+    shared = np.intersect1d(spg.node_ids, fem.node_ids)
+    fem_only = np.setdiff1d(fem.node_ids, shared)
+    loc = np.flatnonzero(~np.isin(spg.node_ids, shared))[[0, 2]]
+    freed = spg.node_ids[loc]
+    spg.free[loc] = 1
+    fem.active[:] = False                      # every root element eroded
+    expected = ke[freed].sum() + ke[fem_only].sum()
+    assert sim.history_row()["kinetic_energy_detached"] == pytest.approx(expected, rel=1e-12)
+    assert np.array_equal(np.sort(fem.detached_nodes()), fem.node_ids)
+    spg.free[np.searchsorted(spg.node_ids, shared[0])] = 1   # a shared node the soil lets go as well
+    assert sim.history_row()["kinetic_energy_detached"] == pytest.approx(expected + ke[shared[0]], rel=1e-12)

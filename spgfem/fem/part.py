@@ -233,6 +233,14 @@ class FEMPart(ForceProvider):
     def add_mass(self, mass: np.ndarray) -> None:
         mass[self.node_ids] += self.mass_loc
 
+    def detached_nodes(self) -> np.ndarray:
+        """Nodes whose every element eroded (they keep their mass but no force of this part)."""
+        if self.active.all():
+            return np.empty(0, dtype=np.int64)
+        held = np.zeros(self.node_ids.size, dtype=bool)
+        held[self.cells_loc[self.active].ravel()] = True
+        return self.node_ids[~held]
+
     def initialize(self, state: State) -> None:
         """The state's current displacement is the stress-free start of this part's kinematics."""
         if self.is_tet:

@@ -236,6 +236,10 @@ class SPGPart(ForceProvider):
     def add_mass(self, mass: np.ndarray) -> None:
         mass[self.node_ids] += self.rho * self.V_init
 
+    def detached_nodes(self) -> np.ndarray:
+        """The free particles (all bonds broken, no internal force; :meth:`_free_cascade`)."""
+        return self.node_ids[self.free != 0]
+
     def initialize(self, state: State) -> None:
         kernels.gather_kernel(self.node_ids, state.u, self.u_ref, self.d)
         self._refresh_F_prev()
