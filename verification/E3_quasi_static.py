@@ -8,6 +8,13 @@ Measured (default resolution, 2026-12-15, ``spgfem verify --case E3_quasi_static
 common displacement grid 0.25 vs 0.5 m/s peak 216.8 vs 224.2 N (3.3 %), mean 128.1 vs 129.4 N (1.0 %);
 KE/IE max 0.006 vs 0.016. At 1 m/s the run is not quasi-static: 269.2 N max (+24 % on 0.25 m/s),
 KE/IE max 0.064.
+
+Site II (default mesh, 2026-12-18, two ``spgfem shear --site II`` runs, 2 threads): 0.5 m/s (24.0
+min) against 0.25 m/s (7 682 steps, 48 min) over their common range, 0–144 mm of cut: peak 463.4
+vs 467.0 N (0.8 %), mean 251.1 vs 250.4 N (0.3 %) — quasi-static by the two-speed check; KE/IE max
+0.045 vs 0.024 (0.017 without the free particles' and eroded nodes' kinetic energy). The 0.25 m/s
+run stopped at step 7 682 (145 mm of the 150 mm cut) on the blade's penetration guard: soil
+particle 63900 (not free, 0.39 g after mass scaling) hit the blade at 28 m/s; not investigated yet.
 """
 from __future__ import annotations
 
