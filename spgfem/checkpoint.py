@@ -69,6 +69,11 @@ def read_meta(path: Path | str) -> dict:
         return json.loads(bytes(data["meta"]).decode())
 
 
+def _section(data, prefix: str) -> dict:
+    """The arrays of an open checkpoint whose keys start with ``prefix``, keyed without it."""
+    return {k[len(prefix):]: data[k] for k in data.files if k.startswith(prefix)}
+
+
 def load(sim, path: Path | str, fp: str) -> dict:
     """Restore ``sim`` from ``path``; returns the checkpoint's ``extra`` dict."""
     path = Path(path)
@@ -104,20 +109,18 @@ def load(sim, path: Path | str, fp: str) -> dict:
         sim.inv_mass[:] = 0.0
         sim.inv_mass[sim.active] = 1.0 / st.mass[sim.active]
         if getattr(sim, "selective_mass", None) is not None:  # the lumped diagonal may have grown in the run
-            sd = {k[len("selective_mass/"):]: data[k] for k in data.files if k.startswith("selective_mass/")}
+            sd = _section(data, "selective_mass/")
             if sd:
                 sim.selective_mass.load_state_dict(sd, st.mass)
             else:  # a checkpoint from before the low-rank update
                 sim.selective_mass.factorize(st.mass)
         dyn = getattr(sim, "dynamic_mass", None)
         if dyn is not None:
-            sd = {k[len("dynamic_mass/"):]: data[k] for k in data.files if k.startswith("dynamic_mass/")}
+            sd = _section(data, "dynamic_mass/")
             if sd:
                 dyn.load_state_dict(sd)
         for p in sim.providers:
-            prefix = f"provider/{p.name}/"
-            sd = {k[len(prefix):]: data[k] for k in data.files if k.startswith(prefix)}
-            p.load_state_dict(sd)
+            p.load_state_dict(_section(data, f"provider/{p.name}/"))
         every = np.arange(st.mass.shape[0])
         for p in sim.providers:   # after their own state: the restored mass may have grown in the run
             p.mass_changed(st, every)

@@ -433,7 +433,7 @@ class SelectiveMassScaling:
         import scipy.sparse as sp
         from scipy.sparse.linalg import splu
 
-        nodes = self.nodes
+        nodes, Ms = self._assemble()
         if nodes.size == 0:
             self._factor = ()
             self._reset_update(np.zeros(0))
@@ -442,7 +442,6 @@ class SelectiveMassScaling:
         if np.any(d <= 0):
             bad = int(nodes[np.flatnonzero(d <= 0)[0]])
             raise UserError(f"selective mass scaling: node {bad} has no lumped mass (it belongs to no part)")
-        nodes, Ms = self._assemble()
         A = Ms + sp.diags(d, format="csc")
         lu = splu(A.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
         L, U = lu.L.tocsc(), lu.U.tocsc()
@@ -517,7 +516,7 @@ class SelectiveMassScaling:
     def load_state_dict(self, data: dict, mass: np.ndarray) -> None:
         """Factorise with the saved base diagonal, then re-apply the low-rank update to ``mass``."""
         base = np.asarray(data["base"], dtype=np.float64)
-        nodes = self.nodes
+        nodes = self._assemble()[0]
         if base.shape != nodes.shape:
             raise UserError(f"selective mass scaling: the checkpoint has {base.size} coupled nodes, this model "
                             f"{nodes.size}")

@@ -927,7 +927,7 @@ def _finish(cfg, sm, sim, rec, out, out_dir, status, wall):
     if hist and len(hist.get("kinetic_energy", [])) > 2:
         qs = energy_ratio_check(hist["kinetic_energy"], hist["internal_energy"])
         if "kinetic_energy_detached" in hist:  # informative: the verdict keeps the total kinetic energy
-            qs_bound = energy_ratio_check(np.asarray(hist["kinetic_energy"]) - np.asarray(hist["kinetic_energy_detached"]),
+            qs_bound = energy_ratio_check(hist["kinetic_energy"] - hist["kinetic_energy_detached"],
                                           hist["internal_energy"])
     counts = {"particles": int(sum(p.node_ids.size for p in sm.model.parts.values() if p.kind == "spg")),
               "elements": int(sum(p.n_cells for p in sm.model.parts.values() if p.kind == "fem")),

@@ -285,11 +285,24 @@ def test_dynamic_mass_run_balances_energy_and_resumes_identically(selective, tmp
     assert dyn_b.added == pytest.approx(dyn.added, rel=1e-12)
 
 
-def _dense_solve(sms, mass, f):
-    """(D_R + M_s)⁻¹ f on R from a fresh assembly (no factor reuse)."""
+def _factorised_bar():
+    """The scaled bar's selective mass factorised with its lumped diagonal: (X, sms, mass)."""
+    X, cells, p, sms, _, _ = scaled_bar()
+    mass = np.zeros(X.shape[0])
+    p.add_mass(mass)
+    sms.factorize(mass)
+    return X, sms, mass
+
+
+def _assert_solves_like_refactorised(sms, mass, f):
+    """sms's solve (factor + any low-rank update) equals (D_R + M_s)⁻¹ f of a fresh assembly with
+    ``mass`` to 1e-10 of its largest entry."""
+    acc = np.full_like(f, np.nan)
+    sms.solve(f, acc)
     fresh = SelectiveMassScaling(sms.n_nodes, sms.cells, sms.dm)
     fresh.factorize(mass)
-    return sla.spsolve(fresh.matrix.tocsc(), f[fresh.nodes])
+    ref = sla.spsolve(fresh.matrix.tocsc(), f[fresh.nodes])
+    assert np.abs(acc[sms.nodes] - ref).max() <= 1e-10 * np.abs(ref).max()
 
 
 def test_diagonal_growth_low_rank_update_equals_refactorised_solve():
@@ -298,27 +311,25 @@ def test_diagonal_growth_low_rank_update_equals_refactorised_solve():
     most SMS_UPDATE_MAX nodes changed, and refactorises beyond."""
     from spgfem import mass_scaling
 
-    X, cells, p, sms, _, _ = scaled_bar()
-    mass = np.zeros(X.shape[0])
-    p.add_mass(mass)
-    sms.factorize(mass)
+    X, sms, mass = _factorised_bar()
     rng = np.random.default_rng(7)
     f = rng.normal(size=X.shape)
     nodes = sms.nodes
     assert nodes.size > mass_scaling.SMS_UPDATE_MAX + 8
     grown = rng.permutation(nodes)[:mass_scaling.SMS_UPDATE_MAX + 8]
+    pending = set()                                  # nodes changed since the last refactorisation
     for event in range(0, grown.size, 4):           # one tetrahedron's four nodes per event
         ids = grown[event:event + 4]
         mass[ids] *= 1.0 + rng.uniform(0.5, 30.0, ids.size)
         mass[grown[0]] *= 1.1                        # a node that keeps growing
+        pending |= set(ids.tolist()) | {int(grown[0])}
+        refactor = len(pending) > mass_scaling.SMS_UPDATE_MAX
         before = sms.refactorizations
         sms.update_diagonal(mass)
-        n_changed = np.unique(np.concatenate([grown[:event + 4], grown[:1]])).size
-        assert sms.refactorizations == before + (n_changed > mass_scaling.SMS_UPDATE_MAX and sms._mod.size == 0)
-        acc = np.full_like(f, np.nan)
-        sms.solve(f, acc)
-        ref = _dense_solve(sms, mass, f)
-        assert np.abs(acc[nodes] - ref).max() <= 1e-10 * np.abs(ref).max()
+        assert sms.refactorizations == before + refactor
+        if refactor:
+            pending = set()
+        _assert_solves_like_refactorised(sms, mass, f)
     assert sms.low_rank_updates >= mass_scaling.SMS_UPDATE_MAX // 4 - 1 and sms.refactorizations == 2
     # no change: nothing recomputed
     n_up = sms.low_rank_updates
@@ -329,10 +340,7 @@ def test_diagonal_growth_low_rank_update_equals_refactorised_solve():
 def test_low_rank_state_restores_the_same_arithmetic():
     """A restore factorises with the saved base diagonal and re-adds the changed nodes in their
     order: its solve equals the running object's bit for bit."""
-    X, cells, p, sms, _, _ = scaled_bar()
-    mass = np.zeros(X.shape[0])
-    p.add_mass(mass)
-    sms.factorize(mass)
+    X, sms, mass = _factorised_bar()
     rng = np.random.default_rng(2)
     for ids in (sms.nodes[[5, 1, 9, 3]], sms.nodes[[2, 7, 9, 11]]):
         mass[ids] *= 3.0
@@ -355,24 +363,15 @@ def test_low_rank_update_regrowth_and_large_growth():
     grown beyond SMS_UPDATE_MAX_GROWTH refactorises; both equal the refactorised solve."""
     from spgfem import mass_scaling
 
-    X, cells, p, sms, _, _ = scaled_bar()
-    mass = np.zeros(X.shape[0])
-    p.add_mass(mass)
-    sms.factorize(mass)
+    X, sms, mass = _factorised_bar()
     f = np.random.default_rng(4).normal(size=X.shape)
     ids = sms.nodes[[3, 8]]
     for factor in (2.0, 1.5):
         mass[ids] *= factor
         sms.update_diagonal(mass)
-        acc = np.zeros_like(f)
-        sms.solve(f, acc)
-        ref = _dense_solve(sms, mass, f)
-        assert np.abs(acc[sms.nodes] - ref).max() <= 1e-10 * np.abs(ref).max()
+        _assert_solves_like_refactorised(sms, mass, f)
     assert (sms.refactorizations, sms.low_rank_updates, sms._mod.size) == (1, 2, 2)
     mass[ids[0]] *= 2.0 * mass_scaling.SMS_UPDATE_MAX_GROWTH
     sms.update_diagonal(mass)
     assert (sms.refactorizations, sms._mod.size) == (2, 0)
-    acc = np.zeros_like(f)
-    sms.solve(f, acc)
-    ref = _dense_solve(sms, mass, f)
-    assert np.abs(acc[sms.nodes] - ref).max() <= 1e-10 * np.abs(ref).max()
+    _assert_solves_like_refactorised(sms, mass, f)
