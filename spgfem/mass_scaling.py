@@ -582,13 +582,20 @@ class DynamicMassScaling:
     the current volume as their mass (smaller under compression: the step is underestimated, the
     safe side). Open: between two checks (``every``) an element crushed fast at the blade can pass
     below TSSFAC·Δt*; ``every = 1`` closes that at the cost of a mask over the elements per step.
+
+    SPG parts (``spg_parts``, scheme 3): on every call, the particles and integration points whose
+    operator rows changed since the last one (a reference update, bond failure, a freed particle)
+    and whose step indicator 2/ω is below θΔt* get masses raised until it is hΔt*
+    (:meth:`spgfem.spg.part.SPGPart.raise_point_steps`, which gives the indicators and the
+    measurement that called for them). The check follows the row changes, not ``every``: the unstable point of site II diverged two
+    steps after the update that made it.
     """
 
-    SCHEME = 2.0   # version of the rules below, in the checkpoint
+    SCHEME = 3.0   # version of the rules below, in the checkpoint
 
     def __init__(self, target_dt: float, fem_parts: Iterable, selective_parts: Iterable = (),
                  threshold: float = 0.97, headroom: float = 1.1, every: int = 10,
-                 exact_steps: dict | None = None):
+                 exact_steps: dict | None = None, spg_parts: Iterable = ()):
         _check_target(target_dt)
         if not (0.5 <= threshold <= 1.0):
             raise UserError(f"dynamic mass scaling: threshold = {threshold!r} is outside [0.5, 1]")
@@ -620,9 +627,12 @@ class DynamicMassScaling:
             self.parts.append(part)
             self.base.append(np.minimum(b, 1.0))
         self.base_min = [float(b.min()) if b.size else 1.0 for b in self.base]
+        self.spg_parts = list(spg_parts)
         self.added = 0.0
         self.events = 0
         self.elements = 0
+        self.spg_added = 0.0
+        self.spg_events = 0
 
     def update(self, mass: np.ndarray, u: np.ndarray | None = None, step: int | None = None):
         """Raise the elements below θΔt* to Δt* (``mass`` is the global lumped diagonal, kg, changed
@@ -632,10 +642,17 @@ class DynamicMassScaling:
         ``every``-th call). Returns (node ids, added kg per id) or None."""
         self._calls += 1
         n = (self._calls - 1) if step is None else int(step)
-        if n % self.every:
-            return None
         limit = self.threshold * self.target_dt
         ids, dms = [], []
+        for part in self.spg_parts:
+            got = part.raise_point_steps(mass, limit, self.headroom * self.target_dt)
+            if got is not None:
+                ids.append(got[0])
+                dms.append(got[1])
+                self.spg_added += float(got[1].sum())
+                self.spg_events += 1
+        if n % self.every:
+            return (np.concatenate(ids), np.concatenate(dms)) if ids else None
         for k, (part, b, exact) in enumerate(zip(self.parts, self.base, self.exact)):
             if part.stable_dt() * self.base_min[k] >= limit:
                 continue
@@ -673,13 +690,18 @@ class DynamicMassScaling:
 
     def state_dict(self) -> dict:
         out = {f"base{k}": b.copy() for k, b in enumerate(self.base)}
-        out["counters"] = np.array([self.added, float(self.events), float(self.elements), float(self._calls)])
+        out["counters"] = np.array([self.added, float(self.events), float(self.elements), float(self._calls),
+                                    self.spg_added, float(self.spg_events)])
         out["scheme"] = np.array([self.SCHEME, self.target_dt, self.threshold, self.headroom, float(self.every)])
         return out
 
     def load_state_dict(self, data) -> None:
         mine = np.array([self.SCHEME, self.target_dt, self.threshold, self.headroom, float(self.every)])
         theirs = np.asarray(data.get("scheme", np.zeros(0)), dtype=np.float64)
+        if theirs.shape == mine.shape and theirs[0] == 2.0:
+            # scheme 2 is scheme 3 without the SPG points: a run from before resumes under them (its
+            # rows count as changed after the restore, so every point is checked at the first step)
+            theirs = np.concatenate([[self.SCHEME], theirs[1:]])
         if theirs.shape != mine.shape or not np.allclose(theirs, mine, rtol=1e-12, atol=0):
             raise UserError("dynamic mass scaling: the checkpoint was written with another scheme or "
                             f"parameters (version, Δt*, θ, headroom, every = {theirs.tolist()}; this run "
@@ -692,7 +714,11 @@ class DynamicMassScaling:
             self.base_min[k] = float(b.min()) if b.size else 1.0
         c = np.asarray(data["counters"], dtype=np.float64)
         self.added, self.events, self.elements, self._calls = float(c[0]), int(c[1]), int(c[2]), int(c[3])
+        self.spg_added, self.spg_events = (float(c[4]), int(c[5])) if c.size >= 6 else (0.0, 0)
 
     def summary(self) -> dict:
         return {"dynamic_added": self.added, "dynamic_events": self.events, "dynamic_element_updates": self.elements,
+                "dynamic_spg_added": self.spg_added, "dynamic_spg_events": self.spg_events,
+                "dynamic_spg_points": int(sum(p.points_raised for p in self.spg_parts)),
+                "dynamic_spg_particles": int(sum(p.particles_raised for p in self.spg_parts)),
                 "dynamic_threshold": self.threshold, "dynamic_headroom": self.headroom, "dynamic_every": self.every}

@@ -87,6 +87,12 @@ class ShearConfig:
         against its speed dependence (spgfem.lab.composite_box).
     bond_fs : SPG bond failure FS (IDAM 1): mean effective plastic strain of a bond's two particles
         at which it breaks. Not given in the paper; 0.3 is our default (calibration parameter).
+    volume_fail : SPG particles whose volume falls to ≤ volume_fail × their initial volume become
+        free (:meth:`spgfem.spg.part.SPGPart.check_volumes`; ours, cf. LS-DYNA *CONTROL_SOLID
+        PSFAIL), default 0.1, [0, 1), 0 = off. Without it the 0.25 m/s site II run stopped at
+        step 7 682: root-size particles crushed between the blade and the roots inverted and
+        kicked a neighbour through the blade. A run from before the rule resumes under it (the
+        fingerprint leaves the default out), so such a run can be continued past its stop.
     contact_sfs : LS-DYNA SFS, scale of the blade's penalty stiffness k = 0.1·SFS·K·V^{1/3}. Default
         10: under the edge the soil bears about 9c, and the penetration is then
         g/h = 9c/(0.1·SFS·K) — 0.77 of the particle size with SFS = 1 (the force follows the penalty,
@@ -119,7 +125,9 @@ class ShearConfig:
         part in translation. Measured on the composite box (seed 1, 25 mm): the same root gain
         within 1 % (76.0 vs 76.5 N) and KE/IE 0.0085 instead of 0.032. Soil only: no effect.
     dynamic_mass_scaling : add lumped mass during the run to the stubble elements whose step falls
-        below the target as they are compressed (:class:`spgfem.mass_scaling.DynamicMassScaling`,
+        below the target as they are compressed, and to the SPG particles of integration points
+        whose step falls below it when their operator rows change (reference updates, bond failure;
+        since 2026-12-18, also soil only) (:class:`spgfem.mass_scaling.DynamicMassScaling`,
         LS-DYNA DT2MS < 0). Default on: at site I without it the run diverged at step 556 (the
         deep roots' steps fell 25 % below the fixed one); with it at step 708 (a crushed stem
         element fell below the step between two checks). The summary's mass_scaling reports it.
@@ -152,6 +160,7 @@ class ShearConfig:
     outer_soil: str = "rigid"
     nonreflecting: bool = True
     bond_fs: float = 0.3
+    volume_fail: float = 0.1
     dilation: float = 1.5
     stabilization_eta: float = 0.05
     kernel_update: str = "updated"
@@ -206,6 +215,8 @@ class ShearConfig:
             bad("tssfac", self.tssfac, "(0, 1]")
         if not (self.bond_fs > 0):
             bad("bond_fs", self.bond_fs, "(0, inf)")
+        if not (0 <= self.volume_fail < 1):
+            bad("volume_fail", self.volume_fail, "[0, 1) (0 = off)")
         for name in ("friction_soil", "friction_stubble", "friction_straw"):
             if not (0 <= getattr(self, name) <= 2):
                 bad(name, getattr(self, name), "[0, 2]")
@@ -282,10 +293,11 @@ class ShearConfig:
             d.pop(k)
         if d.get("contact_sst") is None:  # added later: unset, runs and checkpoints from before still match
             d.pop("contact_sst", None)
+        if d.get("volume_fail") == 0.1:  # added later: runs and checkpoints from before resume under the rule
+            d.pop("volume_fail")
         if d.get("imscl") == 0 or not self.stubble:  # added later, as contact_sst; no FEM part when soil only
             d.pop("imscl", None)
-        if not self.stubble:                           # no FEM part to scale
-            d.pop("dynamic_mass_scaling", None)
+        if not self.stubble:
             d.pop("stem_erosion_strain", None)         # added later; no stem when soil only
         return d
 
@@ -373,7 +385,7 @@ def build(cfg: ShearConfig) -> ShearModel:
 
     spg_opts = SPGOptions(dilation=cfg.dilation, stabilization_eta=cfg.stabilization_eta,
                           kernel_update=cfg.kernel_update, update_interval=cfg.update_interval,
-                          bond_failure=1, fs=cfg.bond_fs)
+                          bond_failure=1, fs=cfg.bond_fs, volume_fail=cfg.volume_fail)
     providers = []
     spg_parts = {}
     for name, p in model.parts.items():
@@ -582,9 +594,10 @@ def _mass_scaling(cfg, model, providers, spg_parts, region, imscl: int = 0, far_
         fem_parts = []
     added, report = added_mass_for_dt(target, model.n_nodes, fem_parts=fem_parts, nodal=nodal)
     dyn = None
-    if dynamic and all_fem:
+    if dynamic and (all_fem or spg_parts):
         dyn = DynamicMassScaling(target, all_fem, selective_parts=all_fem if selective is not None else (),
-                                 exact_steps=selective.element_steps if selective is not None else None)
+                                 exact_steps=selective.element_steps if selective is not None else None,
+                                 spg_parts=list(spg_parts.values()))
     if selective is not None:
         report = combine_reports(report, srep)
     reg = np.asarray(region, dtype=bool)

@@ -80,6 +80,7 @@ def test_resume_from_another_case_is_refused(tmp_path, mesh_cache):
     (dict(contact_vdc=150.0), r"contact_vdc = 150.0 is outside the allowed range \[0, 100\]"),
     (dict(contact_sst=-1e-3), r"contact_sst = -0.001 is outside the allowed range \[0, 0.02\] m"),
     (dict(imscl=2), r"imscl = 2 is outside the allowed range 0 \(conventional"),
+    (dict(volume_fail=1.0), r"volume_fail = 1.0 is outside the allowed range \[0, 1\) \(0 = off\)"),
     (dict(stem_erosion_strain=-0.1), r"stem_erosion_strain = -0.1 is outside the allowed range \[0, inf\)"),
 ])
 def test_bad_input_is_refused_before_any_work(kw, match):

@@ -278,3 +278,156 @@ def test_an_intact_particle_is_not_freed_by_conditioning_below_the_construction_
     ops.cond[[i, j]] = 10 * rk.COND_FREE
     part._free_cascade(np.array([i, j]))
     assert part.free[i] == 0 and part.free[j] == 1
+
+
+def test_a_collapsed_particle_becomes_free_and_the_others_still_reproduce():
+    """volume_fail (SPGPart.check_volumes): the volume det F·V⁰ of the last force evaluation is
+    compared with the initial one — V⁰ carries the compression of earlier reference intervals, so
+    a particle squeezed over several of them fails too. Only that particle is freed; its stress is
+    zeroed, nobody sees it, the others' rebuilt rows still reproduce linear fields."""
+    X, part, st = make(SPGOptions())
+    i = 86                                         # interior particle of the 6³ lattice
+    part.V0[i] = 0.099 * part.V_init[i]            # compressed earlier, J = 1 now
+    part.V0[i + 1] = 0.101 * part.V_init[i + 1]    # just above the limit
+    f = np.zeros_like(X)
+    part.add_forces(st, f)
+    part.stress[i] = 1.0e5
+    part.post_step(st)
+    assert part.free[i] == 1 and part.free.sum() == 1 and part.volume_failed == 1
+    assert np.all(part.stress[i] == 0.0) and part.history()["volume_failed_particles"] == 1.0
+    S = part.matrices()[0]
+    assert np.abs(S[:, [i]].toarray()[np.arange(part.n) != i]).max() == 0.0
+    assert_rows_reproduce(part, np.flatnonzero(part.free == 0), X)
+    # restored from its state, the count and the free flag survive
+    X2, other, _ = make(SPGOptions())
+    other.load_state_dict(part.state_dict())
+    assert other.volume_failed == 1 and other.free[i] == 1
+
+
+@pytest.mark.parametrize("scale, freed", [(0.5, 0), (0.45, 216)])
+def test_volume_fail_threshold_under_uniform_compression(scale, freed):
+    """A homogeneous compression x = c + s (X − c) gives det F = s³ at every particle (linear
+    fields are reproduced): s = 0.5 (J 0.125) frees nobody, s = 0.45 (J 0.091 ≤ 0.1) frees all;
+    volume_fail = 0 switches the rule off."""
+    X, part, st = make(SPGOptions())
+    st.u[:] = (scale - 1.0) * (X - X.mean(axis=0))
+    part.add_forces(st, np.zeros_like(X))
+    assert np.allclose(part.Jdet, scale ** 3, rtol=1e-9)
+    part.post_step(st)
+    assert int(part.free.sum()) == freed == part.volume_failed
+    X, off, st = make(SPGOptions(volume_fail=0.0))
+    st.u[:] = (scale - 1.0) * (X - X.mean(axis=0))
+    off.add_forces(st, np.zeros_like(X))
+    off.post_step(st)
+    assert off.free.sum() == 0
+
+
+# ----------------------------------------------------------------------------- point steps
+def _point_omega(part, mass, rows=None):
+    from spgfem.spg import kernels
+
+    rows = np.arange(part.n, dtype=np.int64) if rows is None else rows
+    ops = part.ops
+    out = np.empty(rows.size)
+    kernels.point_frequency_kernel(rows, ops.indptr, ops.indices, ops.alive, ops.Gx, ops.Gy, ops.Gz, part.V0,
+                                   (1.0 + part.options.stabilization_eta) * part.C, part.free, part.node_ids,
+                                   mass, out)
+    return out
+
+
+def test_point_frequency_bounds_the_single_point_stiffness():
+    """ω_N² = (1 + η) C V⁰_N Σ_J |∇Ψ_J(X_N)|²/m_J bounds the largest eigenvalue of M⁻¹ k_N, k_N the
+    elastic stiffness V⁰_N B_Nᵀ D B_N of integration point N alone (λ, μ of the card), within the
+    factor (1 + η); the bound is reached by a rank-one (scalar) field."""
+    X, part, st = make(SPGOptions(), card={"model": "elastic", "RO": 1800.0, "E": 1.0e7, "PR": 0.25})
+    rng = np.random.default_rng(2)
+    mass = part.rho * part.V_init * rng.uniform(0.5, 2.0, part.n)
+    omega = _point_omega(part, mass)
+    E, nu = 1.0e7, 0.25
+    lam, mu = E * nu / ((1 + nu) * (1 - 2 * nu)), E / (2 * (1 + nu))
+    assert np.isclose(part.C, lam + 2 * mu)
+    S, Gx, Gy, Gz = part.matrices()
+    for N in (0, 43, 86, 129):
+        cols = Gx[N].indices
+        g = np.stack([Gx[N, cols].toarray().ravel(), Gy[N, cols].toarray().ravel(), Gz[N, cols].toarray().ravel()], 1)
+        nJ = cols.size
+        k = np.zeros((3 * nJ, 3 * nJ))
+        for a in range(nJ):
+            for b in range(nJ):
+                blk = lam * np.outer(g[a], g[b]) + mu * (np.dot(g[a], g[b]) * np.eye(3) + np.outer(g[b], g[a]))
+                k[3 * a:3 * a + 3, 3 * b:3 * b + 3] = part.V0[N] * blk
+        minv = np.repeat(1.0 / np.sqrt(mass[cols]), 3)
+        w2 = np.linalg.eigvalsh(minv[:, None] * k * minv[None, :]).max()
+        w2_bound = omega[N] ** 2 / (1.0 + part.options.stabilization_eta)
+        assert w2 <= w2_bound * (1 + 1e-12) and w2 >= 0.3 * w2_bound
+        scalar = part.V0[N] * part.C * (g ** 2).sum(1) / mass[cols]
+        assert np.isclose(scalar.sum(), w2_bound)
+
+
+def _diag_omega(part, mass):
+    from spgfem.spg import kernels
+
+    cols = np.arange(part.n, dtype=np.int64)
+    ops = part.ops
+    out = np.empty(part.n)
+    kernels.diagonal_frequency_kernel(cols, ops.indptr, ops.indices, ops.alive, ops.SGt, part.V0,
+                                      (1.0 + part.options.stabilization_eta) * part.C, part.free, part.node_ids,
+                                      mass, out)
+    return out
+
+
+def test_raise_point_steps_lifts_the_light_particle_and_its_points_only():
+    """A particle with 1/1000 of its mass: its own indicator ω_J and those of the points around it
+    exceed the limit; afterwards every indicator is at most the target, only that particle and
+    particles of its points gained mass, and nothing is checked again until a row changes."""
+    X, part, st = make(SPGOptions())
+    mass = part.rho * part.V_init.copy()
+    j = 86
+    w_point, w_diag = _point_omega(part, mass), _diag_omega(part, mass)
+    limit = 2.0 / (1.2 * max(w_point.max(), w_diag.max()))    # every indicator of the uniform lattice passes
+    mass[j] *= 1e-3
+    before = mass.copy()
+    ids, dm = part.raise_point_steps(mass, limit, 1.1 * limit)
+    w_target = 2.0 / (1.1 * limit)
+    assert _point_omega(part, mass).max() <= w_target * (1 + 1e-9)
+    assert _diag_omega(part, mass).max() <= w_target * (1 + 1e-9)
+    assert np.array_equal(np.flatnonzero(mass != before), ids) and np.allclose(mass[ids] - before[ids], dm)
+    ops = part.ops
+    near = ops.indices[ops.indptr[j]:ops.indptr[j + 1]]
+    assert j in ids and np.isin(ids, near).all() and part.particles_raised >= 1
+    assert part.raise_point_steps(mass, limit, 1.1 * limit) is None   # no row changed since
+    e = np.arange(ops.indptr[j], ops.indptr[j + 1])
+    part.break_entries(e[ops.indices[e] != j][:1])                     # rows change: checked again
+    assert part._any_row_changed
+    part.raise_point_steps(mass, limit, 1.1 * limit)
+    assert not part._any_row_changed and _point_omega(part, mass).max() <= w_target * (1 + 1e-9)
+
+
+@pytest.mark.parametrize("dynamic", [False, True])
+def test_dynamic_point_mass_keeps_an_explicit_run_with_a_light_particle_stable(dynamic):
+    """Every particle but one carries 999 times its mass as added mass and the run takes the step of
+    the heavy lattice: the light particle's integration points are then ~30 times too fast. Without
+    the point rule the explicit run diverges; with it (DynamicMassScaling, SPG part only) the
+    masses of the light particle's points are raised at the first step, the run stays bounded and
+    its energy balances."""
+    from spgfem.integrator import Simulation, new_state
+    from spgfem.mass_scaling import DynamicMassScaling
+
+    X, cells = lattice_hex_mesh(6, 6, 6, 1.0, 1.0, 1.0)
+    part = SPGPart(X, np.arange(X.shape[0]), cells, "hexahedron", CARD, SPGOptions())
+    light = 86
+    added = 999.0 * part.rho * part.V_init
+    added[light] = 0.0
+    target = part.stable_dt() * np.sqrt(1000.0) / 0.9
+    dyn = DynamicMassScaling(target, [], spg_parts=[part]) if dynamic else None
+    st = new_state(X)
+    st.v[:] = np.random.default_rng(0).normal(0.0, 1e-3, X.shape)
+    sim = Simulation(st, [part], dt=0.9 * target, allow_unstable_dt=True, added_mass=added, dynamic_mass=dyn)
+    sim.run(n_steps=300)
+    vmax = np.abs(st.v).max()
+    if dynamic:
+        assert vmax < 1e-2 and dyn.spg_events == 1 and dyn.summary()["dynamic_spg_particles"] >= 1
+        assert st.mass[light] > 10.0 * part.rho * part.V_init[light]
+        assert sim.energies.balance_error() < 1e-6
+    else:
+        assert not np.isfinite(vmax) or vmax > 1.0

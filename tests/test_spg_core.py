@@ -45,6 +45,8 @@ def test_options_defaults_and_from_dict():
     ({"stretch": 0.5}, ["stretch", "0.5"]),
     ({"stabilization_eta": -1}, ["stabilization_eta", "-1"]),
     ({"bond_failure": 2}, ["bond_failure", "2"]),
+    ({"volume_fail": 1.0}, ["volume_fail", "1", "[0, 1)"]),
+    ({"volume_fail": -0.1}, ["volume_fail", "-0.1", "[0, 1)"]),
 ])
 def test_options_errors_name_field_value_range(bad, words):
     with pytest.raises(UserError) as e:
@@ -399,20 +401,23 @@ def test_forces_do_not_depend_on_thread_count():
         assert np.array_equal(f, out[0])   # gathers: bitwise identical
 
 
-def test_updated_reference_survives_an_inverted_cell_and_frees_isolated_particles():
+@pytest.mark.parametrize("volume_fail", [0.0, 0.1])
+def test_updated_reference_survives_an_inverted_cell_and_frees_isolated_particles(volume_fail):
     """Cells only give the spacing in the updated reference: a crushed/inverted cell must not stop
-    the run; a particle whose rebuilt moment matrix is singular becomes free."""
+    the run; a particle whose rebuilt moment matrix is singular becomes free. The pushed particle
+    itself is inverted (det F = −2.3): kept with volume_fail = 0, freed by the default rule."""
     X, cells = block(5)
     part = SPGPart(X, np.arange(X.shape[0]), cells, "hexahedron", CARD,
-                   SPGOptions(kernel_update="updated", update_interval=1))
+                   SPGOptions(kernel_update="updated", update_interval=1, volume_fail=volume_fail))
     st = state_for(X)
     part.initialize(st)
     st.u[0] = [0.3, 0.3, 0.3]     # corner particle pushed through its cell (inverts it)
     st.u[124] = [5.0, 5.0, 5.0]   # opposite corner flung far away: no neighbour left
     f = np.zeros_like(X)
     part.add_forces(st, f)
+    assert part.Jdet[0] < 0
     part.post_step(st)            # reference update
-    assert part.free[124] == 1 and part.free[0] == 0
+    assert part.free[124] == 1 and part.free[0] == (1 if volume_fail > 0 else 0)
     S = part.matrices()[0]
     rows = np.flatnonzero(part.free == 0)
     assert np.abs((S @ np.ones(part.n))[rows] - 1).max() < 1e-12

@@ -21,6 +21,9 @@ def register(sub) -> None:
     p.add_argument("--outer-soil", default="rigid", choices=["rigid", "particles", "none"],
                    help="outer soil across the 2 mm gap: rigid confining wall (default), SPG particles, none")
     p.add_argument("--bond-fs", type=float, default=None, help="SPG bond failure FS (effective plastic strain)")
+    p.add_argument("--volume-fail", type=float, default=None,
+                   help="SPG particles compressed to this fraction of their initial volume become free "
+                        "(default 0.1; 0 = off)")
     p.add_argument("--sfs", type=float, default=None, help="blade penalty scale SFS (LS-DYNA; default 10)")
     p.add_argument("--vdc", type=float, default=None,
                    help="viscous damping of the blade contact, %% of critical (LS-DYNA VDC; default 0)")
@@ -59,6 +62,8 @@ def config_from_args(args):
         kw["offset"] = args.offset_mm * 1e-3
     if args.bond_fs is not None:
         kw["bond_fs"] = args.bond_fs
+    if args.volume_fail is not None:
+        kw["volume_fail"] = args.volume_fail
     if args.sfs is not None:
         kw["contact_sfs"] = args.sfs
     if args.vdc is not None:

@@ -87,6 +87,19 @@ def mark_broken_kernel(indptr, indices, alive, X_ref, x, eps_p, use_fs, fs, use_
     return total
 
 
+@njit(cache=True)
+def collapsed_particles_kernel(V0, Jdet, V_init, free, volume_fail, out):
+    """Writes into ``out`` the bonded particles N with V⁰_N det F_N ≤ volume_fail · V_init,N (the
+    volume of the last force evaluation against the initial one); returns how many. Serial: the
+    usual answer is none, and a pass over n doubles costs less than a parallel launch."""
+    k = 0
+    for i in range(V0.shape[0]):
+        if free[i] == 0 and V0[i] * Jdet[i] <= volume_fail * V_init[i]:
+            out[k] = i
+            k += 1
+    return k
+
+
 @njit(parallel=True, cache=True)
 def bond_counts_kernel(indptr, indices, alive, out):
     """Alive bonds per particle (self excluded)."""

@@ -272,3 +272,90 @@ def copy3_kernel(src, dst):
         dst[i, 0] = src[i, 0]
         dst[i, 1] = src[i, 1]
         dst[i, 2] = src[i, 2]
+
+
+@njit(parallel=True, cache=True)
+def point_frequency_kernel(rows, indptr, indices, alive, Gx, Gy, Gz, V0, C1, free, node_ids, mass, out):
+    """ω_N = √(C₁ V⁰_N Σ_J |∇Ψ_J(X_N)|² / m_J) of the integration points N = rows (bonded entries,
+    self included; 0 for a free particle), C₁ = (1 + η) C, m_J the current lumped masses (global).
+
+    Integration point N alone contributes V⁰_N B_Nᵀ D B_N to the stiffness, B_N its row of ∇Ψ;
+    with ‖D‖ ≤ C its largest frequency against the lumped masses is at most ω_N (equal for a scalar
+    field: the matrix is of rank one) — the SPG counterpart of an element's frequency, whose step
+    2/ω_N the explicit update must not exceed (:meth:`spgfem.spg.part.SPGPart.raise_point_steps`)."""
+    for r in prange(rows.shape[0]):
+        i = rows[r]
+        s = 0.0
+        if free[i] == 0:
+            for p in range(indptr[i], indptr[i + 1]):
+                if alive[p] != 0:
+                    s += (Gx[p] * Gx[p] + Gy[p] * Gy[p] + Gz[p] * Gz[p]) / mass[node_ids[indices[p]]]
+        out[r] = np.sqrt(C1 * V0[i] * s)
+
+
+@njit(cache=True)
+def point_mass_fill_kernel(rows, omega_target, indptr, indices, alive, Gx, Gy, Gz, V0, C1, node_ids, mass,
+                           added):
+    """Lower ω_N of each integration point N in ``rows`` to ``omega_target`` by raising the masses of
+    its particles with the largest terms t_J = |∇Ψ_J(X_N)|²/m_J to m_J = |∇Ψ_J(X_N)|²/τ, τ the level
+    at which Σ_J min(t_J, τ) = ω_target² / (C₁ V⁰_N) (water filling: the least mass that does it when
+    only the largest terms are cut). Serial, rows in order, each with the masses the earlier ones left;
+    ``mass`` (global) is raised in place and the increments are added to ``added`` (global). Returns
+    the number of particles whose mass grew."""
+    grown = 0
+    for r in range(rows.shape[0]):
+        i = rows[r]
+        a = indptr[i]
+        b = indptr[i + 1]
+        t = np.empty(b - a)
+        s = 0.0
+        for p in range(a, b):
+            v = 0.0
+            if alive[p] != 0:
+                v = (Gx[p] * Gx[p] + Gy[p] * Gy[p] + Gz[p] * Gz[p]) / mass[node_ids[indices[p]]]
+            t[p - a] = v
+            s += v
+        cap = omega_target * omega_target / (C1 * V0[i])
+        if s <= cap:
+            continue
+        srt = np.sort(t)[::-1]
+        rest = s
+        tau = 0.0
+        for k in range(srt.shape[0]):    # cap the k + 1 largest terms at τ
+            rest -= srt[k]
+            tau = (cap - rest) / (k + 1)
+            if k + 1 == srt.shape[0] or tau >= srt[k + 1]:
+                break
+        for p in range(a, b):
+            if t[p - a] > tau:
+                g = node_ids[indices[p]]
+                m_new = (Gx[p] * Gx[p] + Gy[p] * Gy[p] + Gz[p] * Gz[p]) / tau
+                if m_new > mass[g]:
+                    added[g] += m_new - mass[g]
+                    mass[g] = m_new
+                    grown += 1
+    return grown
+
+
+@njit(parallel=True, cache=True)
+def diagonal_frequency_kernel(cols, indptr, indices, alive, SGt, V0, C1, free, node_ids, mass, out):
+    """ω_J = √(C₁ Σ_N V⁰_N |∇Ψ_J(X_N)|² / m_J) of the particles J = cols (0 for a free particle): the
+    frequency of particle J alone against its bonded integration points N (the diagonal of the
+    stiffness, bounded with ‖D‖ ≤ C₁). The transposed values ``SGt`` of row J hold ∇Ψ_J(X_N)."""
+    for r in prange(cols.shape[0]):
+        j = cols[r]
+        s = 0.0
+        if free[j] == 0:
+            for p in range(indptr[j], indptr[j + 1]):
+                if alive[p] != 0:
+                    s += V0[indices[p]] * (SGt[p, 1] * SGt[p, 1] + SGt[p, 2] * SGt[p, 2] + SGt[p, 3] * SGt[p, 3])
+        out[r] = np.sqrt(C1 * s / mass[node_ids[j]])
+
+
+@njit(cache=True)
+def mark_neighbours_kernel(rows, indptr, indices, flag):
+    """flag[J] = 1 for every particle J in the rows ``rows`` (their neighbours, themselves included)."""
+    for r in range(rows.shape[0]):
+        i = rows[r]
+        for p in range(indptr[i], indptr[i + 1]):
+            flag[indices[p]] = 1

@@ -22,6 +22,9 @@ carry_stabilization (ours)                 keep the stabilisation force of each 
 bond_failure        IDAM                   ``0`` off, ``1`` effective plastic strain (mean of the pair ≥ FS)
 fs                  FS                     critical effective plastic strain; 1e10 (off); > 0
 stretch             STRETCH                critical stretch λ ≥ STRETCH or ≤ 1/STRETCH; 1e10 (off); > 1
+volume_fail         (ours; cf. PSFAIL)     a particle whose volume det F·V⁰ falls to ≤ volume_fail ×
+                                           its initial volume becomes free (mass kept, no internal
+                                           force: SPGPart.check_volumes); 0.1; [0, 1), 0 = off
 ==================  =====================  ===========================================================
 
 ``kernel_update = "eulerian"`` (KERNEL 1) is named in SPG.md but not implemented: it is refused with
@@ -57,6 +60,7 @@ class SPGOptions:
     bond_failure: int = 1
     fs: float = 1e10
     stretch: float = 1e10
+    volume_fail: float = 0.1
 
     def __post_init__(self) -> None:
         self.validate()
@@ -68,6 +72,7 @@ class SPGOptions:
         self.stabilization_eta = _num("stabilization_eta", self.stabilization_eta, 0.0, 10.0, True, True)
         self.fs = _num("fs", self.fs, 0.0, math.inf, False, True)
         self.stretch = _num("stretch", self.stretch, 1.0, math.inf, False, True)
+        self.volume_fail = _num("volume_fail", self.volume_fail, 0.0, 1.0, True, False)
         for key, allowed in _CHOICES.items():
             val = getattr(self, key)
             if key == "kernel_update" and val == "eulerian":

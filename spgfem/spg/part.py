@@ -9,8 +9,8 @@
 * Particles: V_I, m_I = ρ V_I, h_{I,k}, a_{I,k} (SPG.md §1); operators S, G (SPG.md §2).
 * ``add_forces`` ADDS −(g + f_s) for the current displacement (SPG.md §3, Lagrangian F, Jaumann
   rate, SPG.md §4) and ADVANCES the material state: it must be called once per step.
-* ``post_step``: updated reference every ``update_interval`` steps (``kernel_update="updated"``),
-  bond failure (SPG.md §5).
+* ``post_step``: collapsed particles freed (``volume_fail``, :meth:`SPGPart.check_volumes`), bond
+  failure (SPG.md §5), updated reference every ``update_interval`` steps (``kernel_update="updated"``).
 * ``stable_dt`` = β min_N ℓ_N / (c_N √(1 + η)), ℓ_N the smallest current bonded distance,
   c = √(C/ρ), C = K + 4G/3 (SPG.md §6), β = ``DT_FACTOR`` = 0.9; the integrator multiplies by
   TSSFAC. SPG.md §6's plain ℓ/c was MEASURED above the true bound 2/ω_max of M⁻¹K on regular
@@ -132,6 +132,10 @@ class SPGPart(ForceProvider):
         self.diag = np.zeros((n, materials.N_DIAG))
         self._ell = np.empty(n)
         self._xcur = np.empty((n, 3))
+        self._collapsed = np.empty(n, dtype=np.int64)
+        self.volume_failed = 0             # particles freed by check_volumes so far
+        self.points_raised = 0             # integration points whose step raise_point_steps restored
+        self.particles_raised = 0          # particles whose own step it restored
         self.step = 0
 
     # ------------------------------------------------------------------------------ operators
@@ -161,6 +165,8 @@ class SPGPart(ForceProvider):
         self._update_weights()
         self._newly = np.zeros(self.ops.nnz, dtype=np.uint8)
         self._eps_seen = np.full(self.n, np.nan)  # a new pattern: the next bond check scans every row
+        self._row_changed = np.ones(self.n, dtype=np.uint8)  # rows raise_point_steps has not seen
+        self._any_row_changed = True
 
     def _update_weights(self) -> None:
         """W_N = V_N η C / h_N² (N/m), zero for free particles; VCI vectors ξ."""
@@ -208,17 +214,25 @@ class SPGPart(ForceProvider):
             bad = cand[bad]
             if bad.size == 0:
                 return rebuilt
-            self.free[bad] = 1
-            ent = self._row_entries(bad)
-            ops.alive[ent] = 0
-            ops.alive[ops.tpos[ent]] = 0
-            nb = np.unique(ops.indices[ent].astype(np.int64))
-            if hasattr(self, "stress"):
-                self.stress[bad] = 0.0
-            ops.rebuild_rows(np.concatenate([bad, nb]))
+            nb = self._make_free(bad)
             rebuilt += [bad, nb]
-            ops.cond[bad] = np.inf  # stays free
             cand = nb
+
+    def _make_free(self, bad: np.ndarray) -> np.ndarray:
+        """Free the particles ``bad`` (sorted, distinct): every bond of theirs dies in both directions,
+        their stress is zeroed (mass and velocity are kept), and their rows and their neighbours' rows
+        are rebuilt; returns the neighbours."""
+        ops = self.ops
+        self.free[bad] = 1
+        ent = self._row_entries(bad)
+        ops.alive[ent] = 0
+        ops.alive[ops.tpos[ent]] = 0
+        nb = np.unique(ops.indices[ent].astype(np.int64))
+        if hasattr(self, "stress"):
+            self.stress[bad] = 0.0
+        ops.rebuild_rows(np.concatenate([bad, nb]))
+        ops.cond[bad] = np.inf  # stays free
+        return nb
 
     def _row_entries(self, rows: np.ndarray) -> np.ndarray:
         """The off-diagonal CSR entries of ``rows`` (sorted, distinct rows), ascending when the rows are."""
@@ -277,6 +291,8 @@ class SPGPart(ForceProvider):
     def post_step(self, state: State) -> None:
         self.step += 1
         opt = self.options
+        if opt.volume_fail > 0.0:
+            self.check_volumes()
         if self.use_fs or self.use_stretch:
             self.check_bonds(state)
         if opt.kernel_update == "updated" and self.step % opt.update_interval == 0:
@@ -324,7 +340,110 @@ class SPGPart(ForceProvider):
         self.F_prev[:] = self.F
         self.Jdet[:] = 1.0
 
-    # ------------------------------------------------------------------------------ bond failure
+    # ------------------------------------------------------------------------------ failure
+    def check_volumes(self) -> int:
+        """Free the bonded particles whose volume V = det F · V⁰ at the last force evaluation fell to
+        ≤ ``volume_fail`` · V_init (their initial volume); returns how many were freed.
+
+        Why (measured, site II, default mesh, 0.25 m/s, 2026-12-18): near the end of the stroke
+        five root-size particles (V_init 4e-11–9e-10 m³) between the blade and the roots went from
+        J = 0.15 to −0.13 in four steps (volumetric strain rate ~800 /s); inverted, they kept
+        producing internal forces — 44 546 moved 19 mm in one step, a bonded neighbour (63 900) got
+        144 N and 28 m/s and the run stopped on the blade's penetration guard (step 7 682). A
+        particle compressed that far is no longer soil (a loam's solids fill about half its volume)
+        and its stable step (ℓ ∝ V^{1/3}) has fallen well below the run's step. Freed, it keeps its
+        mass and momentum and interacts through contact only, like a particle whose bonds all broke
+        (SPG.md §5). The LS-DYNA counterpart for solid elements is *CONTROL_SOLID PSFAIL (erode on
+        a negative Jacobian); we stop before the sign change, because the blow-up starts there.
+        Default 0.1: the bonded particles of the 0.5 m/s site II run's last step (3 913) and of the
+        0.25 m/s run at step 7 661 have V/V_init ≥ 0.26 (9 and 4 of 107 000 below 0.5), so the rule
+        touches only collapsing particles."""
+        n_bad = bonds.collapsed_particles_kernel(self.V0, self.Jdet, self.V_init, self.free,
+                                                 float(self.options.volume_fail), self._collapsed)
+        if n_bad == 0:
+            return 0
+        bad = self._collapsed[:n_bad].copy()
+        nb = self._make_free(bad)
+        rebuilt = self._free_cascade(nb)
+        self._update_weights()
+        rows = np.unique(np.concatenate([bad, nb] + rebuilt))
+        self._refresh_F_prev(rows)
+        self._row_changed[rows] = 1
+        self._any_row_changed = True
+        self.volume_failed += n_bad
+        return n_bad
+
+    def raise_point_steps(self, mass: np.ndarray, limit: float, target: float):
+        """Dynamic mass scaling after operator changes: the particles whose operator entries changed
+        since the last call (all after a reference update or a restore; after bond failure or a
+        freed particle, the rebuilt rows and their neighbours) are checked with two step
+        indicators, and masses are raised where a step 2/ω is below ``limit`` (s) until it is
+        ``target`` (s); C₁ = (1 + η) C, the elastic P-wave modulus with the stabilisation:
+
+        * particle J: ω_J = √(C₁ Σ_N V⁰_N |∇Ψ_J(X_N)|² / m_J) (:func:`kernels.diagonal_frequency_kernel`):
+          J alone against its points — exact for a light particle among heavy ones; m_J is scaled;
+        * integration point N: ω_N = √(C₁ V⁰_N Σ_J |∇Ψ_J(X_N)|² / m_J) (:func:`kernels.point_frequency_kernel`):
+          the point's rank-one stiffness against the full masses of its particles — a large point
+          with a steep gradient towards a small particle; the largest terms are cut
+          (:func:`kernels.point_mass_fill_kernel`).
+
+        Neither is a bound of the assembled system (its collective modes are covered by the set-up
+        scaling, which uses ℓ/c): both catch what an operator change does to a few particles.
+        ``mass`` is the global lumped diagonal, raised in place. Returns (global node ids, added kg
+        per id) or None.
+
+        Why (measured, site II, default mesh, 0.25 m/s, 2026-12-18): the set-up scaling gives each
+        particle its own ℓ/c step. After the reference update at step 7 665 a coarse particle (V⁰
+        4.3e-7 m³, 818 neighbours) got |∇Ψ_J| = 176 /m towards a root-size particle J of 0.17 g
+        (7.8 /m before): its ω_N·Δt rose from 0.47 to 3.34 and J's ω_J·Δt to 2.35 (central
+        differences need < 2); the point's stress changed sign every step and J left at 33 m/s two
+        steps later. At set-up the largest ω_N·Δt of that run is 1.45 and the largest ω_J·Δt 1.56,
+        medians 0.20 and 0.24: in the far field both lie well below the true frequency, which the
+        ℓ/c scaling bounds. With the rule the bonded particles of steps 7 661–7 830 stay below
+        1.2 m/s (20 points raised, 0.06 kg).
+        """
+        if not self._any_row_changed:
+            return None
+        rows = np.flatnonzero(self._row_changed)
+        self._row_changed[:] = 0
+        self._any_row_changed = False
+        ops = self.ops
+        C1 = (1.0 + self.options.stabilization_eta) * self.C
+        w_limit = 2.0 / limit
+        w_target = 2.0 / target
+        added = None
+        # particles: every particle in a changed row
+        kernels.mark_neighbours_kernel(rows, ops.indptr, ops.indices, self._row_changed)
+        cols = np.flatnonzero(self._row_changed)
+        self._row_changed[cols] = 0
+        omega = np.empty(cols.size)
+        kernels.diagonal_frequency_kernel(cols, ops.indptr, ops.indices, ops.alive, ops.SGt, self.V0, C1, self.free,
+                                          self.node_ids, mass, omega)
+        fast = omega > w_limit
+        if fast.any():
+            added = np.zeros(mass.shape[0])
+            g = self.node_ids[cols[fast]]
+            m_new = mass[g] * (omega[fast] / w_target) ** 2
+            added[g] = m_new - mass[g]
+            mass[g] = m_new
+            self.particles_raised += int(fast.sum())
+        # integration points of the changed rows, with the masses just raised
+        omega = np.empty(rows.size)
+        kernels.point_frequency_kernel(rows, ops.indptr, ops.indices, ops.alive, ops.Gx, ops.Gy, ops.Gz, self.V0,
+                                       C1, self.free, self.node_ids, mass, omega)
+        fast = omega > w_limit
+        if fast.any():
+            bad = rows[fast][np.argsort(-omega[fast], kind="stable")]  # the worst first
+            if added is None:
+                added = np.zeros(mass.shape[0])
+            kernels.point_mass_fill_kernel(bad, w_target, ops.indptr, ops.indices, ops.alive, ops.Gx, ops.Gy,
+                                           ops.Gz, self.V0, C1, self.node_ids, mass, added)
+            self.points_raised += int(bad.size)
+        if added is None:
+            return None
+        ids = np.flatnonzero(added)
+        return ids, added[ids]
+
     def check_bonds(self, state: State) -> int:
         """Apply the bond criteria to the configuration of the last force evaluation; returns the
         number of marked (directed) entries — a pair found from one side only counts once, both
@@ -359,7 +478,10 @@ class SPGPart(ForceProvider):
         ops.rebuild_rows(affected)
         rebuilt = self._free_cascade(affected)
         self._update_weights()
-        self._refresh_F_prev(np.unique(np.concatenate([affected] + rebuilt)) if rebuilt else affected)
+        rows = np.unique(np.concatenate([affected] + rebuilt)) if rebuilt else affected
+        self._refresh_F_prev(rows)
+        self._row_changed[rows] = 1
+        self._any_row_changed = True
 
     # ------------------------------------------------------------------------------ outputs
     def _alive_counts(self):
@@ -394,6 +516,7 @@ class SPGPart(ForceProvider):
         return {
             "broken_bond_fraction": float(1.0 - cnt.sum() / max(int(tot.sum()), 1)),
             "free_particles": float(np.count_nonzero(self.free)),
+            "volume_failed_particles": float(self.volume_failed),
             "plastic_return_failures": float(materials.registry.count_unconverged(self.diag)),
         }
 
@@ -412,6 +535,8 @@ class SPGPart(ForceProvider):
             "u_ref": self.u_ref.copy(), "X_ref": self.X_ref.copy(), "V0": self.V0.copy(),
             "free": self.free.copy(), "broken_keys": self._merged_broken_keys().copy(), "fs_acc": self.fs_acc.copy(),
             "step": np.array([self.step], dtype=np.int64),
+            "volume_failed": np.array([self.volume_failed], dtype=np.int64),
+            "points_raised": np.array([self.points_raised, self.particles_raised], dtype=np.int64),
         }
 
     def load_state_dict(self, data):
@@ -425,6 +550,9 @@ class SPGPart(ForceProvider):
         self._broken_keys = np.array(data["broken_keys"], dtype=np.int64)
         self._pending_keys.clear()
         self.step = int(np.asarray(data["step"])[0])
+        self.volume_failed = int(np.asarray(data["volume_failed"])[0]) if "volume_failed" in data else 0
+        raised = np.asarray(data["points_raised"]) if "points_raised" in data else np.zeros(2, dtype=np.int64)
+        self.points_raised, self.particles_raised = int(raised[0]), int(raised[1])
         X_ref = np.array(data["X_ref"], dtype=np.float64)
         self.X_ref = self.X0 if np.array_equal(X_ref, self.X0) else X_ref
         self._build_operators(check=False)
