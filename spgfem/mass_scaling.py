@@ -653,6 +653,7 @@ class DynamicMassScaling:
                 self.spg_events += 1
         if n % self.every:
             return (np.concatenate(ids), np.concatenate(dms)) if ids else None
+        n_spg = len(ids)
         for k, (part, b, exact) in enumerate(zip(self.parts, self.base, self.exact)):
             if part.stable_dt() * self.base_min[k] >= limit:
                 continue
@@ -685,7 +686,8 @@ class DynamicMassScaling:
             self.elements += int(bad.size)
         if not ids:
             return None
-        self.events += 1
+        if len(ids) > n_spg:
+            self.events += 1
         return np.concatenate(ids), np.concatenate(dms)
 
     def state_dict(self) -> dict:

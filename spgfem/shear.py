@@ -299,6 +299,8 @@ class ShearConfig:
             d.pop("imscl", None)
         if not self.stubble:
             d.pop("stem_erosion_strain", None)         # added later; no stem when soil only
+            if d.get("dynamic_mass_scaling"):          # soil only had no dynamic scaling before 2026-12-18:
+                d.pop("dynamic_mass_scaling")          # its runs resume under the SPG rule (as volume_fail)
         return d
 
 
@@ -517,7 +519,7 @@ class MassScalingPlan:
     tssfac: float
     report: dict
     selective: object | None = None   # SelectiveMassScaling of the IMSCL = 1 parts
-    dynamic: object | None = None     # DynamicMassScaling of the FEM parts during the run
+    dynamic: object | None = None     # DynamicMassScaling of the FEM parts and SPG particles during the run
 
     def simulation_kwargs(self) -> dict:
         # the providers' stable_dt do not know the added SPG/contact mass, so the step is fixed here

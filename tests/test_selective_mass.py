@@ -375,3 +375,27 @@ def test_low_rank_update_regrowth_and_large_growth():
     sms.update_diagonal(mass)
     assert (sms.refactorizations, sms._mod.size) == (2, 0)
     _assert_solves_like_refactorised(sms, mass, f)
+
+
+def test_dynamic_mass_checkpoint_of_scheme_2_loads_into_scheme_3():
+    """Scheme 3 adds the SPG points to scheme 2: a scheme-2 state (four counters) loads, with the SPG
+    counters at zero; another version or other parameters are refused."""
+    from spgfem.mass_scaling import DynamicMassScaling
+
+    X, cells = bar()
+    p = FEMPart(X, cells, "tetra", ELASTIC)
+    target = 4.0 * p.stable_dt()
+    a = DynamicMassScaling(target, [p])
+    a.added, a.events, a.spg_added = 1.5, 3, 0.25
+    sd = a.state_dict()
+    old = dict(sd, scheme=np.concatenate([[2.0], sd["scheme"][1:]]), counters=sd["counters"][:4])
+    b = DynamicMassScaling(target, [p])
+    b.load_state_dict(old)
+    assert b.added == 1.5 and b.events == 3 and b.spg_added == 0.0 and b.spg_events == 0
+    c = DynamicMassScaling(target, [p])
+    c.load_state_dict(sd)
+    assert c.spg_added == 0.25
+    with pytest.raises(UserError, match="another scheme"):
+        DynamicMassScaling(target, [p]).load_state_dict(dict(sd, scheme=np.concatenate([[1.0], sd["scheme"][1:]])))
+    with pytest.raises(UserError, match="another scheme"):
+        DynamicMassScaling(target, [p], headroom=1.2).load_state_dict(old)

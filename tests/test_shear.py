@@ -210,3 +210,21 @@ def test_stem_erosion_strain_is_the_stem_cards_fs(mesh_cache):
     assert not stem(stem_erosion_strain=0.0).erosion_on
     assert "stem_erosion_strain" not in ShearConfig(site="soil-only").fingerprint_inputs()
     assert ShearConfig(site="I").fingerprint_inputs()["stem_erosion_strain"] == 0.1
+
+
+def test_fingerprint_lets_runs_from_before_the_spg_rules_resume_under_them():
+    """volume_fail and the soil-only dynamic scaling were added on 2026-12-18: at their defaults the
+    fingerprint leaves them out (older runs resume under them); changed, they are part of it."""
+    assert "volume_fail" not in ShearConfig().fingerprint_inputs()
+    assert ShearConfig(volume_fail=0.0).fingerprint_inputs()["volume_fail"] == 0.0
+    assert "dynamic_mass_scaling" not in ShearConfig(site="soil-only").fingerprint_inputs()
+    assert ShearConfig(site="soil-only", dynamic_mass_scaling=False).fingerprint_inputs()["dynamic_mass_scaling"] is False
+    assert ShearConfig(site="II").fingerprint_inputs()["dynamic_mass_scaling"] is True
+
+
+def test_soil_only_builds_dynamic_scaling_of_its_particles(mesh_cache):
+    b = build(tiny(mesh_cache, site="soil-only", vtu=False))
+    dyn = b.mass_scaling.dynamic
+    assert dyn is not None and not dyn.parts and [p.name for p in dyn.spg_parts] == ["inner_soil"]
+    assert next(p for p in b.providers if p.name == "inner_soil").options.volume_fail == 0.1
+    assert build(tiny(mesh_cache, site="soil-only", vtu=False, dynamic_mass_scaling=False)).mass_scaling.dynamic is None

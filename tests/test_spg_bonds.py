@@ -285,21 +285,25 @@ def test_a_collapsed_particle_becomes_free_and_the_others_still_reproduce():
     compared with the initial one — V⁰ carries the compression of earlier reference intervals, so
     a particle squeezed over several of them fails too. Only that particle is freed; its stress is
     zeroed, nobody sees it, the others' rebuilt rows still reproduce linear fields."""
-    X, part, st = make(SPGOptions())
+    X, part, st = make(SPGOptions(volume_fail=0.1))
     i = 86                                         # interior particle of the 6³ lattice
     part.V0[i] = 0.099 * part.V_init[i]            # compressed earlier, J = 1 now
     part.V0[i + 1] = 0.101 * part.V_init[i + 1]    # just above the limit
     f = np.zeros_like(X)
     part.add_forces(st, f)
     part.stress[i] = 1.0e5
+    part._row_changed[:] = 0
     part.post_step(st)
     assert part.free[i] == 1 and part.free.sum() == 1 and part.volume_failed == 1
     assert np.all(part.stress[i] == 0.0) and part.history()["volume_failed_particles"] == 1.0
+    assert part.W[i] == 0.0 and np.array_equal(part.F_prev[i], np.eye(3).ravel()) and part.Jdet[i] == 1.0
+    ops = part.ops
+    assert part._row_changed[ops.indices[ops.indptr[i]:ops.indptr[i + 1]]].all()   # rows flagged for the steps
     S = part.matrices()[0]
     assert np.abs(S[:, [i]].toarray()[np.arange(part.n) != i]).max() == 0.0
     assert_rows_reproduce(part, np.flatnonzero(part.free == 0), X)
     # restored from its state, the count and the free flag survive
-    X2, other, _ = make(SPGOptions())
+    X2, other, _ = make(SPGOptions(volume_fail=0.1))
     other.load_state_dict(part.state_dict())
     assert other.volume_failed == 1 and other.free[i] == 1
 
@@ -307,15 +311,15 @@ def test_a_collapsed_particle_becomes_free_and_the_others_still_reproduce():
 @pytest.mark.parametrize("scale, freed", [(0.5, 0), (0.45, 216)])
 def test_volume_fail_threshold_under_uniform_compression(scale, freed):
     """A homogeneous compression x = c + s (X − c) gives det F = s³ at every particle (linear
-    fields are reproduced): s = 0.5 (J 0.125) frees nobody, s = 0.45 (J 0.091 ≤ 0.1) frees all;
-    volume_fail = 0 switches the rule off."""
-    X, part, st = make(SPGOptions())
+    fields are reproduced): with volume_fail = 0.1, s = 0.5 (J 0.125) frees nobody, s = 0.45
+    (J 0.091) frees all; volume_fail = 0 (the SPGOptions default) switches the rule off."""
+    X, part, st = make(SPGOptions(volume_fail=0.1))
     st.u[:] = (scale - 1.0) * (X - X.mean(axis=0))
     part.add_forces(st, np.zeros_like(X))
     assert np.allclose(part.Jdet, scale ** 3, rtol=1e-9)
     part.post_step(st)
     assert int(part.free.sum()) == freed == part.volume_failed
-    X, off, st = make(SPGOptions(volume_fail=0.0))
+    X, off, st = make(SPGOptions())                # the SPGOptions default: off
     st.u[:] = (scale - 1.0) * (X - X.mean(axis=0))
     off.add_forces(st, np.zeros_like(X))
     off.post_step(st)
@@ -395,6 +399,7 @@ def test_raise_point_steps_lifts_the_light_particle_and_its_points_only():
     ops = part.ops
     near = ops.indices[ops.indptr[j]:ops.indptr[j + 1]]
     assert j in ids and np.isin(ids, near).all() and part.particles_raised >= 1
+    assert not part._row_changed.any() and not part._any_row_changed
     assert part.raise_point_steps(mass, limit, 1.1 * limit) is None   # no row changed since
     e = np.arange(ops.indptr[j], ops.indptr[j + 1])
     part.break_entries(e[ops.indices[e] != j][:1])                     # rows change: checked again
@@ -423,11 +428,62 @@ def test_dynamic_point_mass_keeps_an_explicit_run_with_a_light_particle_stable(d
     st = new_state(X)
     st.v[:] = np.random.default_rng(0).normal(0.0, 1e-3, X.shape)
     sim = Simulation(st, [part], dt=0.9 * target, allow_unstable_dt=True, added_mass=added, dynamic_mass=dyn)
-    sim.run(n_steps=300)
-    vmax = np.abs(st.v).max()
+    from spgfem.errors import SimulationError
+
+    try:
+        sim.run(n_steps=300)
+        vmax = np.abs(st.v).max()
+    except SimulationError:                    # the integrator's non-finite check: diverged
+        assert not dynamic
+        vmax = np.inf
     if dynamic:
         assert vmax < 1e-2 and dyn.spg_events == 1 and dyn.summary()["dynamic_spg_particles"] >= 1
         assert st.mass[light] > 10.0 * part.rho * part.V_init[light]
         assert sim.energies.balance_error() < 1e-6
     else:
         assert not np.isfinite(vmax) or vmax > 1.0
+
+
+def test_point_mass_fill_reaches_the_target_exactly_and_leaves_small_terms():
+    """The water filling ends at ω_N = ω_target to round-off; only particles whose term exceeded the
+    level τ gain mass."""
+    from spgfem.spg import kernels
+
+    X, part, st = make(SPGOptions())
+    ops = part.ops
+    mass = part.rho * part.V_init.copy()
+    N = 86
+    w0 = _point_omega(part, mass)[N]
+    C1 = (1.0 + part.options.stabilization_eta) * part.C
+    before = mass.copy()
+    added = np.zeros_like(mass)
+    kernels.point_mass_fill_kernel(np.array([N]), 0.5 * w0, ops.indptr, ops.indices, ops.alive, ops.Gx, ops.Gy,
+                                   ops.Gz, part.V0, C1, part.node_ids, mass, added)
+    assert abs(_point_omega(part, mass)[N] / (0.5 * w0) - 1.0) < 1e-12
+    row = ops.indices[ops.indptr[N]:ops.indptr[N + 1]]
+    g2 = (ops.Gx ** 2 + ops.Gy ** 2 + ops.Gz ** 2)[ops.indptr[N]:ops.indptr[N + 1]]
+    grown = mass[row] > before[row]
+    tau = g2[grown] / mass[row][grown]
+    assert np.allclose(tau, tau[0], rtol=1e-12)                       # capped terms sit at one level
+    assert np.all(g2[~grown] / before[row][~grown] <= tau[0] * (1 + 1e-12))
+    assert np.array_equal(np.flatnonzero(mass != before), np.sort(row[grown]))
+    assert np.allclose(added[row[grown]], mass[row[grown]] - before[row[grown]])
+
+
+def test_raise_point_steps_uses_global_node_ids():
+    """A part whose nodes are not the first of the model: masses are read and raised at the global
+    ids (node_ids), the other nodes' masses stay, and the result is that of the same part alone."""
+    X, cells = lattice_hex_mesh(6, 6, 6, 1.0, 1.0, 1.0)
+    off = 7
+    Xg = np.vstack([np.full((off, 3), 5.0), X])
+    alone = SPGPart(X, np.arange(X.shape[0]), cells, "hexahedron", CARD, SPGOptions())
+    shifted = SPGPart(Xg, np.arange(X.shape[0]) + off, cells + off, "hexahedron", CARD, SPGOptions())
+    m = alone.rho * alone.V_init.copy()
+    m[86] *= 1e-3
+    mg = np.concatenate([np.full(off, 3.0), m])
+    w = max(_point_omega(alone, alone.rho * alone.V_init).max(), _diag_omega(alone, alone.rho * alone.V_init).max())
+    limit = 2.0 / (1.2 * w)
+    ids_a, dm_a = alone.raise_point_steps(m, limit, 1.1 * limit)
+    ids_g, dm_g = shifted.raise_point_steps(mg, limit, 1.1 * limit)
+    assert np.array_equal(ids_g, ids_a + off) and np.allclose(dm_g, dm_a, rtol=1e-12)
+    assert np.all(mg[:off] == 3.0) and np.allclose(mg[off:], m, rtol=1e-12)

@@ -416,8 +416,11 @@ def test_updated_reference_survives_an_inverted_cell_and_frees_isolated_particle
     f = np.zeros_like(X)
     part.add_forces(st, f)
     assert part.Jdet[0] < 0
+    V0 = part.V0[0]
     part.post_step(st)            # reference update
     assert part.free[124] == 1 and part.free[0] == (1 if volume_fail > 0 else 0)
+    if volume_fail > 0:
+        assert part.V0[0] == V0   # freed before the update: its volume stays that of its last good state
     S = part.matrices()[0]
     rows = np.flatnonzero(part.free == 0)
     assert np.abs((S @ np.ones(part.n))[rows] - 1).max() < 1e-12

@@ -279,10 +279,11 @@ def point_frequency_kernel(rows, indptr, indices, alive, Gx, Gy, Gz, V0, C1, fre
     """ω_N = √(C₁ V⁰_N Σ_J |∇Ψ_J(X_N)|² / m_J) of the integration points N = rows (bonded entries,
     self included; 0 for a free particle), C₁ = (1 + η) C, m_J the current lumped masses (global).
 
-    Integration point N alone contributes V⁰_N B_Nᵀ D B_N to the stiffness, B_N its row of ∇Ψ;
-    with ‖D‖ ≤ C its largest frequency against the lumped masses is at most ω_N (equal for a scalar
-    field: the matrix is of rank one) — the SPG counterpart of an element's frequency, whose step
-    2/ω_N the explicit update must not exceed (:meth:`spgfem.spg.part.SPGPart.raise_point_steps`)."""
+    Integration point N alone contributes V⁰_N B_Nᵀ D B_N to the stiffness, B_N its row of ∇Ψ; its
+    largest frequency against the lumped masses is at most ω_N/√(1 + η): with A = Σ_J u_J ⊗ ∇Ψ_J,
+    ε:D:ε = λ(tr A)² + 2μ|sym A|² and Cauchy–Schwarz gives (tr A)², |A|² ≤ (Σ m_J|u_J|²)(Σ |∇Ψ_J|²/m_J),
+    so the bound holds with C = λ + 2μ (equality for a scalar field: the matrix is of rank one) —
+    the SPG counterpart of an element's frequency (:meth:`spgfem.spg.part.SPGPart.raise_point_steps`)."""
     for r in prange(rows.shape[0]):
         i = rows[r]
         s = 0.0
@@ -298,8 +299,9 @@ def point_mass_fill_kernel(rows, omega_target, indptr, indices, alive, Gx, Gy, G
                            added):
     """Lower ω_N of each integration point N in ``rows`` to ``omega_target`` by raising the masses of
     its particles with the largest terms t_J = |∇Ψ_J(X_N)|²/m_J to m_J = |∇Ψ_J(X_N)|²/τ, τ the level
-    at which Σ_J min(t_J, τ) = ω_target² / (C₁ V⁰_N) (water filling: the least mass that does it when
-    only the largest terms are cut). Serial, rows in order, each with the masses the earlier ones left;
+    at which Σ_J min(t_J, τ) = ω_target² / (C₁ V⁰_N) (water filling: only the particles with the
+    largest terms gain mass; not the least total mass, which would make the terms ∝ |∇Ψ_J|). Serial,
+    rows in order, each with the masses the earlier ones left;
     ``mass`` (global) is raised in place and the increments are added to ``added`` (global). Returns
     the number of particles whose mass grew."""
     grown = 0
@@ -319,13 +321,17 @@ def point_mass_fill_kernel(rows, omega_target, indptr, indices, alive, Gx, Gy, G
         if s <= cap:
             continue
         srt = np.sort(t)[::-1]
-        rest = s
-        tau = 0.0
-        for k in range(srt.shape[0]):    # cap the k + 1 largest terms at τ
-            rest -= srt[k]
-            tau = (cap - rest) / (k + 1)
-            if k + 1 == srt.shape[0] or tau >= srt[k + 1]:
+        nt = srt.shape[0]
+        suffix = np.zeros(nt + 1)        # suffix[k] = Σ_{q ≥ k} srt[q], summed from the smallest
+        for k in range(nt - 1, -1, -1):
+            suffix[k] = suffix[k + 1] + srt[k]
+        tau = cap / nt
+        for k in range(nt):              # cap the k + 1 largest terms at τ
+            tau = (cap - suffix[k + 1]) / (k + 1)
+            if k + 1 == nt or tau >= srt[k + 1]:
                 break
+        if not (tau > 0.0):              # round-off with cap ≪ s: cap every term
+            tau = cap / nt
         for p in range(a, b):
             if t[p - a] > tau:
                 g = node_ids[indices[p]]

@@ -24,7 +24,8 @@ fs                  FS                     critical effective plastic strain; 1e
 stretch             STRETCH                critical stretch λ ≥ STRETCH or ≤ 1/STRETCH; 1e10 (off); > 1
 volume_fail         (ours; cf. PSFAIL)     a particle whose volume det F·V⁰ falls to ≤ volume_fail ×
                                            its initial volume becomes free (mass kept, no internal
-                                           force: SPGPart.check_volumes); 0.1; [0, 1), 0 = off
+                                           force: SPGPart.check_volumes); 0 (off); [0, 1); the blade
+                                           shear sets 0.1 (ShearConfig.volume_fail)
 ==================  =====================  ===========================================================
 
 ``kernel_update = "eulerian"`` (KERNEL 1) is named in SPG.md but not implemented: it is refused with
@@ -60,7 +61,7 @@ class SPGOptions:
     bond_failure: int = 1
     fs: float = 1e10
     stretch: float = 1e10
-    volume_fail: float = 0.1
+    volume_fail: float = 0.0
 
     def __post_init__(self) -> None:
         self.validate()

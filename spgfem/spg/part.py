@@ -230,6 +230,12 @@ class SPGPart(ForceProvider):
         nb = np.unique(ops.indices[ent].astype(np.int64))
         if hasattr(self, "stress"):
             self.stress[bad] = 0.0
+            # a free row has no gradient: F = I from the next evaluation on; set it now, so that a
+            # reference update in the same step (V⁰ ← det F · V⁰) keeps the volume it had
+            self.F[bad] = 0.0
+            self.F[np.ix_(bad, [0, 4, 8])] = 1.0
+            self.F_prev[bad] = self.F[bad]
+            self.Jdet[bad] = 1.0
         ops.rebuild_rows(np.concatenate([bad, nb]))
         ops.cond[bad] = np.inf  # stays free
         return nb
@@ -413,9 +419,12 @@ class SPGPart(ForceProvider):
         w_target = 2.0 / target
         added = None
         # particles: every particle in a changed row
-        kernels.mark_neighbours_kernel(rows, ops.indptr, ops.indices, self._row_changed)
-        cols = np.flatnonzero(self._row_changed)
-        self._row_changed[cols] = 0
+        if rows.size == self.n:
+            cols = rows
+        else:
+            kernels.mark_neighbours_kernel(rows, ops.indptr, ops.indices, self._row_changed)
+            cols = np.flatnonzero(self._row_changed)
+            self._row_changed[cols] = 0
         omega = np.empty(cols.size)
         kernels.diagonal_frequency_kernel(cols, ops.indptr, ops.indices, ops.alive, ops.SGt, self.V0, C1, self.free,
                                           self.node_ids, mass, omega)
