@@ -241,6 +241,7 @@ class Simulation:
             self.energies.kinetic0 += 0.5 * selective_mass.quadratic(state.v, state.v)
         self.energies.kinetic = self.energies.kinetic0
         self.wall_time = 0.0
+        self._run_t0 = None
         self.steps_done = 0
         self._t_end = math.inf
 
@@ -411,6 +412,7 @@ class Simulation:
             next_cb = next_scheduled_time(st.t, callback_interval)
         self._t_end = t_end
         t0 = time.perf_counter()
+        self._run_t0 = t0
         if callback is not None and st.step == 0:
             callback(self)
         last_cb_step = st.step
@@ -434,13 +436,24 @@ class Simulation:
                     break
         except KeyboardInterrupt:
             self.wall_time += time.perf_counter() - t0
+            self._run_t0 = None
             if callback is not None and last_cb_step != st.step:
                 callback(self)
             raise
-        self.wall_time += time.perf_counter() - t0
+        finally:
+            if self._run_t0 is not None:
+                self.wall_time += time.perf_counter() - t0
+                self._run_t0 = None
         if callback is not None and last_cb_step != st.step:
             callback(self)
         return self
+
+    def wall_time_now(self) -> float:
+        """Integrator wall time so far (s), including the ``run`` in progress: what a checkpoint
+        written from a callback stores, so that a resumed run continues the count (``wall_time``
+        itself is only updated when ``run`` returns)."""
+        t0 = getattr(self, "_run_t0", None)
+        return self.wall_time + (time.perf_counter() - t0 if t0 is not None else 0.0)
 
     def detached_kinetic_energy(self) -> float:
         """½ Σ m v² (J, lumped mass) over the nodes that no ``"internal"`` provider holds any more —

@@ -76,3 +76,23 @@ def test_foreign_checkpoint_is_refused(tmp_path):
         checkpoint.load(make(), tmp_path / "ck.npz", checkpoint.fingerprint({"case": "y"}))
     with pytest.raises(UserError, match="nodes"):
         checkpoint.load(make(12), tmp_path / "ck.npz", checkpoint.fingerprint({"case": "x"}))
+
+
+def test_a_checkpoint_written_during_a_run_keeps_its_wall_time(tmp_path):
+    """Periodic checkpoints are written from the run's callback, before ``run`` returns: they store
+    the wall time so far, so that a resumed run's summary counts the whole run."""
+    import time
+
+    a = make()
+    fp = checkpoint.fingerprint({"case": "x"})
+
+    def slow_checkpoint(sim):
+        time.sleep(0.02)
+        checkpoint.save(sim, tmp_path / "ck.npz", fp)
+
+    a.run(n_steps=20, callback=slow_checkpoint, callback_every=10)
+    stored = checkpoint.read_meta(tmp_path / "ck.npz")["wall_time"]
+    assert 0.02 < stored <= a.wall_time
+    b = make()
+    checkpoint.load(b, tmp_path / "ck.npz", fp)
+    assert b.wall_time == stored and b.wall_time_now() == stored
