@@ -14,7 +14,12 @@ min) against 0.25 m/s (7 682 steps, 48 min) over their common range, 0–144 mm 
 vs 467.0 N (0.8 %), mean 251.1 vs 250.4 N (0.3 %) — quasi-static by the two-speed check; KE/IE max
 0.045 vs 0.024 (0.017 without the free particles' and eroded nodes' kinetic energy). The 0.25 m/s
 run stopped at step 7 682 (145 mm of the 150 mm cut) on the blade's penetration guard: soil
-particle 63900 (not free, 0.39 g after mass scaling) hit the blade at 28 m/s; not investigated yet.
+particle 63900 (not free, 0.39 g after mass scaling) hit the blade at 28 m/s. Cause and fix
+(SPGPart.raise_point_steps, SPGPart.check_volumes): an integration point made unstable by a
+reference update, then crushed particles that inverted. Resumed with the volume rule: the whole cut,
+467.6 N max, 269.4 N mean, KE/IE 0.024; against the 0.5 m/s run with both rules (474.8 N, 274.2 N,
+KE/IE 0.044, 24.1 min) over the whole cut peak 1.5 %, mean 1.3 % (the slow run's first 7 548 steps
+ran without the rules).
 """
 from __future__ import annotations
 

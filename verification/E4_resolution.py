@@ -11,7 +11,10 @@ on the blade's penetration guard: ``spgfem shear --site soil-only --resolution f
 KE/IE max 0.013, energy balance error 2.2e-15. Against the default mesh (224.7 N at 115 mm, mean
 132.5 N): **+35.3 %** maximum, +56 % mean — E4 fails, and so would E1 on the fine mesh (+51.9 %
 of the measured 200.1 N). Over 0–111 mm the fine maximum is 304.0 N, the 308.9 N of the stopped
-run below within 1.6 %. (The 66 434 recorded for the runs below is the node count geometry/mesh.py
+run below within 1.6 %. With the SPG step rules of the same evening (``SPGPart.raise_point_steps``:
+58 dynamic mass events, 45 points and 17 particles raised, 0.038 kg; ``volume_fail``: no particle)
+the fine run gives 307.7 N, mean 205.6 N, KE/IE 0.013 (430 s on one thread, cores shared); the
+default run is unchanged to the digit (no event): +36.9 %. (The 66 434 recorded for the runs below is the node count geometry/mesh.py
 lists for the fine soil-only mesh, outer soil included; today's inner soil has 37 390 particles.)
 
 Measured earlier (soil only, 2026-12-14/15, 2 cores; README "Status"): coarse 183.6 N → default
