@@ -38,7 +38,7 @@ def save(sim, path: Path | str, fp: str, extra: dict | None = None) -> Path:
     arrays = {"X": st.X, "u": st.u, "v": st.v, "mass": st.mass}
     meta = {
         "format": FORMAT_VERSION, "fingerprint": fp, "t": st.t, "step": st.step, "dt": sim.dt,
-        "dt_prev": sim.dt_prev, "wall_time": sim.wall_time_now() if hasattr(sim, "wall_time_now") else sim.wall_time,
+        "dt_prev": sim.dt_prev, "wall_time": sim.wall_time_now(),
         "energies": {k: getattr(E, k) for k in ("kinetic", "internal", "external_work", "constraint_work",
                                                 "contact", "boundary", "damping", "kinetic0", "internal0",
                                                 "added_mass_energy")},

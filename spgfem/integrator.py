@@ -452,7 +452,7 @@ class Simulation:
         """Integrator wall time so far (s), including the ``run`` in progress: what a checkpoint
         written from a callback stores, so that a resumed run continues the count (``wall_time``
         itself is only updated when ``run`` returns)."""
-        t0 = getattr(self, "_run_t0", None)
+        t0 = self._run_t0
         return self.wall_time + (time.perf_counter() - t0 if t0 is not None else 0.0)
 
     def detached_kinetic_energy(self) -> float:

@@ -327,18 +327,6 @@ def test_volume_fail_threshold_under_uniform_compression(scale, freed):
 
 
 # ----------------------------------------------------------------------------- point steps
-def _point_omega(part, mass, rows=None):
-    from spgfem.spg import kernels
-
-    rows = np.arange(part.n, dtype=np.int64) if rows is None else rows
-    ops = part.ops
-    out = np.empty(rows.size)
-    kernels.point_frequency_kernel(rows, ops.indptr, ops.indices, ops.alive, ops.Gx, ops.Gy, ops.Gz, part.V0,
-                                   (1.0 + part.options.stabilization_eta) * part.C, part.free, part.node_ids,
-                                   mass, out)
-    return out
-
-
 def test_point_frequency_bounds_the_single_point_stiffness():
     """ω_N² = (1 + η) C V⁰_N Σ_J |∇Ψ_J(X_N)|²/m_J bounds the largest eigenvalue of M⁻¹ k_N, k_N the
     elastic stiffness V⁰_N B_Nᵀ D B_N of integration point N alone (λ, μ of the card), within the
@@ -346,7 +334,7 @@ def test_point_frequency_bounds_the_single_point_stiffness():
     X, part, st = make(SPGOptions(), card={"model": "elastic", "RO": 1800.0, "E": 1.0e7, "PR": 0.25})
     rng = np.random.default_rng(2)
     mass = part.rho * part.V_init * rng.uniform(0.5, 2.0, part.n)
-    omega = _point_omega(part, mass)
+    omega = part.point_frequencies(mass)
     E, nu = 1.0e7, 0.25
     lam, mu = E * nu / ((1 + nu) * (1 - 2 * nu)), E / (2 * (1 + nu))
     assert np.isclose(part.C, lam + 2 * mu)
@@ -368,18 +356,6 @@ def test_point_frequency_bounds_the_single_point_stiffness():
         assert np.isclose(scalar.sum(), w2_bound)
 
 
-def _diag_omega(part, mass):
-    from spgfem.spg import kernels
-
-    cols = np.arange(part.n, dtype=np.int64)
-    ops = part.ops
-    out = np.empty(part.n)
-    kernels.diagonal_frequency_kernel(cols, ops.indptr, ops.indices, ops.alive, ops.SGt, part.V0,
-                                      (1.0 + part.options.stabilization_eta) * part.C, part.free, part.node_ids,
-                                      mass, out)
-    return out
-
-
 def test_raise_point_steps_lifts_the_light_particle_and_its_points_only():
     """A particle with 1/1000 of its mass: its own indicator ω_J and those of the points around it
     exceed the limit; afterwards every indicator is at most the target, only that particle and
@@ -387,14 +363,14 @@ def test_raise_point_steps_lifts_the_light_particle_and_its_points_only():
     X, part, st = make(SPGOptions())
     mass = part.rho * part.V_init.copy()
     j = 86
-    w_point, w_diag = _point_omega(part, mass), _diag_omega(part, mass)
+    w_point, w_diag = part.point_frequencies(mass), part.particle_frequencies(mass)
     limit = 2.0 / (1.2 * max(w_point.max(), w_diag.max()))    # every indicator of the uniform lattice passes
     mass[j] *= 1e-3
     before = mass.copy()
     ids, dm = part.raise_point_steps(mass, limit, 1.1 * limit)
     w_target = 2.0 / (1.1 * limit)
-    assert _point_omega(part, mass).max() <= w_target * (1 + 1e-9)
-    assert _diag_omega(part, mass).max() <= w_target * (1 + 1e-9)
+    assert part.point_frequencies(mass).max() <= w_target * (1 + 1e-9)
+    assert part.particle_frequencies(mass).max() <= w_target * (1 + 1e-9)
     assert np.array_equal(np.flatnonzero(mass != before), ids) and np.allclose(mass[ids] - before[ids], dm)
     ops = part.ops
     near = ops.indices[ops.indptr[j]:ops.indptr[j + 1]]
@@ -405,7 +381,7 @@ def test_raise_point_steps_lifts_the_light_particle_and_its_points_only():
     part.break_entries(e[ops.indices[e] != j][:1])                     # rows change: checked again
     assert part._any_row_changed
     part.raise_point_steps(mass, limit, 1.1 * limit)
-    assert not part._any_row_changed and _point_omega(part, mass).max() <= w_target * (1 + 1e-9)
+    assert not part._any_row_changed and part.point_frequencies(mass).max() <= w_target * (1 + 1e-9)
 
 
 @pytest.mark.parametrize("dynamic", [False, True])
@@ -453,13 +429,12 @@ def test_point_mass_fill_reaches_the_target_exactly_and_leaves_small_terms():
     ops = part.ops
     mass = part.rho * part.V_init.copy()
     N = 86
-    w0 = _point_omega(part, mass)[N]
-    C1 = (1.0 + part.options.stabilization_eta) * part.C
+    w0 = part.point_frequencies(mass)[N]
     before = mass.copy()
     added = np.zeros_like(mass)
     kernels.point_mass_fill_kernel(np.array([N]), 0.5 * w0, ops.indptr, ops.indices, ops.alive, ops.Gx, ops.Gy,
-                                   ops.Gz, part.V0, C1, part.node_ids, mass, added)
-    assert abs(_point_omega(part, mass)[N] / (0.5 * w0) - 1.0) < 1e-12
+                                   ops.Gz, part.V0, part.indicator_modulus, part.node_ids, mass, added)
+    assert abs(part.point_frequencies(mass)[N] / (0.5 * w0) - 1.0) < 1e-12
     row = ops.indices[ops.indptr[N]:ops.indptr[N + 1]]
     g2 = (ops.Gx ** 2 + ops.Gy ** 2 + ops.Gz ** 2)[ops.indptr[N]:ops.indptr[N + 1]]
     grown = mass[row] > before[row]
@@ -481,7 +456,7 @@ def test_raise_point_steps_uses_global_node_ids():
     m = alone.rho * alone.V_init.copy()
     m[86] *= 1e-3
     mg = np.concatenate([np.full(off, 3.0), m])
-    w = max(_point_omega(alone, alone.rho * alone.V_init).max(), _diag_omega(alone, alone.rho * alone.V_init).max())
+    w = max(alone.point_frequencies(alone.rho * alone.V_init).max(), alone.particle_frequencies(alone.rho * alone.V_init).max())
     limit = 2.0 / (1.2 * w)
     ids_a, dm_a = alone.raise_point_steps(m, limit, 1.1 * limit)
     ids_g, dm_g = shifted.raise_point_steps(mg, limit, 1.1 * limit)

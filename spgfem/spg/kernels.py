@@ -274,6 +274,12 @@ def copy3_kernel(src, dst):
         dst[i, 2] = src[i, 2]
 
 
+@njit(cache=True, inline="always")
+def _grad_sq(Gx, Gy, Gz, p):
+    """|∇Ψ|² of CSR entry p."""
+    return Gx[p] * Gx[p] + Gy[p] * Gy[p] + Gz[p] * Gz[p]
+
+
 @njit(parallel=True, cache=True)
 def point_frequency_kernel(rows, indptr, indices, alive, Gx, Gy, Gz, V0, C1, free, node_ids, mass, out):
     """ω_N = √(C₁ V⁰_N Σ_J |∇Ψ_J(X_N)|² / m_J) of the integration points N = rows (bonded entries,
@@ -290,7 +296,7 @@ def point_frequency_kernel(rows, indptr, indices, alive, Gx, Gy, Gz, V0, C1, fre
         if free[i] == 0:
             for p in range(indptr[i], indptr[i + 1]):
                 if alive[p] != 0:
-                    s += (Gx[p] * Gx[p] + Gy[p] * Gy[p] + Gz[p] * Gz[p]) / mass[node_ids[indices[p]]]
+                    s += _grad_sq(Gx, Gy, Gz, p) / mass[node_ids[indices[p]]]
         out[r] = np.sqrt(C1 * V0[i] * s)
 
 
@@ -314,7 +320,7 @@ def point_mass_fill_kernel(rows, omega_target, indptr, indices, alive, Gx, Gy, G
         for p in range(a, b):
             v = 0.0
             if alive[p] != 0:
-                v = (Gx[p] * Gx[p] + Gy[p] * Gy[p] + Gz[p] * Gz[p]) / mass[node_ids[indices[p]]]
+                v = _grad_sq(Gx, Gy, Gz, p) / mass[node_ids[indices[p]]]
             t[p - a] = v
             s += v
         cap = omega_target * omega_target / (C1 * V0[i])
@@ -335,7 +341,7 @@ def point_mass_fill_kernel(rows, omega_target, indptr, indices, alive, Gx, Gy, G
         for p in range(a, b):
             if t[p - a] > tau:
                 g = node_ids[indices[p]]
-                m_new = (Gx[p] * Gx[p] + Gy[p] * Gy[p] + Gz[p] * Gz[p]) / tau
+                m_new = _grad_sq(Gx, Gy, Gz, p) / tau
                 if m_new > mass[g]:
                     added[g] += m_new - mass[g]
                     mass[g] = m_new

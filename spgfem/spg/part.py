@@ -414,7 +414,6 @@ class SPGPart(ForceProvider):
         self._row_changed[:] = 0
         self._any_row_changed = False
         ops = self.ops
-        C1 = (1.0 + self.options.stabilization_eta) * self.C
         w_limit = 2.0 / limit
         w_target = 2.0 / target
         added = None
@@ -425,9 +424,7 @@ class SPGPart(ForceProvider):
             kernels.mark_neighbours_kernel(rows, ops.indptr, ops.indices, self._row_changed)
             cols = np.flatnonzero(self._row_changed)
             self._row_changed[cols] = 0
-        omega = np.empty(cols.size)
-        kernels.diagonal_frequency_kernel(cols, ops.indptr, ops.indices, ops.alive, ops.SGt, self.V0, C1, self.free,
-                                          self.node_ids, mass, omega)
+        omega = self.particle_frequencies(mass, cols)
         fast = omega > w_limit
         if fast.any():
             added = np.zeros(mass.shape[0])
@@ -437,21 +434,44 @@ class SPGPart(ForceProvider):
             mass[g] = m_new
             self.particles_raised += int(fast.sum())
         # integration points of the changed rows, with the masses just raised
-        omega = np.empty(rows.size)
-        kernels.point_frequency_kernel(rows, ops.indptr, ops.indices, ops.alive, ops.Gx, ops.Gy, ops.Gz, self.V0,
-                                       C1, self.free, self.node_ids, mass, omega)
+        omega = self.point_frequencies(mass, rows)
         fast = omega > w_limit
         if fast.any():
             bad = rows[fast][np.argsort(-omega[fast], kind="stable")]  # the worst first
             if added is None:
                 added = np.zeros(mass.shape[0])
             kernels.point_mass_fill_kernel(bad, w_target, ops.indptr, ops.indices, ops.alive, ops.Gx, ops.Gy,
-                                           ops.Gz, self.V0, C1, self.node_ids, mass, added)
+                                           ops.Gz, self.V0, self.indicator_modulus, self.node_ids, mass, added)
             self.points_raised += int(bad.size)
         if added is None:
             return None
         ids = np.flatnonzero(added)
         return ids, added[ids]
+
+    @property
+    def indicator_modulus(self) -> float:
+        """C₁ = (1 + η) C (Pa): the elastic P-wave modulus with the stabilisation, of the step indicators."""
+        return (1.0 + self.options.stabilization_eta) * self.C
+
+    def particle_frequencies(self, mass: np.ndarray, cols: np.ndarray | None = None) -> np.ndarray:
+        """ω_J (rad/s) of the particles ``cols`` (local ids; all when None) against the global
+        lumped masses ``mass`` (:func:`kernels.diagonal_frequency_kernel`)."""
+        cols = np.arange(self.n, dtype=np.int64) if cols is None else cols
+        ops = self.ops
+        out = np.empty(cols.size)
+        kernels.diagonal_frequency_kernel(cols, ops.indptr, ops.indices, ops.alive, ops.SGt, self.V0,
+                                          self.indicator_modulus, self.free, self.node_ids, mass, out)
+        return out
+
+    def point_frequencies(self, mass: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
+        """ω_N (rad/s) of the integration points ``rows`` (local ids; all when None) against the
+        global lumped masses ``mass`` (:func:`kernels.point_frequency_kernel`)."""
+        rows = np.arange(self.n, dtype=np.int64) if rows is None else rows
+        ops = self.ops
+        out = np.empty(rows.size)
+        kernels.point_frequency_kernel(rows, ops.indptr, ops.indices, ops.alive, ops.Gx, ops.Gy, ops.Gz, self.V0,
+                                       self.indicator_modulus, self.free, self.node_ids, mass, out)
+        return out
 
     def check_bonds(self, state: State) -> int:
         """Apply the bond criteria to the configuration of the last force evaluation; returns the
