@@ -24,6 +24,14 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+CONTRACT = {"contract"}
+"""numba ``fastmath`` flags of the two per-step sweeps over the neighbour entries: only ``contract``
+(a·b + c as one fused multiply-add, rounded once), no reassociation, so a sum keeps its order and
+the result does not depend on the thread count. Measured on the 18.8 M entries of the site II
+default pattern (2 threads, 2026-12-18): strain 46.7 → 37.8 ms, force 83.7 → 71.6 ms per call;
+full ``fastmath=True`` was no faster. The deformation-gradient kernels round the same way, so that
+F_prev refreshed on rebuilt rows equals the strain kernel's F to the bit."""
+
 
 @njit(parallel=True, cache=True)
 def gather_kernel(node_ids, u_global, u_ref, d):
@@ -35,7 +43,7 @@ def gather_kernel(node_ids, u_global, u_ref, d):
         d[i, 2] = u_global[g, 2] - u_ref[i, 2]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", fastmath=CONTRACT)
 def _deformation_gradient_row(i, indptr, indices, Gx, Gy, Gz, d, F):
     a00 = 0.0; a01 = 0.0; a02 = 0.0; a10 = 0.0; a11 = 0.0; a12 = 0.0; a20 = 0.0; a21 = 0.0; a22 = 0.0
     for p in range(indptr[i], indptr[i + 1]):
@@ -50,7 +58,7 @@ def _deformation_gradient_row(i, indptr, indices, Gx, Gy, Gz, d, F):
     F[i, 6] = a20; F[i, 7] = a21; F[i, 8] = 1.0 + a22
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, fastmath=CONTRACT)
 def deformation_gradient_kernel(indptr, indices, Gx, Gy, Gz, d, F):
     """F_N = I + Σ_J d_J ⊗ ∇Ψ_J(X_N), row-major into F[N, 0:9]."""
     n = indptr.shape[0] - 1
@@ -58,14 +66,14 @@ def deformation_gradient_kernel(indptr, indices, Gx, Gy, Gz, d, F):
         _deformation_gradient_row(i, indptr, indices, Gx, Gy, Gz, d, F)
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, fastmath=CONTRACT)
 def deformation_gradient_rows_kernel(rows, indptr, indices, Gx, Gy, Gz, d, F):
     """:func:`deformation_gradient_kernel` for the listed rows only (after a partial operator rebuild)."""
     for r in prange(rows.shape[0]):
         _deformation_gradient_row(rows[r], indptr, indices, Gx, Gy, Gz, d, F)
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, fastmath=CONTRACT)
 def strain_kernel(indptr, indices, S, Gx, Gy, Gz, d, F_prev, Wd, F, deps, dspin, Pw):
     """Gather over row N: F, Δε, Ω of the step and the stabilisation w_N = W_N (d − S d)_N
     (into Pw[N, 9:12]); ΔH = F − F_prev (F_prev: F of the previous force evaluation)."""
@@ -163,32 +171,7 @@ def pk1_kernel(F, stress, V0, Pw, J, F_prev):
             F_prev[i, k] = F[i, k]
 
 
-@njit(parallel=True, cache=True)
-def transpose_values_kernel(rows, indptr, tpos, S, Gx, Gy, Gz, SGt):
-    """SGt[tpos[q]] = (S, Gx, Gy, Gz)[q] for the entries q of ``rows`` (tpos is an involution, so
-    every target is written once when ``rows`` holds each row once: SPGOperators.rebuild_rows)."""
-    for r in prange(rows.shape[0]):
-        i = rows[r]
-        for q in range(indptr[i], indptr[i + 1]):
-            t = tpos[q]
-            SGt[t, 0] = S[q]
-            SGt[t, 1] = Gx[q]
-            SGt[t, 2] = Gy[q]
-            SGt[t, 3] = Gz[q]
-
-
-@njit(parallel=True, cache=True)
-def transpose_values_all_kernel(tpos, S, Gx, Gy, Gz, SGt):
-    """SGt[p] = (S, Gx, Gy, Gz)[tpos[p]] for every entry (contiguous writes; the full refresh)."""
-    for p in prange(tpos.shape[0]):
-        t = tpos[p]
-        SGt[p, 0] = S[t]
-        SGt[p, 1] = Gx[t]
-        SGt[p, 2] = Gy[t]
-        SGt[p, 3] = Gz[t]
-
-
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, fastmath=CONTRACT)
 def force_kernel(indptr, indices, SGt, Pw, xi, use_vci, fs_acc, node_ids, f, f_loc):
     """Gather over column J: f[node_ids[J]] −= g_J + fs_J + fs_acc_J (also into f_loc[J]), with the
     column's values read from ``SGt`` (the transposed entries' S, Gx, Gy, Gz, contiguous per row;

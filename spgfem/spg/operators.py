@@ -39,12 +39,12 @@ class SPGOperators:
         self.alive = np.ones(self.indices.shape[0], dtype=np.uint8)
         if alive_fn is not None:
             alive_fn(self)
-        self.S, self.Gx, self.Gy, self.Gz, self.cond = rk.shape_functions(
-            self.X, self.a, self.sphere, self.indptr, self.indices, self.alive)
         # SGt[p] = (S, Gx, Gy, Gz) of the transposed entry tpos[p], so that the column gather of the
-        # force reads one contiguous record per entry instead of four scattered values
+        # force reads one contiguous record per entry instead of four scattered values; written by
+        # the shape-function build itself (one pass over the values instead of two)
         self.SGt = np.empty((self.nnz, 4))
-        kernels.transpose_values_all_kernel(self.tpos, self.S, self.Gx, self.Gy, self.Gz, self.SGt)
+        self.S, self.Gx, self.Gy, self.Gz, self.cond = rk.shape_functions(
+            self.X, self.a, self.sphere, self.indptr, self.indices, self.alive, tpos=self.tpos, SGt=self.SGt)
         if check:
             self.check(ids)
 
@@ -80,8 +80,7 @@ class SPGOperators:
         iterations may write the same entries)."""
         rows = np.unique(np.asarray(rows, dtype=np.int64))
         rk.shape_functions(self.X, self.a, self.sphere, self.indptr, self.indices, self.alive,
-                           rows=rows, out=(self.S, self.Gx, self.Gy, self.Gz, self.cond))
-        kernels.transpose_values_kernel(rows, self.indptr, self.tpos, self.S, self.Gx, self.Gy, self.Gz, self.SGt)
+                           rows=rows, out=(self.S, self.Gx, self.Gy, self.Gz, self.cond), tpos=self.tpos, SGt=self.SGt)
 
     # ------------------------------------------------------------------------------------
     def matrices(self):

@@ -9,8 +9,9 @@ order, and the symmetric pattern is the union of those one-sided rows with their
 grid of edge max(a) made a graded set — 1–3 mm particles at the roots, 8–30 mm in the soil — scan
 cells of the largest support for every small particle: 6.1 s per search on the site II default,
 108 419 particles, 19.0 M entries; 1.5–1.9 s multi-level with the 27 cells of edge ≥ the reach
-around each particle; 0.74–0.81 s with the overlapping cells of edge ≥ half the reach — the same
-pattern each time.)
+around each particle; 0.74–0.81 s with the overlapping cells of edge ≥ half the reach; 0.61–0.63 s
+with a branch-free inside test and the rows sorted by a second transpose instead of a sort per
+row — the same pattern each time.)
 The pattern is SYMMETRIC: (N, J) is an entry when X_N lies in J's support *or* X_J in N's support
 (cubic box: |ΔX_k| < a_k for all k; sphere: |ΔX| < a). The symmetric pattern is the bond set of
 SPG.md §5 and lets the force gather Gᵀ(σV) run row by row: ``tpos`` is the position of the
@@ -22,7 +23,8 @@ Storage: ``indptr`` int64 (n+1), ``indices`` int32, ``tpos`` int32, values S, Gx
 
 Kernel (cubic B-spline, z ≥ 0)
 ------------------------------
-φ(z) = 2/3 − 4z² + 4z³ (z ≤ ½);  4/3 − 4z + 4z² − 4z³/3 (½ < z ≤ 1);  0 beyond.
+φ(z) = 2/3 − 4z² + 4z³ (z ≤ ½);  4/3 − 4z + 4z² − 4z³/3 (½ < z ≤ 1);  0 beyond
+(evaluated as (4/3) max(1 − z, 0)³ − (16/3) max(½ − z, 0)³: :func:`cubic`).
 ``cubic_box`` (ISPLINE 0): φ_J(X) = Π_k φ(|X_k − X_{J,k}| / a_{J,k});
 ``cubic_sphere`` (ISPLINE 2): φ_J(X) = φ(|X − X_J| / a_J), a_J = dilation · max_k h_{J,k}.
 
@@ -37,6 +39,8 @@ refused at construction (particle id named) or, after bond failure, make the par
 particle that has lost a bond is freed already above ``COND_FREE``.
 """
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from numba import njit, prange
@@ -64,22 +68,23 @@ blade) and only then became free. Fifteen freed particles moved at 4–31 m/s ag
 # --------------------------------------------------------------------------------------------
 @njit(cache=True, inline="always")
 def cubic(z):
-    """φ(z) of the cubic B-spline, z ≥ 0 (SPG.md §2)."""
-    if z <= 0.5:
-        return 2.0 / 3.0 - 4.0 * z * z + 4.0 * z * z * z
-    if z < 1.0:
-        return 4.0 / 3.0 - 4.0 * z + 4.0 * z * z - 4.0 * z * z * z / 3.0
-    return 0.0
+    """φ(z) of the cubic B-spline, z ≥ 0 (SPG.md §2), as (4/3)t³ − (16/3)u³ with t = max(1 − z, 0),
+    u = max(½ − z, 0): the two pieces of the spline in one branch-free expression (for z ≤ ½ it
+    expands to 2/3 − 4z² + 4z³, for ½ < z ≤ 1 to (4/3)(1 − z)³, beyond to 0). Branch-free because
+    the z of the neighbours of a row fall on both sides of ½ at random: the two-branch form cost
+    ~2.6× as much in the shape-function build, almost all in mispredicted branches (measured on
+    the 18.8 M entries of the site II default pattern, 2026-12-18)."""
+    t = max(1.0 - z, 0.0)
+    u = max(0.5 - z, 0.0)
+    return (4.0 / 3.0) * t * t * t - (16.0 / 3.0) * u * u * u
 
 
 @njit(cache=True, inline="always")
 def dcubic(z):
-    """dφ/dz."""
-    if z <= 0.5:
-        return -8.0 * z + 12.0 * z * z
-    if z < 1.0:
-        return -4.0 + 8.0 * z - 4.0 * z * z
-    return 0.0
+    """dφ/dz = 16u² − 4t² (t, u of :func:`cubic`): −8z + 12z² (z ≤ ½), −4(1 − z)² (½ < z ≤ 1), 0 beyond."""
+    t = max(1.0 - z, 0.0)
+    u = max(0.5 - z, 0.0)
+    return 16.0 * u * u - 4.0 * t * t
 
 
 # --------------------------------------------------------------------------------------------
@@ -109,8 +114,8 @@ def _gather(X, a, sphere, lo, cs, dims, skeys, Xs, items, level_of, indptr, indi
     level that overlap the box [X_i − r_i, X_i + r_i] (r_i = a_i per axis, or a_i for a sphere,
     widened by a relative 1e-9 against rounding): they hold every particle of the support whatever
     the cell edge. ``Xs[lv]`` are the positions in the level's cell order, so a cell's candidates
-    are read contiguously. ``fill`` False: counts into indptr[i+1]; True: the sorted row into
-    indices[indptr[i]:indptr[i+1]]."""
+    are read contiguously. ``fill`` False: counts into indptr[i+1]; True: the row, in cell order
+    (not sorted), into indices[indptr[i]:indptr[i+1]]."""
     n = X.shape[0]
     for i in prange(n):
         lv = level_of[i]
@@ -139,6 +144,7 @@ def _gather(X, a, sphere, lo, cs, dims, skeys, Xs, items, level_of, indptr, indi
         r2 = rx * rx
         cnt = 0
         base = indptr[i] if fill else 0
+        m_i = indptr[i + 1] - base if fill else 0
         for z in range(z0, z1):
             for y in range(y0, y1):
                 k0 = nx * (y + ny * z)
@@ -149,18 +155,20 @@ def _gather(X, a, sphere, lo, cs, dims, skeys, Xs, items, level_of, indptr, indi
                     dx = xi - xs[p, 0]
                     dy = yi - xs[p, 1]
                     dz = zi - xs[p, 2]
+                    # non-short-circuit & (no branch per axis: the tests fail at random near the
+                    # box faces, and the mispredicted branches cost 40 % of the count pass)
                     if sphere:
                         inside = dx * dx + dy * dy + dz * dz < r2
                     else:
-                        inside = abs(dx) < rx and abs(dy) < ry and abs(dz) < rz
+                        inside = (abs(dx) < rx) & (abs(dy) < ry) & (abs(dz) < rz)
                     j = it[p]
-                    if inside or j == i:
-                        if fill:
-                            indices[base + cnt] = j
-                        cnt += 1
-        if fill:
-            indices[base:base + cnt] = np.sort(indices[base:base + cnt])
-        else:
+                    hit = inside | (j == i)
+                    # fill: write every candidate to the next free slot and advance on a hit (slot
+                    # k is left holding its hit, the count pass found exactly m_i of them)
+                    if fill and cnt < m_i:
+                        indices[base + cnt] = j
+                    cnt += hit
+        if not fill:
             indptr[i + 1] = cnt
 
 
@@ -291,6 +299,11 @@ def neighbour_search(X: np.ndarray, a: np.ndarray, sphere: bool):
     tptr = np.zeros(n + 1, dtype=np.int64)
     tind = np.empty(gind.size, dtype=np.int32)
     _transpose_pattern(gptr, gind, tptr, tind)
+    # the gathered rows are in cell order; the transpose of the transpose is the same pattern with
+    # sorted rows, for the merge (one serial pass, 0.05 s on the site II default pattern, against
+    # 0.18 s for a sort of each row on 2 threads)
+    gptr[:] = 0
+    _transpose_pattern(tptr, tind, gptr, gind)
     indptr = np.zeros(n + 1, dtype=np.int64)
     _union_rows(gptr, gind, tptr, tind, indptr, dummy, False)
     np.cumsum(indptr, out=indptr)
@@ -308,53 +321,34 @@ def neighbour_search(X: np.ndarray, a: np.ndarray, sphere: bool):
 # RK shape functions
 # --------------------------------------------------------------------------------------------
 @njit(cache=True, inline="always")
-def _weight(X, a, sphere, i, j, dphi):
-    """φ_J(X_i) and ∂φ_J/∂X_i (into dphi[0:3])."""
+def _weight(X, a, sphere, i, j):
+    """φ_J(X_i) and ∂φ_J/∂X_i: (w, ∂_x w, ∂_y w, ∂_z w); branch-free in the box case (:func:`cubic`)."""
+    d0 = X[i, 0] - X[j, 0]
+    d1 = X[i, 1] - X[j, 1]
+    d2 = X[i, 2] - X[j, 2]
     if sphere:
-        d0 = X[i, 0] - X[j, 0]
-        d1 = X[i, 1] - X[j, 1]
-        d2 = X[i, 2] - X[j, 2]
         r = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
         aj = a[j, 0]
         z = r / aj
         w = cubic(z)
-        if r > 0.0 and z < 1.0:
-            g = dcubic(z) / (aj * r)
-            dphi[0] = g * d0
-            dphi[1] = g * d1
-            dphi[2] = g * d2
-        else:
-            dphi[0] = 0.0
-            dphi[1] = 0.0
-            dphi[2] = 0.0
-        return w
-    f0 = 0.0
-    f1 = 0.0
-    f2 = 0.0
-    g0 = 0.0
-    g1 = 0.0
-    g2 = 0.0
-    for k in range(3):
-        d = X[i, k] - X[j, k]
-        ak = a[j, k]
-        z = abs(d) / ak
-        f = cubic(z)
-        g = dcubic(z) / ak
-        if d < 0.0:
-            g = -g
-        if k == 0:
-            f0 = f
-            g0 = g
-        elif k == 1:
-            f1 = f
-            g1 = g
-        else:
-            f2 = f
-            g2 = g
-    dphi[0] = g0 * f1 * f2
-    dphi[1] = f0 * g1 * f2
-    dphi[2] = f0 * f1 * g2
-    return f0 * f1 * f2
+        if r > 0.0:
+            g = dcubic(z) / (aj * r)   # 0 beyond the support
+            return w, g * d0, g * d1, g * d2
+        return w, 0.0, 0.0, 0.0
+    a0 = a[j, 0]
+    a1 = a[j, 1]
+    a2 = a[j, 2]
+    z0 = abs(d0) / a0
+    z1 = abs(d1) / a1
+    z2 = abs(d2) / a2
+    f0 = cubic(z0)
+    f1 = cubic(z1)
+    f2 = cubic(z2)
+    # ∂/∂X_i φ(|d|/a) = φ'(z) sign(d) / a  (φ'(0) = 0, so the sign at d = 0 does not matter)
+    g0 = math.copysign(1.0, d0) * dcubic(z0) / a0
+    g1 = math.copysign(1.0, d1) * dcubic(z1) / a1
+    g2 = math.copysign(1.0, d2) * dcubic(z2) / a2
+    return f0 * f1 * f2, g0 * f1 * f2, f0 * g1 * f2, f0 * f1 * g2
 
 
 @njit(cache=True)
@@ -407,60 +401,71 @@ def _norm1(M):
 
 
 @njit(cache=True)
-def _build_row(i, X, a, sphere, indptr, indices, alive, S, Gx, Gy, Gz, cond):
-    """Row i: M = Σ_J φ_J H Hᵀ and its derivatives ∂_k M over the alive entries, b = M⁻¹ e₀ and
-    ∂_k b = −M⁻¹ ∂_k M b, then S_iJ = bᵀH φ_J and G^k_iJ = ∂_k(bᵀH φ_J) (SPG.md §2).
+def _build_row(i, X, a, sphere, indptr, indices, alive, S, Gx, Gy, Gz, cond, tpos, SGt):
+    """Row i: M = Σ_J φ_J H Hᵀ and ∂_k M over the alive entries, b = M⁻¹ e₀ and
+    ∂_k b = −M⁻¹ ∂_k M b, then S_iJ = bᵀH φ_J and G^k_iJ = ∂_k(bᵀH φ_J) (SPG.md §2). With
+    ``SGt.shape[0] > 0`` the values are also written to the transposed record SGt[tpos[p]] (the
+    force gather's copy; tpos is an involution, so each record has one writer).
 
-    M and ∂_k M are symmetric: only the upper triangle is accumulated and then mirrored (the
-    products H_r H_c are commutative, so this is the full sum to the bit). φ_J, ∇φ_J and H of each
-    entry are kept from the first pass for the second."""
+    ∂_k M = Σ_J ∂_kφ_J H Hᵀ + Σ_J φ_J (∂_k H Hᵀ + H ∂_k Hᵀ), and with ∂_k H = e_{k+1}/s_k the second
+    sum is (e_{k+1} m₀ᵀ + m₀ e_{k+1}ᵀ)/s_k, m₀ = M e₀ = Σ_J φ_J H (H₀ = 1): it is added once per row,
+    not per entry. M and the three Σ ∂_kφ H Hᵀ are symmetric: their 10 upper-triangle entries are
+    accumulated in scalars (registers) and mirrored. Zero-weight entries (one-sided pairs) add exact
+    zeros, so they are not branched around. Each entry's φ and ∇φ are evaluated again in the second
+    pass (cheaper than storing them: :func:`cubic`)."""
     start = indptr[i]
-    m = indptr[i + 1] - start
-    M = np.zeros((4, 4))
-    dM = np.zeros((3, 4, 4))
-    H = np.empty(4)
-    dphi = np.empty(3)
-    row = np.empty((m, 7))   # φ, ∂φ/∂x, ∂φ/∂y, ∂φ/∂z, H1, H2, H3 of each entry
+    end = indptr[i + 1]
     s0 = a[i, 0]
     s1 = a[i, 1]
     s2 = a[i, 2]
-    for q in range(m):
-        p = start + q
+    xi0 = X[i, 0]
+    xi1 = X[i, 1]
+    xi2 = X[i, 2]
+    # upper triangles: M (m..), Σ ∂_xφ HHᵀ (x..), Σ ∂_yφ HHᵀ (y..), Σ ∂_zφ HHᵀ (z..)
+    m00 = 0.0; m01 = 0.0; m02 = 0.0; m03 = 0.0; m11 = 0.0; m12 = 0.0; m13 = 0.0; m22 = 0.0; m23 = 0.0; m33 = 0.0
+    x00 = 0.0; x01 = 0.0; x02 = 0.0; x03 = 0.0; x11 = 0.0; x12 = 0.0; x13 = 0.0; x22 = 0.0; x23 = 0.0; x33 = 0.0
+    y00 = 0.0; y01 = 0.0; y02 = 0.0; y03 = 0.0; y11 = 0.0; y12 = 0.0; y13 = 0.0; y22 = 0.0; y23 = 0.0; y33 = 0.0
+    z00 = 0.0; z01 = 0.0; z02 = 0.0; z03 = 0.0; z11 = 0.0; z12 = 0.0; z13 = 0.0; z22 = 0.0; z23 = 0.0; z33 = 0.0
+    for p in range(start, end):
         if alive[p] == 0:
             continue
         j = indices[p]
-        w = _weight(X, a, sphere, i, j, dphi)
-        H[0] = 1.0
-        H[1] = (X[i, 0] - X[j, 0]) / s0
-        H[2] = (X[i, 1] - X[j, 1]) / s1
-        H[3] = (X[i, 2] - X[j, 2]) / s2
-        row[q, 0] = w
-        row[q, 1] = dphi[0]
-        row[q, 2] = dphi[1]
-        row[q, 3] = dphi[2]
-        row[q, 4] = H[1]
-        row[q, 5] = H[2]
-        row[q, 6] = H[3]
-        if w == 0.0 and dphi[0] == 0.0 and dphi[1] == 0.0 and dphi[2] == 0.0:
-            continue
-        for r in range(4):
-            for c in range(r, 4):
-                hh = H[r] * H[c]
-                M[r, c] += w * hh
-                for k in range(3):
-                    dM[k, r, c] += dphi[k] * hh
-        # φ (∂_k H Hᵀ + H ∂_k Hᵀ), ∂_k H = e_{k+1} / s_k: row k+1 and column k+1 of the upper triangle
-        for k in range(3):
-            sk = s0 if k == 0 else (s1 if k == 1 else s2)
-            for c in range(k + 1, 4):
-                dM[k, k + 1, c] += w * H[c] / sk
-            for c in range(0, k + 2):
-                dM[k, c, k + 1] += w * H[c] / sk
+        w, gx, gy, gz = _weight(X, a, sphere, i, j)
+        h1 = (xi0 - X[j, 0]) / s0
+        h2 = (xi1 - X[j, 1]) / s1
+        h3 = (xi2 - X[j, 2]) / s2
+        q11 = h1 * h1; q12 = h1 * h2; q13 = h1 * h3; q22 = h2 * h2; q23 = h2 * h3; q33 = h3 * h3
+        m00 += w; m01 += w * h1; m02 += w * h2; m03 += w * h3
+        m11 += w * q11; m12 += w * q12; m13 += w * q13; m22 += w * q22; m23 += w * q23; m33 += w * q33
+        x00 += gx; x01 += gx * h1; x02 += gx * h2; x03 += gx * h3
+        x11 += gx * q11; x12 += gx * q12; x13 += gx * q13; x22 += gx * q22; x23 += gx * q23; x33 += gx * q33
+        y00 += gy; y01 += gy * h1; y02 += gy * h2; y03 += gy * h3
+        y11 += gy * q11; y12 += gy * q12; y13 += gy * q13; y22 += gy * q22; y23 += gy * q23; y33 += gy * q33
+        z00 += gz; z01 += gz * h1; z02 += gz * h2; z03 += gz * h3
+        z11 += gz * q11; z12 += gz * q12; z13 += gz * q13; z22 += gz * q22; z23 += gz * q23; z33 += gz * q33
+    M = np.empty((4, 4))
+    M[0, 0] = m00; M[0, 1] = m01; M[0, 2] = m02; M[0, 3] = m03
+    M[1, 1] = m11; M[1, 2] = m12; M[1, 3] = m13; M[2, 2] = m22; M[2, 3] = m23; M[3, 3] = m33
+    dM = np.empty((3, 4, 4))
+    dM[0, 0, 0] = x00; dM[0, 0, 1] = x01; dM[0, 0, 2] = x02; dM[0, 0, 3] = x03
+    dM[0, 1, 1] = x11; dM[0, 1, 2] = x12; dM[0, 1, 3] = x13; dM[0, 2, 2] = x22; dM[0, 2, 3] = x23; dM[0, 3, 3] = x33
+    dM[1, 0, 0] = y00; dM[1, 0, 1] = y01; dM[1, 0, 2] = y02; dM[1, 0, 3] = y03
+    dM[1, 1, 1] = y11; dM[1, 1, 2] = y12; dM[1, 1, 3] = y13; dM[1, 2, 2] = y22; dM[1, 2, 3] = y23; dM[1, 3, 3] = y33
+    dM[2, 0, 0] = z00; dM[2, 0, 1] = z01; dM[2, 0, 2] = z02; dM[2, 0, 3] = z03
+    dM[2, 1, 1] = z11; dM[2, 1, 2] = z12; dM[2, 1, 3] = z13; dM[2, 2, 2] = z22; dM[2, 2, 3] = z23; dM[2, 3, 3] = z33
+    # + (e_{k+1} m₀ᵀ + m₀ e_{k+1}ᵀ)/s_k on the upper triangle (both terms at the diagonal (k+1, k+1))
+    for k in range(3):
+        sk = s0 if k == 0 else (s1 if k == 1 else s2)
+        for c in range(k + 1, 4):
+            dM[k, k + 1, c] += M[0, c] / sk
+        for c in range(0, k + 2):
+            dM[k, c, k + 1] += M[0, c] / sk
     for r in range(4):
         for c in range(r + 1, 4):
             M[c, r] = M[r, c]
             for k in range(3):
                 dM[k, c, r] = dM[k, r, c]
+    write_t = SGt.shape[0] > 0
     Mi = np.empty((4, 4))
     ok = _inv4(M, Mi)
     if not ok:
@@ -468,60 +473,79 @@ def _build_row(i, X, a, sphere, indptr, indices, alive, S, Gx, Gy, Gz, cond):
     else:
         cond[i] = _norm1(M) * _norm1(Mi)
     if not ok or not (cond[i] <= COND_MAX):
-        for p in range(start, start + m):
+        for p in range(start, end):
             S[p] = 0.0
             Gx[p] = 0.0
             Gy[p] = 0.0
             Gz[p] = 0.0
+            if write_t:
+                t = tpos[p]
+                SGt[t, 0] = 0.0
+                SGt[t, 1] = 0.0
+                SGt[t, 2] = 0.0
+                SGt[t, 3] = 0.0
         return
-    b = np.empty(4)
-    for r in range(4):
-        b[r] = Mi[r, 0]
-    db = np.zeros((3, 4))
-    t = np.empty(4)
+    b0 = Mi[0, 0]
+    b1 = Mi[1, 0]
+    b2 = Mi[2, 0]
+    b3 = Mi[3, 0]
+    db = np.empty((3, 4))
+    tv = np.empty(4)
     for k in range(3):
         for r in range(4):
             acc = 0.0
             for c in range(4):
-                acc += dM[k, r, c] * b[c]
-            t[r] = acc
+                acc += dM[k, r, c] * Mi[c, 0]
+            tv[r] = acc
         for r in range(4):
             acc = 0.0
             for c in range(4):
-                acc += Mi[r, c] * t[c]
+                acc += Mi[r, c] * tv[c]
             db[k, r] = -acc
-    for q in range(m):
-        p = start + q
+    e00 = db[0, 0]; e01 = db[0, 1]; e02 = db[0, 2]; e03 = db[0, 3]
+    e10 = db[1, 0]; e11 = db[1, 1]; e12 = db[1, 2]; e13 = db[1, 3]
+    e20 = db[2, 0]; e21 = db[2, 1]; e22 = db[2, 2]; e23 = db[2, 3]
+    c1 = b1 / s0
+    c2 = b2 / s1
+    c3 = b3 / s2
+    for p in range(start, end):
         if alive[p] == 0:
-            S[p] = 0.0
-            Gx[p] = 0.0
-            Gy[p] = 0.0
-            Gz[p] = 0.0
-            continue
-        w = row[q, 0]
-        h1 = row[q, 4]
-        h2 = row[q, 5]
-        h3 = row[q, 6]
-        bH = b[0] * 1.0 + b[1] * h1 + b[2] * h2 + b[3] * h3
-        S[p] = bH * w
-        d0 = db[0, 0] * 1.0 + db[0, 1] * h1 + db[0, 2] * h2 + db[0, 3] * h3
-        d1 = db[1, 0] * 1.0 + db[1, 1] * h1 + db[1, 2] * h2 + db[1, 3] * h3
-        d2 = db[2, 0] * 1.0 + db[2, 1] * h1 + db[2, 2] * h2 + db[2, 3] * h3
-        Gx[p] = d0 * w + b[1] / s0 * w + bH * row[q, 1]
-        Gy[p] = d1 * w + b[2] / s1 * w + bH * row[q, 2]
-        Gz[p] = d2 * w + b[3] / s2 * w + bH * row[q, 3]
+            sv = 0.0; g0 = 0.0; g1 = 0.0; g2 = 0.0
+        else:
+            j = indices[p]
+            w, dx, dy, dz = _weight(X, a, sphere, i, j)
+            h1 = (xi0 - X[j, 0]) / s0
+            h2 = (xi1 - X[j, 1]) / s1
+            h3 = (xi2 - X[j, 2]) / s2
+            bH = b0 + b1 * h1 + b2 * h2 + b3 * h3
+            sv = bH * w
+            g0 = (e00 + e01 * h1 + e02 * h2 + e03 * h3) * w + c1 * w + bH * dx
+            g1 = (e10 + e11 * h1 + e12 * h2 + e13 * h3) * w + c2 * w + bH * dy
+            g2 = (e20 + e21 * h1 + e22 * h2 + e23 * h3) * w + c3 * w + bH * dz
+        S[p] = sv
+        Gx[p] = g0
+        Gy[p] = g1
+        Gz[p] = g2
+        if write_t:
+            t = tpos[p]
+            SGt[t, 0] = sv
+            SGt[t, 1] = g0
+            SGt[t, 2] = g1
+            SGt[t, 3] = g2
 
 
 @njit(parallel=True, cache=True)
-def build_rows(rows, X, a, sphere, indptr, indices, alive, S, Gx, Gy, Gz, cond):
-    """(Re)build S and G for the listed rows (each iteration writes only its own row)."""
+def build_rows(rows, X, a, sphere, indptr, indices, alive, S, Gx, Gy, Gz, cond, tpos, SGt):
+    """(Re)build S and G (and SGt, if it has entries) for the listed rows; each iteration writes
+    only its own row and its transposed records, so ``rows`` must hold each row once."""
     for r in prange(rows.shape[0]):
-        _build_row(rows[r], X, a, sphere, indptr, indices, alive, S, Gx, Gy, Gz, cond)
+        _build_row(rows[r], X, a, sphere, indptr, indices, alive, S, Gx, Gy, Gz, cond, tpos, SGt)
 
 
-def shape_functions(X, a, sphere, indptr, indices, alive=None, rows=None, out=None):
-    """S, Gx, Gy, Gz (values on the CSR pattern) and κ₁ per row. ``rows`` limits the rebuild;
-    ``out`` = (S, Gx, Gy, Gz, cond) arrays updated in place."""
+def shape_functions(X, a, sphere, indptr, indices, alive=None, rows=None, out=None, tpos=None, SGt=None):
+    """S, Gx, Gy, Gz (values on the CSR pattern) and κ₁ per row. ``rows`` limits the rebuild (each
+    row once); ``out`` = (S, Gx, Gy, Gz, cond) arrays updated in place; with ``tpos`` and ``SGt``
+    ((nnz, 4)) the transposed records SGt[tpos[p]] = (S, Gx, Gy, Gz)[p] of the rebuilt rows too."""
     nnz = indices.shape[0]
     n = indptr.shape[0] - 1
     if alive is None:
@@ -530,6 +554,11 @@ def shape_functions(X, a, sphere, indptr, indices, alive=None, rows=None, out=No
         out = (np.zeros(nnz), np.zeros(nnz), np.zeros(nnz), np.zeros(nnz), np.zeros(n))
     if rows is None:
         rows = np.arange(n, dtype=np.int64)
+    if SGt is None:
+        tpos = np.empty(0, dtype=np.int32)
+        SGt = np.empty((0, 4))
+    elif tpos is None or SGt.shape != (nnz, 4):
+        raise ValueError("shape_functions: SGt must be (nnz, 4) and come with tpos")
     build_rows(np.asarray(rows, dtype=np.int64), np.ascontiguousarray(X, dtype=np.float64),
-               np.ascontiguousarray(a, dtype=np.float64), bool(sphere), indptr, indices, alive, *out)
+               np.ascontiguousarray(a, dtype=np.float64), bool(sphere), indptr, indices, alive, *out, tpos, SGt)
     return out
