@@ -142,6 +142,7 @@ def erosion_check(stress, hist, strain, dt_elem, params, flags):
     damlev = params[P_DAMLEV]
     need_eps = mxeps < INF or mneps > -INF or effeps < INF
     need_sp = sigp1 < INF
+    need_stress = mxpres < INF or mnpres > -INF or sigvm < INF
     nd = dt_elem.shape[0]
     count = 0
     for i in prange(n):
@@ -151,17 +152,29 @@ def erosion_check(stress, hist, strain, dt_elem, params, flags):
         if i_ep >= 0 and hist[i, i_ep] >= fail:
             r = 1
         elif need_eps:
-            e1, e2, e3 = sym_eigvals3(strain[i, 0], strain[i, 1], strain[i, 2], strain[i, 3], strain[i, 4], strain[i, 5])
-            if e1 >= mxeps:
-                r = 2
-            elif e3 <= mneps:
-                r = 3
-            else:
+            # principal strains e = m + s with Σs = 0, Σs² = e:e (e = dev ε), so every s lies within
+            # ±√(2/3 e:e) (= the effective strain): the eigenvalues are computed only where that
+            # bound reaches MXEPS or MNEPS (the same flags; ~0.2 M root points a step otherwise)
+            m = (strain[i, 0] + strain[i, 1] + strain[i, 2]) / 3.0
+            a0 = strain[i, 0] - m
+            a1 = strain[i, 1] - m
+            a2 = strain[i, 2] - m
+            ee = a0 * a0 + a1 * a1 + a2 * a2 + 2.0 * (strain[i, 3] * strain[i, 3] + strain[i, 4] * strain[i, 4]
+                                                      + strain[i, 5] * strain[i, 5])
+            reach = math.sqrt(2.0 / 3.0 * ee) * (1.0 + 1e-9) + 1e-12 * abs(m)   # rounding margin
+            if m + reach >= mxeps or m - reach <= mneps:
+                e1, e2, e3 = sym_eigvals3(strain[i, 0], strain[i, 1], strain[i, 2], strain[i, 3], strain[i, 4],
+                                          strain[i, 5])
+                if e1 >= mxeps:
+                    r = 2
+                elif e3 <= mneps:
+                    r = 3
+            if r == 0 and effeps < INF:
                 _i1, j2e, _j3, _a, _b, _c = invariants(strain[i, 0], strain[i, 1], strain[i, 2],
                                                        strain[i, 3], strain[i, 4], strain[i, 5])
                 if math.sqrt(4.0 / 3.0 * j2e) >= effeps:
                     r = 4
-        if r == 0:
+        if r == 0 and need_stress:
             i1, j2, _j3, _a, _b, _c = invariants(stress[i, 0], stress[i, 1], stress[i, 2],
                                                  stress[i, 3], stress[i, 4], stress[i, 5])
             pr = -i1 / 3.0
@@ -171,10 +184,10 @@ def erosion_check(stress, hist, strain, dt_elem, params, flags):
                 r = 6
             elif math.sqrt(3.0 * j2) >= sigvm:
                 r = 8
-            elif need_sp:
-                s1, _s2, _s3 = sym_eigvals3(stress[i, 0], stress[i, 1], stress[i, 2], stress[i, 3], stress[i, 4], stress[i, 5])
-                if s1 >= sigp1:
-                    r = 7
+        if r == 0 and need_sp:
+            s1, _s2, _s3 = sym_eigvals3(stress[i, 0], stress[i, 1], stress[i, 2], stress[i, 3], stress[i, 4], stress[i, 5])
+            if s1 >= sigp1:
+                r = 7
         if r == 0:
             dte = dt_elem[i] if nd == n else dt_elem[0]
             if dte <= dtmin:

@@ -193,6 +193,31 @@ def test_erosion_criteria_and_irreversibility():
     assert not erosion_active(erosion_params(library.load("maize_root_level_1")))
 
 
+def test_erosion_strain_bound_skips_only_points_that_cannot_erode():
+    """The principal-strain criteria compute eigenvalues only where m ± √(2/3 e:e) reaches
+    MXEPS/MNEPS: the flags equal a brute force over numpy's eigenvalues, for strains spread around
+    both thresholds (principal strains near ±0.3, shear-dominated and near-hydrostatic)."""
+    card = dict(model="elastic", RO=1.0, K=1.0, G=1.0, erosion={"MXEPS": 0.3, "MNEPS": -0.3})
+    p = erosion_params(materials.get("elastic").validate(card))
+    rng = np.random.default_rng(7)
+    n = 20000
+    strain = rng.normal(0.0, 0.12, (n, 6))
+    strain[: n // 4, :3] = rng.normal(0.0, 0.2, (n // 4, 1))        # near-hydrostatic
+    strain[n // 4: n // 2, :3] = 0.0                                # pure shear
+    flags = np.zeros(n, np.int64)
+    erosion_check(np.zeros((n, 6)), np.zeros((n, 1)), strain, np.array([np.inf]), p, flags)
+    T = np.empty((n, 3, 3))
+    T[:, 0, 0], T[:, 1, 1], T[:, 2, 2] = strain[:, 0], strain[:, 1], strain[:, 2]
+    T[:, 0, 1] = T[:, 1, 0] = strain[:, 3]
+    T[:, 1, 2] = T[:, 2, 1] = strain[:, 4]
+    T[:, 2, 0] = T[:, 0, 2] = strain[:, 5]
+    ev = np.linalg.eigvalsh(T)
+    expect = np.where(ev[:, 2] >= 0.3, 2, np.where(ev[:, 0] <= -0.3, 3, 0))
+    near = (np.abs(ev[:, 2] - 0.3) < 1e-12) | (np.abs(ev[:, 0] + 0.3) < 1e-12)
+    assert 0.2 * n < np.count_nonzero(expect) < 0.8 * n
+    assert np.array_equal(flags[~near], expect[~near])
+
+
 def test_erosion_model_limits_folded_in():
     stem = materials.get("plastic_kinematic").validate(dict(library.load("maize_stem"), FS=0.4))
     p = erosion_params(stem)

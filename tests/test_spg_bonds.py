@@ -128,9 +128,10 @@ def test_bookkeeping_after_breaks_matches_a_full_rebuild():
     ops = part.ops
     n_marked = bonds.mark_broken_kernel(ops.indptr, ops.indices, ops.alive, part.X_ref, X + part.d,
                                         np.zeros(part.n), False, 0.0, True, 1.5, part._newly,
-                                        np.full(part.n, np.nan))
+                                        np.full(part.n, np.nan), part._row_marks)
     assert n_marked == int(part._newly.sum()) > 0
     part._newly[:] = 0                                     # the kernel's contract: all zero on entry
+    part._row_marks[:] = 0
     part.post_step(st)
     assert part.free[0] == 1 and part._pending_keys          # keys not merged yet
     ops = part.ops
@@ -164,13 +165,13 @@ def test_mark_kernel_row_skip_is_exact_for_the_plastic_strain_criterion():
         eps[rng.integers(part.n)] = 0.55
         newly = np.zeros(ops.nnz, dtype=np.uint8)
         n = bonds.mark_broken_kernel(ops.indptr, ops.indices, ops.alive, part.X_ref, X, eps, True, 0.3, False, 1e10,
-                                     newly, np.full(part.n, np.nan))
+                                     newly, np.full(part.n, np.nan), np.zeros(part.n, np.int64))
         brute = (rows != cols) & (ops.alive != 0) & (0.5 * (eps[rows] + eps[cols]) >= 0.3)
         assert n == int(brute.sum()) and np.array_equal(newly.astype(bool), brute)
     eps = np.full(part.n, 0.29)
     newly = np.zeros(ops.nnz, dtype=np.uint8)
     assert bonds.mark_broken_kernel(ops.indptr, ops.indices, ops.alive, part.X_ref, X, eps, True, 0.3, False, 1e10,
-                                    newly, np.full(part.n, np.nan)) == 0 and not newly.any()
+                                    newly, np.full(part.n, np.nan), np.zeros(part.n, np.int64)) == 0 and not newly.any()
 
 
 def test_incremental_bond_scan_finds_every_pair_a_full_scan_finds():
@@ -189,15 +190,19 @@ def test_incremental_bond_scan_finds_every_pair_a_full_scan_finds():
     seen = np.full(part.n, np.nan)
     alive = ops.alive.copy()
     newly = np.zeros(ops.nnz, dtype=np.uint8)
+    marks = np.zeros(part.n, dtype=np.int64)
     n_broken = 0
     for step in range(40):
         grow = rng.random(part.n) < 0.1                  # a tenth of the particles yield a little
         eps[grow] += rng.uniform(0.0, 0.08, int(grow.sum()))
         brute = (rows != cols) & (alive != 0) & (0.5 * (eps[rows] + eps[cols]) >= 0.3)
-        bonds.mark_broken_kernel(ops.indptr, ops.indices, alive, part.X_ref, X, eps, True, 0.3, False, 1e10,
-                                 newly, seen)
-        ent = np.flatnonzero(newly)
-        newly[ent] = 0
+        n_marked = bonds.mark_broken_kernel(ops.indptr, ops.indices, alive, part.X_ref, X, eps, True, 0.3, False,
+                                            1e10, newly, seen, marks)
+        marked = np.flatnonzero(newly)
+        assert np.array_equal(marks, np.bincount(rows[marked], minlength=part.n))
+        ent = np.empty(n_marked, dtype=np.int64)
+        assert bonds.collect_marked_kernel(ops.indptr, marks, newly, ent) == n_marked == marked.size
+        assert np.array_equal(ent, marked) and not newly.any() and not marks.any()   # collected, cleared
         found = np.zeros(ops.nnz, dtype=bool)
         found[ent] = True
         found[ops.tpos[ent]] = True                     # the part breaks both directions

@@ -25,12 +25,12 @@ from numba import njit, prange
 
 @njit(parallel=True, cache=True)
 def mark_broken_kernel(indptr, indices, alive, X_ref, x, eps_p, use_fs, fs, use_stretch, stretch, newly,
-                       eps_seen):
-    """newly[p] = 1 where the alive bond p = (N, J), J ≠ N, meets a criterion; returns how many
-    entries were marked.
+                       eps_seen, row_marks):
+    """newly[p] = 1 where the alive bond p = (N, J), J ≠ N, meets a criterion, and row_marks[N] = the
+    number marked in row N; returns how many entries were marked.
 
-    ``newly`` must be all zero on entry (the caller clears the entries it used); only the broken
-    entries are written. Without STRETCH two exact row skips apply:
+    ``newly`` and ``row_marks`` must be all zero on entry (:func:`collect_marked_kernel` clears what
+    it collects); only the rows with marks are written. Without STRETCH two exact row skips apply:
 
     * ½(ε̄p_N + max_J ε̄p_J) < FS: no bond of N can meet the IDAM criterion (floating-point addition
       is monotone), so a step in which no particle is near FS touches no entry;
@@ -83,8 +83,29 @@ def mark_broken_kernel(indptr, indices, alive, X_ref, x, eps_p, use_fs, fs, use_
             if brk:
                 newly[p] = 1
                 cnt += 1
+        if cnt:
+            row_marks[i] = cnt
         total += cnt
     return total
+
+
+@njit(cache=True)
+def collect_marked_kernel(indptr, row_marks, newly, out):
+    """The entries :func:`mark_broken_kernel` marked, ascending, into ``out`` (room for its return
+    value); clears them in ``newly`` and ``row_marks``; returns how many. Visits only the rows with
+    marks: np.flatnonzero over the 18.8 M entries of the site II default cost 36 ms a step, the
+    whole of the bond check's time."""
+    k = 0
+    for i in range(indptr.shape[0] - 1):
+        if row_marks[i] == 0:
+            continue
+        for p in range(indptr[i], indptr[i + 1]):
+            if newly[p] != 0:
+                out[k] = p
+                k += 1
+                newly[p] = 0
+        row_marks[i] = 0
+    return k
 
 
 @njit(cache=True)

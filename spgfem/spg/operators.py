@@ -30,7 +30,7 @@ class SPGOperators:
     """
 
     def __init__(self, X: np.ndarray, a: np.ndarray, sphere: bool, alive_fn=None, check: bool = True,
-                 ids: np.ndarray | None = None):
+                 ids: np.ndarray | None = None, value_buffers: tuple | None = None):
         self.X = np.ascontiguousarray(X, dtype=np.float64)
         self.a = np.ascontiguousarray(a, dtype=np.float64)
         self.sphere = bool(sphere)
@@ -42,9 +42,13 @@ class SPGOperators:
         # SGt[p] = (S, Gx, Gy, Gz) of the transposed entry tpos[p], so that the column gather of the
         # force reads one contiguous record per entry instead of four scattered values; written by
         # the shape-function build itself (one pass over the values instead of two)
-        self.SGt = np.empty((self.nnz, 4))
-        self.S, self.Gx, self.Gy, self.Gz, self.cond = rk.shape_functions(
-            self.X, self.a, self.sphere, self.indptr, self.indices, self.alive, tpos=self.tpos, SGt=self.SGt)
+        self.value_buffers = _value_buffers(self.nnz, value_buffers)
+        nnz = self.nnz
+        bS, bGx, bGy, bGz, bSGt = self.value_buffers
+        self.S, self.Gx, self.Gy, self.Gz, self.SGt = bS[:nnz], bGx[:nnz], bGy[:nnz], bGz[:nnz], bSGt[:nnz]
+        self.cond = np.empty(self.n)
+        rk.shape_functions(self.X, self.a, self.sphere, self.indptr, self.indices, self.alive,
+                           out=(self.S, self.Gx, self.Gy, self.Gz, self.cond), tpos=self.tpos, SGt=self.SGt)
         if check:
             self.check(ids)
 
@@ -145,6 +149,22 @@ class SPGOperators:
             Ks = (IS.T @ sp.diags(np.asarray(W, dtype=np.float64)) @ IS).tocsr()
             K = (K + sp.kron(Ks, sp.identity(3), format="csr")).tocsr()
         return K
+
+
+VALUE_HEADROOM = 1.1
+"""Capacity of newly allocated value buffers, relative to the pattern's entries, so that the next
+reference updates (whose patterns differ by a few per cent) can write into the same memory."""
+
+
+def _value_buffers(nnz: int, recycled: tuple | None) -> tuple:
+    """Flat buffers (S, Gx, Gy, Gz: (cap,); SGt: (cap, 4)) with cap ≥ nnz: ``recycled`` (the
+    ``value_buffers`` of the operators being replaced) when large enough, else new ones with
+    :data:`VALUE_HEADROOM`. Reusing them matters: 1.2 GB of fresh pages per reference update of the
+    site II default (18.8 M entries) cost their page faults on the first write every time."""
+    if recycled is not None and recycled[0].shape[0] >= nnz:
+        return recycled
+    cap = int(np.ceil(nnz * VALUE_HEADROOM)) + 16
+    return (np.empty(cap), np.empty(cap), np.empty(cap), np.empty(cap), np.empty((cap, 4)))
 
 
 def support_sizes(h: np.ndarray, dilation: float, sphere: bool) -> np.ndarray:

@@ -141,7 +141,12 @@ class SPGPart(ForceProvider):
     # ------------------------------------------------------------------------------ operators
     def _build_operators(self, check: bool) -> None:
         opt = self.options
-        self.ops = None  # the old operators go before the new ones are built (peak memory)
+        # the old operators go before the new ones are built (peak memory); their value buffers
+        # are written over by the new ones (SPGOperators: no fresh pages per update)
+        old = getattr(self, "ops", None)
+        recycled = old.value_buffers if old is not None else None
+        del old
+        self.ops = None
         # The support sizes stay those of the initial mesh (h⁰) after reference updates: the cells
         # move with the particles, so spacing from the current cells would give a particle flung
         # far away a support that still reaches its old neighbours (tested). Our choice; SPG.md §4
@@ -156,7 +161,8 @@ class SPGPart(ForceProvider):
                 bptr, bcol = bonds.broken_partners(keys, n)
                 bonds.alive_mask_kernel(ops.indptr, ops.indices, free, bptr, bcol, ops.alive)
 
-        self.ops = SPGOperators(self.X_ref, self.a, self.sphere, alive_fn=mask, check=False)
+        self.ops = SPGOperators(self.X_ref, self.a, self.sphere, alive_fn=mask, check=False,
+                                value_buffers=recycled)
         if check:
             self.ops.check(self.node_ids)
         else:
@@ -164,6 +170,7 @@ class SPGPart(ForceProvider):
         self.hN = self.h.max(axis=1)
         self._update_weights()
         self._newly = np.zeros(self.ops.nnz, dtype=np.uint8)
+        self._row_marks = np.zeros(self.n, dtype=np.int64)
         self._eps_seen = np.full(self.n, np.nan)  # a new pattern: the next bond check scans every row
         self._row_changed = np.ones(self.n, dtype=np.uint8)  # rows raise_point_steps has not seen
         self._any_row_changed = True
@@ -483,11 +490,11 @@ class SPGPart(ForceProvider):
         n_new = bonds.mark_broken_kernel(ops.indptr, ops.indices, ops.alive, self.X_ref, self._xcur,
                                          np.ascontiguousarray(eps), self.use_fs, float(self.options.fs),
                                          self.use_stretch, float(self.options.stretch), self._newly,
-                                         self._eps_seen)
+                                         self._eps_seen, self._row_marks)
         if n_new == 0:  # the usual step: no pass over the entries to find none
             return 0
-        ent = np.flatnonzero(self._newly)
-        self._newly[ent] = 0  # the kernel writes only the broken entries
+        ent = np.empty(n_new, dtype=np.int64)
+        bonds.collect_marked_kernel(ops.indptr, self._row_marks, self._newly, ent)
         self.break_entries(ent)
         return int(ent.size)
 
