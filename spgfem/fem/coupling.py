@@ -43,28 +43,49 @@ def median_edge(X: np.ndarray, cells: np.ndarray) -> float:
     return float(np.median(np.linalg.norm(e, axis=1)))
 
 
-def nodes_inside(X: np.ndarray, tets: np.ndarray, pts: np.ndarray, tol: float, chunk: int = 200_000) -> np.ndarray:
-    """Boolean per point: inside (or within ≈ tol of) the union of the tets.
+class TetLocator:
+    """The geometry :func:`nodes_inside` needs of one set of tets, built once: vertex coordinates,
+    bounding box, centroids, circumradius bound and a KD-tree of the centroids (lazily). A part
+    paired with several others is then indexed once, not once per pair — the inner soil's 0.44 M
+    tets against nine root levels cost 9.9 s of the site II default build before."""
+
+    def __init__(self, X: np.ndarray, tets: np.ndarray):
+        self.xc = X[tets]                              # (nt, 4, 3)
+        self.n = int(tets.shape[0])
+        if self.n:
+            self.lo = self.xc.min(axis=(0, 1))
+            self.hi = self.xc.max(axis=(0, 1))
+            self.cen = self.xc.mean(axis=1)
+            self.rad = np.linalg.norm(self.xc - self.cen[:, None, :], axis=2).max(axis=1)
+        self._tree = None
+
+    @property
+    def tree(self):
+        if self._tree is None:
+            from scipy.spatial import cKDTree
+
+            self._tree = cKDTree(self.cen)
+        return self._tree
+
+
+def nodes_inside(X: np.ndarray, tets: np.ndarray | None, pts: np.ndarray, tol: float, chunk: int = 200_000,
+                 locator: TetLocator | None = None) -> np.ndarray:
+    """Boolean per point: inside (or within ≈ tol of) the union of the tets (or of ``locator``'s).
 
     Candidates from a KD-tree of the tet centroids (radius = largest centroid–vertex distance + tol),
     points outside the tets' bounding box skipped, candidate pairs processed in chunks of ``chunk``
     (memory stays bounded for 10⁵-element parts); barycentric coordinates λ ≥ −tol/ℓ_tet decide.
     """
-    from scipy.spatial import cKDTree
-
     out = np.zeros(pts.shape[0], dtype=bool)
-    if pts.shape[0] == 0 or tets.shape[0] == 0:
+    loc = locator if locator is not None else TetLocator(X, tets)
+    if pts.shape[0] == 0 or loc.n == 0:
         return out
-    xc = X[tets]                                  # (nt, 4, 3)
-    lo = xc.min(axis=(0, 1)) - tol
-    hi = xc.max(axis=(0, 1)) + tol
-    sel = np.flatnonzero(np.all((pts >= lo) & (pts <= hi), axis=1))
+    xc = loc.xc
+    sel = np.flatnonzero(np.all((pts >= loc.lo - tol) & (pts <= loc.hi + tol), axis=1))
     if sel.size == 0:
         return out
-    cen = xc.mean(axis=1)
-    rad = np.linalg.norm(xc - cen[:, None, :], axis=2).max(axis=1)
-    tree = cKDTree(cen)
-    cand = tree.query_ball_point(pts[sel], r=float(rad.max()) + tol)
+    cen, rad = loc.cen, loc.rad
+    cand = loc.tree.query_ball_point(pts[sel], r=float(rad.max()) + tol)
     lens = np.fromiter((len(c) for c in cand), dtype=np.int64, count=len(cand))
     if lens.sum() == 0:
         return out
@@ -109,6 +130,7 @@ def check_interfaces(model, tol: float | None = None) -> dict[tuple[str, str], n
     X = model.X
     parts = [p for p in model.parts.values() if p.kind in ("fem", "spg")]
     out: dict[tuple[str, str], np.ndarray] = {}
+    locators: dict[str, TetLocator] = {}
     for pa, pb in itertools.combinations(parts, 2):
         if pa.kind != "fem" and pb.kind != "fem":
             continue
@@ -132,7 +154,9 @@ def check_interfaces(model, tol: float | None = None) -> dict[tuple[str, str], n
         for p, q, only in ((pa, pb, only_a), (pb, pa, only_b)):
             if only.size == 0:
                 continue
-            inside = nodes_inside(X, _tets(q), X[only], t)
+            if q.name not in locators:
+                locators[q.name] = TetLocator(X, _tets(q))
+            inside = nodes_inside(X, None, X[only], t, locator=locators[q.name])
             if inside.any():
                 ids = only[inside]
                 shown = ", ".join(str(int(i)) for i in ids[:10])
