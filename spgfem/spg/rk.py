@@ -411,8 +411,8 @@ def _build_row(i, X, a, sphere, indptr, indices, alive, S, Gx, Gy, Gz, cond, tpo
     sum is (e_{k+1} m₀ᵀ + m₀ e_{k+1}ᵀ)/s_k, m₀ = M e₀ = Σ_J φ_J H (H₀ = 1): it is added once per row,
     not per entry. M and the three Σ ∂_kφ H Hᵀ are symmetric: their 10 upper-triangle entries are
     accumulated in scalars (registers) and mirrored. Zero-weight entries (one-sided pairs) add exact
-    zeros, so they are not branched around. Each entry's φ and ∇φ are evaluated again in the second
-    pass (cheaper than storing them: :func:`cubic`)."""
+    zeros, so they are not branched around. Each entry's φ, ∇φ and H are kept from the first pass
+    for the second (0.59 s against 0.75 s for evaluating them again, on the site II default pattern)."""
     start = indptr[i]
     end = indptr[i + 1]
     s0 = a[i, 0]
@@ -426,6 +426,7 @@ def _build_row(i, X, a, sphere, indptr, indices, alive, S, Gx, Gy, Gz, cond, tpo
     x00 = 0.0; x01 = 0.0; x02 = 0.0; x03 = 0.0; x11 = 0.0; x12 = 0.0; x13 = 0.0; x22 = 0.0; x23 = 0.0; x33 = 0.0
     y00 = 0.0; y01 = 0.0; y02 = 0.0; y03 = 0.0; y11 = 0.0; y12 = 0.0; y13 = 0.0; y22 = 0.0; y23 = 0.0; y33 = 0.0
     z00 = 0.0; z01 = 0.0; z02 = 0.0; z03 = 0.0; z11 = 0.0; z12 = 0.0; z13 = 0.0; z22 = 0.0; z23 = 0.0; z33 = 0.0
+    row = np.empty((end - start, 7))   # φ, ∂φ/∂x, ∂φ/∂y, ∂φ/∂z, H1, H2, H3 of each entry, for the second pass
     for p in range(start, end):
         if alive[p] == 0:
             continue
@@ -434,6 +435,8 @@ def _build_row(i, X, a, sphere, indptr, indices, alive, S, Gx, Gy, Gz, cond, tpo
         h1 = (xi0 - X[j, 0]) / s0
         h2 = (xi1 - X[j, 1]) / s1
         h3 = (xi2 - X[j, 2]) / s2
+        q = p - start
+        row[q, 0] = w; row[q, 1] = gx; row[q, 2] = gy; row[q, 3] = gz; row[q, 4] = h1; row[q, 5] = h2; row[q, 6] = h3
         q11 = h1 * h1; q12 = h1 * h2; q13 = h1 * h3; q22 = h2 * h2; q23 = h2 * h3; q33 = h3 * h3
         m00 += w; m01 += w * h1; m02 += w * h2; m03 += w * h3
         m11 += w * q11; m12 += w * q12; m13 += w * q13; m22 += w * q22; m23 += w * q23; m33 += w * q33
@@ -512,11 +515,9 @@ def _build_row(i, X, a, sphere, indptr, indices, alive, S, Gx, Gy, Gz, cond, tpo
         if alive[p] == 0:
             sv = 0.0; g0 = 0.0; g1 = 0.0; g2 = 0.0
         else:
-            j = indices[p]
-            w, dx, dy, dz = _weight(X, a, sphere, i, j)
-            h1 = (xi0 - X[j, 0]) / s0
-            h2 = (xi1 - X[j, 1]) / s1
-            h3 = (xi2 - X[j, 2]) / s2
+            q = p - start
+            w = row[q, 0]; dx = row[q, 1]; dy = row[q, 2]; dz = row[q, 3]
+            h1 = row[q, 4]; h2 = row[q, 5]; h3 = row[q, 6]
             bH = b0 + b1 * h1 + b2 * h2 + b3 * h3
             sv = bH * w
             g0 = (e00 + e01 * h1 + e02 * h2 + e03 * h3) * w + c1 * w + bH * dx
