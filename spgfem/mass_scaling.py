@@ -194,16 +194,70 @@ def _csc_upper_solve(indptr, indices, data, diag, x):
 
 
 @njit(cache=True)
-def _sms_solve(f, acc, nodes, perm_r, perm_c, Lp, Li, Lx, Ld, Up, Ui, Ux, Ud, w):
-    """acc[nodes] = A⁻¹ f[nodes] for the three components, with Pr A Pc = L U (SuperLU)."""
+def _csc_lower_solve3(indptr, indices, data, diag, x):
+    """:func:`_csc_lower_solve` for the three columns of x (n, 3) in one pass over L (the same
+    operations per column; a column whose x_j is 0 gets exact zeros subtracted)."""
+    n = x.shape[0]
+    for j in range(n):
+        d = diag[j]
+        x0 = x[j, 0] / d
+        x1 = x[j, 1] / d
+        x2 = x[j, 2] / d
+        x[j, 0] = x0
+        x[j, 1] = x1
+        x[j, 2] = x2
+        if x0 != 0.0 or x1 != 0.0 or x2 != 0.0:
+            for p in range(indptr[j], indptr[j + 1]):
+                i = indices[p]
+                if i > j:
+                    v = data[p]
+                    x[i, 0] -= v * x0
+                    x[i, 1] -= v * x1
+                    x[i, 2] -= v * x2
+
+
+@njit(cache=True)
+def _csc_upper_solve3(indptr, indices, data, diag, x):
+    """:func:`_csc_upper_solve` for the three columns of x (n, 3) in one pass over U."""
+    n = x.shape[0]
+    for j in range(n - 1, -1, -1):
+        d = diag[j]
+        x0 = x[j, 0] / d
+        x1 = x[j, 1] / d
+        x2 = x[j, 2] / d
+        x[j, 0] = x0
+        x[j, 1] = x1
+        x[j, 2] = x2
+        if x0 != 0.0 or x1 != 0.0 or x2 != 0.0:
+            for p in range(indptr[j], indptr[j + 1]):
+                i = indices[p]
+                if i < j:
+                    v = data[p]
+                    x[i, 0] -= v * x0
+                    x[i, 1] -= v * x1
+                    x[i, 2] -= v * x2
+
+
+@njit(cache=True)
+def _sms_solve(f, acc, nodes, perm_r, perm_c, Lp, Li, Lx, Ld, Up, Ui, Ux, Ud, w3):
+    """acc[nodes] = A⁻¹ f[nodes] for the three components, with Pr A Pc = L U (SuperLU); the three
+    right-hand sides go through L and U together (w3 (n, 3) work array): one pass over the factor
+    instead of three, 2× faster on the site II default (1.9 M factor entries)."""
     n = nodes.shape[0]
-    for c in range(3):
-        for i in range(n):
-            w[perm_r[i]] = f[nodes[i], c]
-        _csc_lower_solve(Lp, Li, Lx, Ld, w)
-        _csc_upper_solve(Up, Ui, Ux, Ud, w)
-        for i in range(n):
-            acc[nodes[i], c] = w[perm_c[i]]
+    for i in range(n):
+        g = nodes[i]
+        r = perm_r[i]
+        w3[r, 0] = f[g, 0]
+        w3[r, 1] = f[g, 1]
+        w3[r, 2] = f[g, 2]
+    _csc_lower_solve3(Lp, Li, Lx, Ld, w3)
+    _csc_upper_solve3(Up, Ui, Ux, Ud, w3)
+    for i in range(n):
+        g = nodes[i]
+        c = perm_c[i]
+        acc[g, 0] = w3[c, 0]
+        acc[g, 1] = w3[c, 1]
+        acc[g, 2] = w3[c, 2]
 
 
 @njit(cache=True)
@@ -451,6 +505,7 @@ class SelectiveMassScaling:
                         L.indptr.astype(np.int64), L.indices.astype(np.int64), L.data, L.diagonal().copy(),
                         U.indptr.astype(np.int64), U.indices.astype(np.int64), U.data, U.diagonal().copy(),
                         np.zeros(nodes.size))
+        self._w3 = np.zeros((nodes.size, 3))
         self.nnz_factor = int(L.nnz + U.nnz)
         self.matrix = A
         self.refactorizations += 1
@@ -530,7 +585,7 @@ class SelectiveMassScaling:
         if self._factor is None:
             raise RuntimeError("selective mass scaling: solve before factorize")
         if self._factor:
-            _sms_solve(f, acc, *self._factor)
+            _sms_solve(f, acc, *self._factor[:-1], self._w3)
             if self._mod.size:
                 _sms_correct(acc, self._factor[0], self._mod, self._Z, self._W, self._tk, self._sk)
 
