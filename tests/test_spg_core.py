@@ -139,6 +139,21 @@ def test_neighbour_search_graded_supports_match_brute_force(sphere):
     _assert_search_matches_brute_force(X, a, sphere)
 
 
+def test_one_pass_gather_with_a_row_hint_gives_the_same_pattern():
+    """The one-pass gather (room from a previous search's row lengths) returns the pattern of the
+    two-pass search: with the exact hint, after the particles moved, and with a hint far too small
+    (the rows overflow their room and the search falls back to counting)."""
+    rng = np.random.default_rng(12)
+    X = np.vstack([rng.uniform(0.0, 1.0, size=(300, 3)), 0.5 + rng.normal(0.0, 0.03, size=(300, 3))])
+    a = np.exp(rng.uniform(np.log(0.01), np.log(0.25), size=(X.shape[0], 3)))
+    ref = rk.neighbour_search(X, a, False, return_counts=True)
+    for X2, hint in ((X, ref[3]), (X + rng.normal(0.0, 0.004, X.shape), ref[3]), (X, np.zeros_like(ref[3]))):
+        want = rk.neighbour_search(X2, a, False, return_counts=True)
+        got = rk.neighbour_search(X2, a, False, row_hint=hint, return_counts=True)
+        for w, g in zip(want, got):
+            assert np.array_equal(w, g)
+
+
 # ----------------------------------------------------------------------------- RK operators
 @pytest.mark.parametrize("sphere", [False, True])
 @pytest.mark.parametrize("dil", [1.2, 1.5, 2.0])

@@ -30,12 +30,14 @@ class SPGOperators:
     """
 
     def __init__(self, X: np.ndarray, a: np.ndarray, sphere: bool, alive_fn=None, check: bool = True,
-                 ids: np.ndarray | None = None, value_buffers: tuple | None = None):
+                 ids: np.ndarray | None = None, value_buffers: tuple | None = None,
+                 row_hint: np.ndarray | None = None):
         self.X = np.ascontiguousarray(X, dtype=np.float64)
         self.a = np.ascontiguousarray(a, dtype=np.float64)
         self.sphere = bool(sphere)
         self.n = self.X.shape[0]
-        self.indptr, self.indices, self.tpos = rk.neighbour_search(self.X, self.a, self.sphere)
+        self.indptr, self.indices, self.tpos, self.gather_counts = rk.neighbour_search(
+            self.X, self.a, self.sphere, row_hint=row_hint, return_counts=True)
         self.alive = np.ones(self.indices.shape[0], dtype=np.uint8)
         if alive_fn is not None:
             alive_fn(self)

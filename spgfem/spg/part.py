@@ -145,6 +145,7 @@ class SPGPart(ForceProvider):
         # are written over by the new ones (SPGOperators: no fresh pages per update)
         old = getattr(self, "ops", None)
         recycled = old.value_buffers if old is not None else None
+        row_hint = old.gather_counts if old is not None else None   # the one-pass neighbour gather
         del old
         self.ops = None
         # The support sizes stay those of the initial mesh (h⁰) after reference updates: the cells
@@ -162,7 +163,7 @@ class SPGPart(ForceProvider):
                 bonds.alive_mask_kernel(ops.indptr, ops.indices, free, bptr, bcol, ops.alive)
 
         self.ops = SPGOperators(self.X_ref, self.a, self.sphere, alive_fn=mask, check=False,
-                                value_buffers=recycled)
+                                value_buffers=recycled, row_hint=row_hint)
         if check:
             self.ops.check(self.node_ids)
         else:

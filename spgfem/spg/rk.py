@@ -109,13 +109,14 @@ def _cell_index(x, lo, c, nc):
 
 
 @njit(parallel=True, cache=True)
-def _gather(X, a, sphere, lo, cs, dims, skeys, Xs, items, level_of, indptr, indices, fill):
+def _gather(X, a, sphere, lo, cs, dims, skeys, Xs, items, level_of, indptr, indices, fill, counts):
     """Row i of the one-sided pattern {j : X_j in the support of i} ∪ {i}, from the cells of i's own
     level that overlap the box [X_i − r_i, X_i + r_i] (r_i = a_i per axis, or a_i for a sphere,
     widened by a relative 1e-9 against rounding): they hold every particle of the support whatever
     the cell edge. ``Xs[lv]`` are the positions in the level's cell order, so a cell's candidates
-    are read contiguously. ``fill`` False: counts into indptr[i+1]; True: the row, in cell order
-    (not sorted), into indices[indptr[i]:indptr[i+1]]."""
+    are read contiguously. counts[i] = the row's length; with ``fill`` the row, in cell order (not
+    sorted), goes into indices[indptr[i]:indptr[i+1]] — up to that room: a longer row is cut there
+    and its count says so (the one-pass fill of :func:`neighbour_search`)."""
     n = X.shape[0]
     for i in prange(n):
         lv = level_of[i]
@@ -168,8 +169,7 @@ def _gather(X, a, sphere, lo, cs, dims, skeys, Xs, items, level_of, indptr, indi
                     if fill and cnt < m_i:
                         indices[base + cnt] = j
                     cnt += hit
-        if not fill:
-            indptr[i + 1] = cnt
+        counts[i] = cnt
 
 
 @njit(cache=True)
@@ -277,24 +277,60 @@ def _levels(X, reach):
     return lo, cs, dims, skeys, Xs, items, level_of
 
 
-def neighbour_search(X: np.ndarray, a: np.ndarray, sphere: bool):
+ROW_SLACK = 0.25
+"""Room per row of the one-pass gather, relative to the row's length at the previous search (plus
+8 entries): particles move little between reference updates, so the rows rarely outgrow it; when
+one does, the search falls back to counting first."""
+
+
+@njit(parallel=True, cache=True)
+def _compact_rows(bptr, buf, counts, gptr, gind):
+    """gind[gptr[i]:gptr[i+1]] = buf[bptr[i]:bptr[i] + counts[i]] (the rows of the one-pass fill)."""
+    for i in prange(counts.shape[0]):
+        s = bptr[i]
+        d = gptr[i]
+        for k in range(counts[i]):
+            gind[d + k] = buf[s + k]
+
+
+def neighbour_search(X: np.ndarray, a: np.ndarray, sphere: bool, row_hint: np.ndarray | None = None,
+                     return_counts: bool = False):
     """Symmetric CSR neighbour pattern (indptr int64, indices int32, tpos int32), self included.
 
     X (n,3) positions, a (n,3) support sizes (for ``sphere`` all three columns hold a_J).
     Gather the one-sided rows {J : X_J in N's support} on multi-level cells (:func:`_levels`), then
     the symmetric pattern is their union with the transpose.
+
+    ``row_hint`` (n,): the one-sided row lengths of a previous search of the same particles (the
+    fourth value returned with ``return_counts``). With it the rows are gathered in one pass into
+    room for :data:`ROW_SLACK` more, instead of a counting pass and a filling pass (0.10 s of the
+    0.55 s search on the site II default); the pattern is the same either way.
     """
     X = np.ascontiguousarray(X, dtype=np.float64)
     a = np.ascontiguousarray(a, dtype=np.float64)
     n = X.shape[0]
     reach = a[:, 0].copy() if sphere else a.max(axis=1)
     lo, cs, dims, skeys, Xs, items, level_of = _levels(X, reach)
+    counts = np.empty(n, dtype=np.int64)
     gptr = np.zeros(n + 1, dtype=np.int64)
-    dummy = np.empty(0, dtype=np.int32)
-    _gather(X, a, sphere, lo, cs, dims, skeys, Xs, items, level_of, gptr, dummy, False)
-    np.cumsum(gptr, out=gptr)
-    gind = np.empty(gptr[-1], dtype=np.int32)
-    _gather(X, a, sphere, lo, cs, dims, skeys, Xs, items, level_of, gptr, gind, True)
+    gind = None
+    if row_hint is not None and row_hint.shape == (n,):
+        cap = row_hint + (row_hint * ROW_SLACK).astype(np.int64) + 8
+        bptr = np.zeros(n + 1, dtype=np.int64)
+        np.cumsum(cap, out=bptr[1:])
+        buf = np.empty(bptr[-1], dtype=np.int32)
+        _gather(X, a, sphere, lo, cs, dims, skeys, Xs, items, level_of, bptr, buf, True, counts)
+        if np.all(counts <= cap):
+            np.cumsum(counts, out=gptr[1:])
+            gind = np.empty(gptr[-1], dtype=np.int32)
+            _compact_rows(bptr, buf, counts, gptr, gind)
+        del buf, bptr
+    if gind is None:
+        dummy = np.empty(0, dtype=np.int32)
+        _gather(X, a, sphere, lo, cs, dims, skeys, Xs, items, level_of, gptr, dummy, False, counts)
+        np.cumsum(counts, out=gptr[1:])
+        gind = np.empty(gptr[-1], dtype=np.int32)
+        _gather(X, a, sphere, lo, cs, dims, skeys, Xs, items, level_of, gptr, gind, True, counts)
     del Xs, skeys, items
     tptr = np.zeros(n + 1, dtype=np.int64)
     tind = np.empty(gind.size, dtype=np.int32)
@@ -305,6 +341,7 @@ def neighbour_search(X: np.ndarray, a: np.ndarray, sphere: bool):
     gptr[:] = 0
     _transpose_pattern(tptr, tind, gptr, gind)
     indptr = np.zeros(n + 1, dtype=np.int64)
+    dummy = np.empty(0, dtype=np.int32)
     _union_rows(gptr, gind, tptr, tind, indptr, dummy, False)
     np.cumsum(indptr, out=indptr)
     indices = np.empty(indptr[-1], dtype=np.int32)
@@ -314,6 +351,8 @@ def neighbour_search(X: np.ndarray, a: np.ndarray, sphere: bool):
                          "of the pattern (2^31); coarsen the particles or lower the dilation")
     tpos = np.empty(indptr[-1], dtype=np.int32)
     _transpose_positions(indptr, indices, tpos)
+    if return_counts:
+        return indptr, indices, tpos, counts
     return indptr, indices, tpos
 
 
