@@ -71,7 +71,6 @@ def tet_element_steps(X: np.ndarray, cells: np.ndarray, K: float, G: float, rho:
     cells = np.asarray(cells, dtype=np.int64)
     lam, mu = K - 2.0 * G / 3.0, G
     out = np.empty(cells.shape[0])
-    eye = np.eye(3)
     for lo in range(0, cells.shape[0], chunk):
         c = cells[lo:lo + chunk]
         x = X[c]                                       # (n, 4, 3)
@@ -81,8 +80,13 @@ def tet_element_steps(X: np.ndarray, cells: np.ndarray, K: float, G: float, rho:
         g = np.empty((c.shape[0], 4, 3))
         g[:, 1:, :] = np.transpose(Ginv, (0, 2, 1))
         g[:, 0, :] = -g[:, 1:, :].sum(axis=1)
-        Ke = (lam * np.einsum("nai,nbj->naibj", g, g) + mu * np.einsum("naj,nbi->naibj", g, g)
-              + mu * np.einsum("nak,nbk,ij->naibj", g, g, eye))
+        # the three terms as broadcast products (the three-operand einsum with the identity was 2/3
+        # of the time): K[a,i,b,j] = λ g_ai g_bj + μ g_aj g_bi + μ δ_ij g_a·g_b
+        Ke = lam * (g[:, :, :, None, None] * g[:, None, None, :, :])
+        Ke += mu * (g[:, :, None, None, :] * np.transpose(g, (0, 2, 1))[:, None, :, :, None])
+        gg = np.einsum("nak,nbk->nab", g, g)
+        for i in range(3):
+            Ke[:, :, i, :, i] += mu * gg
         lmax = np.linalg.eigvalsh(Ke.reshape(-1, 12, 12))[:, -1] * np.abs(V)
         out[lo:lo + chunk] = 2.0 / np.sqrt(lmax * 4.0 / (rho * np.abs(V)))
     return out
