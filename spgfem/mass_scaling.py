@@ -313,20 +313,26 @@ def _sms_quadratic(a, b, cells, dm_node):
     """Σ_e (Δm_e/n) Σ_{i∈e} (a_i − ā_e)·(b_i − b̄_e): the added matrix's bilinear form aᵀ M_s b (J/(m/s)²·...)."""
     s = 0.0
     ne, nn = cells.shape
+    av = np.empty((nn, 3))   # the element's rows of a and b, read once (the same sums, in the same order)
+    bv = np.empty((nn, 3))
     for e in range(ne):
         w = dm_node[e]
         if w == 0.0:
             continue
+        for q in range(nn):
+            g = cells[e, q]
+            av[q, 0] = a[g, 0]; av[q, 1] = a[g, 1]; av[q, 2] = a[g, 2]
+            bv[q, 0] = b[g, 0]; bv[q, 1] = b[g, 1]; bv[q, 2] = b[g, 2]
         for k in range(3):
             ma = 0.0
             mb = 0.0
             for q in range(nn):
-                ma += a[cells[e, q], k]
-                mb += b[cells[e, q], k]
+                ma += av[q, k]
+                mb += bv[q, k]
             ma /= nn
             mb /= nn
             for q in range(nn):
-                s += w * (a[cells[e, q], k] - ma) * (b[cells[e, q], k] - mb)
+                s += w * (av[q, k] - ma) * (bv[q, k] - mb)
     return s
 
 
