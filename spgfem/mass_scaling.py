@@ -200,7 +200,8 @@ def _csc_upper_solve(indptr, indices, data, diag, x):
 @njit(cache=True)
 def _csc_lower_solve3(indptr, indices, data, diag, x):
     """:func:`_csc_lower_solve` for the three columns of x (n, 3) in one pass over L (the same
-    operations per column; a column whose x_j is 0 gets exact zeros subtracted)."""
+    operations per column; a column whose x_j is 0 gets zeros subtracted, which can change only
+    the sign of a zero)."""
     n = x.shape[0]
     for j in range(n):
         d = diag[j]

@@ -392,6 +392,25 @@ def test_time_step_above_the_spg_bound_is_refused_unless_overridden():
     assert sim.dt == crit
 
 
+def test_matrices_kept_across_a_reference_update_stay_unchanged():
+    """The operators' value buffers are reused by the next reference update; a matrix taken before
+    it (verification A5 keeps one across a run) must not change, and the update must not grow the
+    memory it reports when the pattern fits the buffers."""
+    X, cells = block(6, 0.1, seed=3)
+    part = SPGPart(X, np.arange(X.shape[0]), cells, "hexahedron", CARD, SPGOptions(kernel_update="updated"))
+    st = state_for(X)
+    part.initialize(st)
+    S, Gx, _, _ = part.matrices()
+    S0, Gx0 = S.copy(), Gx.copy()
+    buffers = part.ops.value_buffers
+    st.u[:] = 0.02 * np.random.default_rng(2).standard_normal(X.shape)
+    part.add_forces(st, np.zeros_like(X))
+    part.update_reference()
+    assert part.ops.value_buffers[0] is buffers[0]          # written over, not reallocated
+    assert (S != S0).nnz == 0 and (Gx != Gx0).nnz == 0
+    assert not np.array_equal(part.ops.Gx, Gx0.data) or part.ops.nnz != Gx0.nnz
+
+
 def test_forces_do_not_depend_on_thread_count():
     import numba
 

@@ -45,7 +45,7 @@ def median_edge(X: np.ndarray, cells: np.ndarray) -> float:
 
 class TetLocator:
     """The geometry :func:`nodes_inside` needs of one set of tets, built once: vertex coordinates,
-    bounding box, centroids, circumradius bound and a KD-tree of the centroids (lazily). A part
+    bounding box, centroids, largest centroid–vertex distance and a KD-tree of the centroids (lazily). A part
     paired with several others is then indexed once, not once per pair — the inner soil's 0.44 M
     tets against nine root levels cost 9.9 s of the site II default build before."""
 

@@ -92,16 +92,19 @@ def mark_broken_kernel(indptr, indices, alive, X_ref, x, eps_p, use_fs, fs, use_
 @njit(cache=True)
 def collect_marked_kernel(indptr, row_marks, newly, out):
     """The entries :func:`mark_broken_kernel` marked, ascending, into ``out`` (room for its return
-    value); clears them in ``newly`` and ``row_marks``; returns how many. Visits only the rows with
-    marks: np.flatnonzero over the 18.8 M entries of the site II default cost 36 ms a step, the
-    whole of the bond check's time."""
+    value); clears them in ``newly`` and ``row_marks``; returns how many (more than ``out`` holds:
+    a broken contract, nothing written beyond it). Visits only the rows with marks:
+    np.flatnonzero over the 18.8 M entries of the site II default cost 36 ms a step, the whole of
+    the bond check's time."""
     k = 0
+    m = out.shape[0]
     for i in range(indptr.shape[0] - 1):
         if row_marks[i] == 0:
             continue
         for p in range(indptr[i], indptr[i + 1]):
             if newly[p] != 0:
-                out[k] = p
+                if k < m:
+                    out[k] = p
                 k += 1
                 newly[p] = 0
         row_marks[i] = 0

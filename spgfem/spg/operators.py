@@ -26,11 +26,14 @@ class SPGOperators:
     """Neighbour pattern and RK operators of one particle set.
 
     Parameters: X (n,3) positions the operators are built on (m); a (n,3) support sizes (m);
-    sphere: spherical support. ``alive`` (uint8 per entry) masks broken bonds.
+    sphere: spherical support. ``alive`` (uint8 per entry) masks broken bonds. ``value_buffers``: a
+    one-element list holding the ``value_buffers`` of the operators being replaced; they are taken
+    out of the list (so that, when too small, they are freed before new ones are allocated) and
+    written over. ``row_hint``: the replaced operators' ``gather_counts`` (one-pass search).
     """
 
     def __init__(self, X: np.ndarray, a: np.ndarray, sphere: bool, alive_fn=None, check: bool = True,
-                 ids: np.ndarray | None = None, value_buffers: tuple | None = None,
+                 ids: np.ndarray | None = None, value_buffers: list | None = None,
                  row_hint: np.ndarray | None = None):
         self.X = np.ascontiguousarray(X, dtype=np.float64)
         self.a = np.ascontiguousarray(a, dtype=np.float64)
@@ -44,7 +47,11 @@ class SPGOperators:
         # SGt[p] = (S, Gx, Gy, Gz) of the transposed entry tpos[p], so that the column gather of the
         # force reads one contiguous record per entry instead of four scattered values; written by
         # the shape-function build itself (one pass over the values instead of two)
-        self.value_buffers = _value_buffers(self.nnz, value_buffers)
+        handed = value_buffers.pop() if value_buffers else None   # now the only reference to them
+        if handed is not None and handed[0].shape[0] < self.nnz:
+            handed = None                                          # too small: freed before new ones
+        self.value_buffers = _value_buffers(self.nnz, handed)
+        del handed
         nnz = self.nnz
         bS, bGx, bGy, bGz, bSGt = self.value_buffers
         self.S, self.Gx, self.Gy, self.Gz, self.SGt = bS[:nnz], bGx[:nnz], bGy[:nnz], bGz[:nnz], bSGt[:nnz]
@@ -77,9 +84,10 @@ class SPGOperators:
                 f"({bad.size} such particles)")
 
     def operator_bytes(self) -> int:
-        """Bytes of the operator storage: indptr, indices, tpos, S, Gx, Gy, Gz and their transposed copy."""
-        return int(self.indptr.nbytes + self.indices.nbytes + self.tpos.nbytes + self.S.nbytes
-                   + self.Gx.nbytes + self.Gy.nbytes + self.Gz.nbytes + self.SGt.nbytes)
+        """Bytes of the operator storage: indptr, indices, tpos and the value buffers (S, Gx, Gy, Gz and
+        their transposed copy, with their headroom)."""
+        return int(self.indptr.nbytes + self.indices.nbytes + self.tpos.nbytes
+                   + sum(b.nbytes for b in self.value_buffers))
 
     def rebuild_rows(self, rows: np.ndarray) -> None:
         """Rebuild S, G and SGt of ``rows``; a row listed twice is built once (no two parallel
@@ -90,9 +98,11 @@ class SPGOperators:
 
     # ------------------------------------------------------------------------------------
     def matrices(self):
-        """(S, Gx, Gy, Gz) as scipy CSR matrices (n × n)."""
+        """(S, Gx, Gy, Gz) as scipy CSR matrices (n × n), on copies of the values and the pattern: the
+        value buffers are written over by the next reference update (:func:`_value_buffers`), so a
+        matrix kept across one must not share them."""
         shape = (self.n, self.n)
-        mk = lambda v: sp.csr_matrix((v, self.indices, self.indptr), shape=shape)  # noqa: E731
+        mk = lambda v: sp.csr_matrix((v.copy(), self.indices.copy(), self.indptr.copy()), shape=shape)  # noqa: E731
         return mk(self.S), mk(self.Gx), mk(self.Gy), mk(self.Gz)
 
     def vci_xi(self, V: np.ndarray, A: np.ndarray) -> np.ndarray:

@@ -141,10 +141,10 @@ class SPGPart(ForceProvider):
     # ------------------------------------------------------------------------------ operators
     def _build_operators(self, check: bool) -> None:
         opt = self.options
-        # the old operators go before the new ones are built (peak memory); their value buffers
-        # are written over by the new ones (SPGOperators: no fresh pages per update)
+        # the old operators go before the new ones are built (peak memory); their value buffers are
+        # handed over and written over by the new ones (SPGOperators: no fresh pages per update)
         old = getattr(self, "ops", None)
-        recycled = old.value_buffers if old is not None else None
+        recycled = [old.value_buffers] if old is not None else None
         row_hint = old.gather_counts if old is not None else None   # the one-pass neighbour gather
         del old
         self.ops = None
@@ -495,7 +495,8 @@ class SPGPart(ForceProvider):
         if n_new == 0:  # the usual step: no pass over the entries to find none
             return 0
         ent = np.empty(n_new, dtype=np.int64)
-        bonds.collect_marked_kernel(ops.indptr, self._row_marks, self._newly, ent)
+        if bonds.collect_marked_kernel(ops.indptr, self._row_marks, self._newly, ent) != n_new:
+            raise RuntimeError("spg bond check: the marked entries do not match the mark count")
         self.break_entries(ent)
         return int(ent.size)
 
