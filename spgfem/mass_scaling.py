@@ -198,12 +198,13 @@ def _csc_upper_solve(indptr, indices, data, diag, x):
 
 
 @njit(cache=True)
-def _csc_lower_solve3(indptr, indices, data, diag, x):
-    """:func:`_csc_lower_solve` for the three columns of x (n, 3) in one pass over L (the same
-    operations per column; a column whose x_j is 0 gets zeros subtracted, which can change only
-    the sign of a zero)."""
+def _csc_triangular_solve3(indptr, indices, data, diag, x, lower):
+    """:func:`_csc_lower_solve` (``lower``) or :func:`_csc_upper_solve` for the three columns of
+    x (n, 3) in one pass over the factor (the same operations per column; a column whose x_j is 0
+    gets zeros subtracted, which can change only the sign of a zero)."""
     n = x.shape[0]
-    for j in range(n):
+    for k in range(n):
+        j = k if lower else n - 1 - k
         d = diag[j]
         x0 = x[j, 0] / d
         x1 = x[j, 1] / d
@@ -214,29 +215,7 @@ def _csc_lower_solve3(indptr, indices, data, diag, x):
         if x0 != 0.0 or x1 != 0.0 or x2 != 0.0:
             for p in range(indptr[j], indptr[j + 1]):
                 i = indices[p]
-                if i > j:
-                    v = data[p]
-                    x[i, 0] -= v * x0
-                    x[i, 1] -= v * x1
-                    x[i, 2] -= v * x2
-
-
-@njit(cache=True)
-def _csc_upper_solve3(indptr, indices, data, diag, x):
-    """:func:`_csc_upper_solve` for the three columns of x (n, 3) in one pass over U."""
-    n = x.shape[0]
-    for j in range(n - 1, -1, -1):
-        d = diag[j]
-        x0 = x[j, 0] / d
-        x1 = x[j, 1] / d
-        x2 = x[j, 2] / d
-        x[j, 0] = x0
-        x[j, 1] = x1
-        x[j, 2] = x2
-        if x0 != 0.0 or x1 != 0.0 or x2 != 0.0:
-            for p in range(indptr[j], indptr[j + 1]):
-                i = indices[p]
-                if i < j:
+                if (i > j) if lower else (i < j):
                     v = data[p]
                     x[i, 0] -= v * x0
                     x[i, 1] -= v * x1
@@ -255,8 +234,8 @@ def _sms_solve(f, acc, nodes, perm_r, perm_c, Lp, Li, Lx, Ld, Up, Ui, Ux, Ud, w3
         w3[r, 0] = f[g, 0]
         w3[r, 1] = f[g, 1]
         w3[r, 2] = f[g, 2]
-    _csc_lower_solve3(Lp, Li, Lx, Ld, w3)
-    _csc_upper_solve3(Up, Ui, Ux, Ud, w3)
+    _csc_triangular_solve3(Lp, Li, Lx, Ld, w3, True)
+    _csc_triangular_solve3(Up, Ui, Ux, Ud, w3, False)
     for i in range(n):
         g = nodes[i]
         c = perm_c[i]
