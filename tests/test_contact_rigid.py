@@ -241,3 +241,40 @@ def test_pass_through_guard():
         sim.step()
     with pytest.raises(UserError, match="max_depth_fraction"):
         RigidTool(sdf, [ContactGroup("n", [0], 1e6, 1e-9)], max_depth_fraction=2.0)
+
+
+def test_reaction_split_by_force_parts_sums_to_the_reaction():
+    """Three nodes pressed into a slab, labelled by ``force_parts`` (first name wins, unlisted nodes
+    are "other"): each part's mean force is its nodes' share, and the parts sum to the mean
+    reaction over the same interval."""
+    X = np.array([[0.0, 0.0, 0.2], [0.05, 0.0, 0.2], [-0.05, 0.0, 0.2]])
+    st = new_state(X)
+    slab = box_sdf((-0.2, -0.2, -0.1), (0.2, 0.2, 0.0), 0.01)
+    grp = ContactGroup("nodes", [0, 1, 2], 1e6, 1e-6)
+    tool = RigidTool(slab, [grp], center=(0, 0, 0), force_parts={"a": [0, 1], "b": [1, 2]})
+    assert tool.part_names == ["a", "b"] and tool.part_of.tolist() == [0, 0, 1]
+    sim = Simulation(st, [PointMasses([1.0, 1.0, 1.0]), tool], dt=1e-3, allow_unstable_dt=True)
+    st.u[:, 2] = np.array([-0.001, -0.002, -0.003]) - 0.2
+    sim.run(n_steps=4)
+    parts = tool.mean_part_reaction(reset=False)
+    total = tool.mean_reaction(reset=False)[:3]
+    np.testing.assert_allclose(parts["a"] + parts["b"], total, rtol=1e-12)
+    # the slab pushes the nodes up (+z), so the force on the slab points down
+    assert parts["b"][2] < 0 and parts["a"][2] < 0 and total[2] < parts["a"][2]
+    # each part's share is that of its nodes: compare with a tool that holds only node 2
+    st2 = new_state(X[[2]])
+    tool2 = RigidTool(slab, [ContactGroup("n", [0], 1e6, 1e-6)], center=(0, 0, 0))
+    assert tool2.part_names == ["other"]
+    sim2 = Simulation(st2, [PointMasses([1.0]), tool2], dt=1e-3, allow_unstable_dt=True)
+    st2.u[0, 2] = -0.003 - 0.2
+    sim2.run(n_steps=4)
+    np.testing.assert_allclose(parts["b"], tool2.mean_part_reaction()["other"], rtol=1e-12)
+    tool3 = RigidTool(slab, [grp], center=(0, 0, 0), force_parts={"a": [0]})
+    assert tool3.part_names == ["a", "other"] and tool3.part_of.tolist() == [0, 1, 1]
+    with pytest.raises(UserError, match="reserved name 'other'"):
+        RigidTool(slab, [grp], force_parts={"other": [0]})
+    # the interval sums survive a checkpoint
+    saved = tool.state_dict()
+    tool3 = RigidTool(slab, [grp], center=(0, 0, 0), force_parts={"a": [0, 1], "b": [1, 2]})
+    tool3.load_state_dict(saved)
+    np.testing.assert_allclose(tool3.part_impulse, tool.part_impulse, rtol=0)

@@ -257,6 +257,28 @@ def scatter_reaction(ids, X, u, c, fc, f, out):
         out[5] -= r0 * a1 - r1 * a0
 
 
+@njit(cache=True)
+def accumulate_part_reaction(part_of, fc, dt, reaction, impulse):
+    """reaction[p] = −Σ_{q: part_of[q] = p} fc[q] (the force on the tool carried by part p, N) and
+    impulse[p] += reaction[p]·dt; fc is zero off contact, so only touching nodes add."""
+    for p in range(reaction.shape[0]):
+        for j in range(3):
+            reaction[p, j] = 0.0
+    for q in range(part_of.shape[0]):
+        a0 = fc[q, 0]
+        a1 = fc[q, 1]
+        a2 = fc[q, 2]
+        if a0 == 0.0 and a1 == 0.0 and a2 == 0.0:
+            continue
+        p = part_of[q]
+        reaction[p, 0] -= a0
+        reaction[p, 1] -= a1
+        reaction[p, 2] -= a2
+    for p in range(reaction.shape[0]):
+        for j in range(3):
+            impulse[p, j] += reaction[p, j] * dt
+
+
 class RigidTool(ForceProvider):
     """A rigid tool (SDF in its body frame) in penalty contact with node groups; see the module
     docstring for the equations.
@@ -270,6 +292,10 @@ class RigidTool(ForceProvider):
     center : reference point p₀ (m) of the moment and of the rotation; default the grid centre.
     slsfac, sofscl, soft : LS-DYNA SLSFAC (0.1), SOFSCL (0.1), SOFT (1 = max of both terms, 0 = bulk
     modulus term only).
+    force_parts : optional ``{name: global node ids}`` that splits the reaction force by the part
+    the touching node belongs to (e.g. soil / stem / roots of a root–soil composite, whose shared
+    nodes are in one contact group); the first name that holds a node wins, nodes in none count
+    as ``"other"``. :meth:`mean_part_reaction` gives the split, summing to the reaction force.
     max_depth_fraction : pass-through guard — the run stops with :class:`SimulationError` when a node
     penetrates deeper than this fraction of the tool's inner depth D = −min φ (half the thickness of a
     thin blade): beyond D the nearest surface is the far face and the penalty would push the node
@@ -281,7 +307,7 @@ class RigidTool(ForceProvider):
 
     def __init__(self, sdf: SDFGrid, groups, velocity=(0.0, 0.0, 0.0), angular_velocity=None,
                  center=None, slsfac: float = 0.1, sofscl: float = 0.1, soft: int = 1, name: str = "tool",
-                 max_depth_fraction: float | None = 0.9):
+                 max_depth_fraction: float | None = 0.9, force_parts: dict | None = None):
         if not isinstance(sdf, SDFGrid):
             raise UserError(f"tool {name!r}: sdf must be an SDFGrid, got {type(sdf).__name__}")
         if isinstance(groups, ContactGroup):
@@ -342,9 +368,27 @@ class RigidTool(ForceProvider):
         self.impulse = np.zeros(6)        # Σ reaction·Δt since the last mean_reaction(reset=True)
         self.impulse_time = 0.0           # Σ Δt over the same steps
         self.friction_work = 0.0
+        self._set_force_parts(force_parts)
         self.dt_k = 0.0
         self._R = np.eye(3)
         self._c = self.p0.copy()
+
+    def _set_force_parts(self, force_parts) -> None:
+        names = [] if force_parts is None else [str(k) for k in force_parts]
+        if "other" in names:
+            raise UserError(f"tool {self.name!r}: force_parts may not use the reserved name 'other'")
+        part_of = np.full(self.ids.size, -1, np.int64)
+        for p, name in enumerate(names):
+            ids = np.asarray(force_parts[name], np.int64).ravel()
+            free = np.flatnonzero(np.isin(self.ids, ids) & (part_of < 0))
+            part_of[free] = p
+        if (part_of < 0).any() or not names:
+            part_of[part_of < 0] = len(names)
+            names.append("other")
+        self.part_names = names
+        self.part_of = np.ascontiguousarray(part_of)
+        self.part_reaction = np.zeros((len(names), 3))
+        self.part_impulse = np.zeros((len(names), 3))
 
     # -------------------------------------------------------------- kinematics
     def pose(self, t: float) -> tuple[np.ndarray, np.ndarray]:
@@ -423,6 +467,7 @@ class RigidTool(ForceProvider):
                             s.origin, s.spacing, s.values, s.grad, self.half_sst, self.k, self.cdamp, self.fs,
                             self.fd, self.dc, dt, self.ft, self.fc, self.gap, self.diss, self._nb)
         scatter_reaction(self.ids, state.X, state.u, c, self.fc, f, self.reaction)
+        accumulate_part_reaction(self.part_of, self.fc, dt, self.part_reaction, self.part_impulse)
         self.impulse += self.reaction * dt
         self.impulse_time += dt
         self.friction_work += float(self.diss.sum())
@@ -461,6 +506,17 @@ class RigidTool(ForceProvider):
             self.impulse_time = 0.0
         return out
 
+    def mean_part_reaction(self, reset: bool = True) -> dict[str, np.ndarray]:
+        """Time average of the reaction force (3,) N carried by each of ``force_parts`` over the
+        same interval as :meth:`mean_reaction` (call this first: ``mean_reaction(reset=True)``
+        restarts the shared interval clock). The parts sum to ``mean_reaction()[:3]``."""
+        T = self.impulse_time
+        out = {n: (self.part_impulse[p] / T if T > 0 else self.part_reaction[p]).copy()
+               for p, n in enumerate(self.part_names)}
+        if reset:
+            self.part_impulse[:] = 0.0
+        return out
+
     def group_reaction(self) -> dict[str, np.ndarray]:
         """Reaction force on the tool per contact group (N) — e.g. soil vs stubble share."""
         out = {}
@@ -480,7 +536,7 @@ class RigidTool(ForceProvider):
     def state_dict(self):
         return {"ft": self.ft.copy(), "k": self.k.copy(), "dt_k": np.array([self.dt_k]),
                 "friction_work": np.array([self.friction_work]), "impulse": self.impulse.copy(),
-                "impulse_time": np.array([self.impulse_time])}
+                "impulse_time": np.array([self.impulse_time]), "part_impulse": self.part_impulse.copy()}
 
     def load_state_dict(self, data):
         self.ft[:] = data["ft"]
@@ -490,5 +546,7 @@ class RigidTool(ForceProvider):
         if "impulse" in data:
             self.impulse[:] = data["impulse"]
             self.impulse_time = float(np.asarray(data["impulse_time"])[0])
+        if "part_impulse" in data and np.shape(data["part_impulse"]) == self.part_impulse.shape:
+            self.part_impulse[:] = data["part_impulse"]
         if self.dt_k > 0:
             self.cdamp[:] = self.vdc / 100.0 * 2.0 * np.sqrt(self.k * self.m) if self.m.any() else 0.0
