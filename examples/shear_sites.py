@@ -2,8 +2,9 @@
 
     python examples/shear_sites.py [--resolution default] [--out results/examples/sites]
 
-Prints the peak shear stress and its depth at both sites; the paper found site II > site I and the
-peak at 100–150 mm (simulated 116 mm). Writes OUT/force_displacement_sites.png with both sites (and
+Prints the peak shear stress and its depth at both sites, and the peak once the stem no longer
+carries the force (the paper omitted site I's stem-cutting data, §3.2); the paper found site II >
+site I and the peak at 100–150 mm (simulated 116 mm). Writes OUT/force_displacement_sites.png with both sites (and
 the soil-only run of examples/shear_soil_only.py when it is there: OUT/../soil_only, its default).
 """
 import argparse
@@ -20,7 +21,11 @@ def main(resolution="default", out="results/examples/sites", sites=("I", "II"), 
         r = s["results"]
         res[site] = r
         print(f"site {site}: max force {r['max_force_N']:.1f} N, peak shear stress "
-              f"{r['peak_shear_stress_Pa'] / 1e3:.1f} kPa at {r['peak_shear_stress_depth_m'] * 1e3:.0f} mm")
+              f"{r['peak_shear_stress_Pa'] / 1e3:.1f} kPa at {r['peak_shear_stress_depth_m'] * 1e3:.0f} mm, "
+              f"after the stem cut {r['peak_shear_stress_after_stem_Pa'] / 1e3:.1f} kPa at "
+              f"{r['peak_shear_stress_after_stem_depth_m'] * 1e3:.0f} mm, without the stem's force "
+              f"{r['peak_shear_stress_without_stem_Pa'] / 1e3:.1f} kPa at "
+              f"{r['peak_shear_stress_without_stem_depth_m'] * 1e3:.0f} mm")
         assert s["status"] == "completed" or s["status"].startswith("stopped"), s["status"]
         assert s["counts"]["elements"] > 0
     recs, z0 = {}, {}

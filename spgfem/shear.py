@@ -460,7 +460,17 @@ def build(cfg: ShearConfig) -> ShearModel:
         if above.any():
             groups.append(ContactGroup("straw", surf[above], Kn[surf[above]], vol[surf[above]],
                                        fs=cfg.friction_straw, sfs=cfg.contact_sfs))
-    blade = RigidTool(grid, groups, velocity=(0.0, 0.0, -cfg.speed), name="blade")
+    # the blade force split by what it presses on (co-nodes count as stubble): the stem's share marks
+    # the stem cut, which the paper left out of its site I data (§3.2)
+    force_parts = {}
+    if "stem" in model.parts:
+        force_parts["stem"] = model.parts["stem"].node_ids
+    roots = [model.parts[n].node_ids for n in stubble_names if n != "stem"]
+    if roots:
+        force_parts["roots"] = np.concatenate(roots)
+    if "inner_soil" in model.parts:
+        force_parts["soil"] = model.parts["inner_soil"].node_ids
+    blade = RigidTool(grid, groups, velocity=(0.0, 0.0, -cfg.speed), name="blade", force_parts=force_parts)
     providers.append(blade)
 
     # ---- boundaries
@@ -655,20 +665,33 @@ class ShearRecord:
     """Blade measurements at the output steps. ``force`` is the vertical blade force averaged over
     the output interval (:meth:`RigidTool.mean_reaction`, a box filter over ``output_every`` of
     travel — the per-step contact force of an explicit run is noisy, and the maximum of a few
-    instantaneous samples of it is a lottery); depth and shear stress τ = F/(w·d) at the sample."""
+    instantaneous samples of it is a lottery); depth and shear stress τ = F/(w·d) at the sample.
+    ``force_soil``, ``force_stem``, ``force_roots``: the same vertical force split by the part of the
+    nodes the blade presses on (:meth:`RigidTool.mean_part_reaction`; a node shared by soil and
+    stubble counts as stubble, a stem–root node as stem); they sum to ``force``."""
 
     time: list = field(default_factory=list)
     displacement: list = field(default_factory=list)
     force: list = field(default_factory=list)
     depth: list = field(default_factory=list)
     shear_stress: list = field(default_factory=list)
+    force_soil: list = field(default_factory=list)
+    force_stem: list = field(default_factory=list)
+    force_roots: list = field(default_factory=list)
 
-    def add(self, t, disp, force, depth, width):
+    COLUMNS = ("time_s", "blade_displacement_m", "vertical_force_N", "cut_depth_m", "shear_stress_Pa",
+               "force_on_soil_N", "force_on_stem_N", "force_on_roots_N")
+
+    def add(self, t, disp, force, depth, width, parts: dict | None = None):
         self.time.append(t)
         self.displacement.append(disp)
         self.force.append(force)
         self.depth.append(depth)
         self.shear_stress.append(force / (width * depth) if depth > 0 else 0.0)
+        parts = parts or {}
+        self.force_soil.append(float(parts.get("soil", 0.0)))
+        self.force_stem.append(float(parts.get("stem", 0.0)))
+        self.force_roots.append(float(parts.get("roots", 0.0)))
 
     def arrays(self):
         return {k: np.asarray(v, float) for k, v in dataclasses.asdict(self).items()}
@@ -676,43 +699,86 @@ class ShearRecord:
     def write_csv(self, path: Path) -> Path:
         a = self.arrays()
         with open(path, "w") as fh:
-            fh.write("time_s,blade_displacement_m,vertical_force_N,cut_depth_m,shear_stress_Pa\n")
-            for row in zip(a["time"], a["displacement"], a["force"], a["depth"], a["shear_stress"]):
+            fh.write(",".join(self.COLUMNS) + "\n")
+            for row in zip(*(a[f.name] for f in dataclasses.fields(self))):
                 fh.write(",".join(repr(float(x)) for x in row) + "\n")
         return path
 
     @classmethod
     def read_csv(cls, path: Path) -> "ShearRecord":
+        """Reads :meth:`write_csv`'s file; one written before the part split (five columns) gets
+        NaN part forces."""
         data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+        names = [f.name for f in dataclasses.fields(cls)]
+        if data.shape[0] and data.shape[1] not in (5, len(names)):
+            raise UserError(f"{path}: {data.shape[1]} columns, expected {len(names)} ({', '.join(cls.COLUMNS)})")
         rec = cls()
         for row in data:
-            rec.time.append(row[0])
-            rec.displacement.append(row[1])
-            rec.force.append(row[2])
-            rec.depth.append(row[3])
-            rec.shear_stress.append(row[4])
+            for j, name in enumerate(names):
+                getattr(rec, name).append(float(row[j]) if j < row.size else math.nan)
         return rec
+
+
+STEM_SHARE = 0.05   # a sample is part of the stem cut while the stem carries ≥ 5 % of the blade force
+
+
+def stem_cut_until(rec: ShearRecord, share: float = STEM_SHARE) -> float:
+    """Time of the last sample in which the stem carries at least ``share`` of the vertical blade
+    force (s); −inf when it never does (soil only, site II) or the record has no part split."""
+    a = rec.arrays()
+    if a["force"].size == 0:
+        return -math.inf
+    with np.errstate(invalid="ignore"):
+        stem = np.abs(a["force_stem"]) >= share * np.abs(a["force"])
+    stem &= np.abs(a["force_stem"]) > 0.0
+    return float(a["time"][stem].max()) if stem.any() else -math.inf
 
 
 def analyse(rec: ShearRecord, tau_min_depth: float) -> dict:
     """Maximum force (whole stroke, and below the ground only), mean force (over the cut, d > 0),
-    peak shear stress and its depth.
+    peak shear stress and its depth, and the blade force's split by part.
 
     ``max_force_below_ground_N`` leaves out the blade's travel above the ground — at site I the
     stem's above-ground cut, which the paper omitted from its site I data (§3.2: the stems' lengths
-    above ground differed)."""
+    above ground differed). ``peak_shear_stress_after_stem_Pa`` and its depth leave out every sample
+    up to the last one in which the stem carries ≥ :data:`STEM_SHARE` of the force
+    (:func:`stem_cut_until`): "the data from stem cutting was omitted when processing the data at
+    site I" (§3.2) read as the whole stem cut, the part below the ground included; NaN when the stem
+    carries that share to the end of the stroke. ``peak_shear_stress_without_stem_Pa`` and its depth
+    are the other reading, the stem's share subtracted from every sample: the peak over d ≥
+    ``tau_min_depth`` of τ′ = (F − F_stem)/(w·d) = τ·(F − F_stem)/F, the force the blade needs for the
+    soil and the roots alone. Where the blade never touches the stem all three peaks agree."""
     a = rec.arrays()
     cut = a["depth"] > 0
     out = {"max_force_N": float(a["force"].max()) if a["force"].size else math.nan,
            "max_force_below_ground_N": float(a["force"][cut].max()) if cut.any() else math.nan,
            "mean_force_N": float(a["force"][cut].mean()) if cut.any() else math.nan,
            "final_depth_m": float(a["depth"].max()) if a["depth"].size else 0.0}
+    for part in ("soil", "stem", "roots"):
+        f = a[f"force_{part}"]
+        out[f"max_force_on_{part}_N"] = float(np.nanmax(f)) if f.size and np.isfinite(f).any() else math.nan
+
+    def peak(sel, key, tau=a["shear_stress"]):
+        if sel.any():
+            k = int(np.argmax(np.where(sel, tau, -np.inf)))
+            out.update({f"{key}_Pa": float(tau[k]), f"{key}_depth_m": float(a["depth"][k])})
+        else:
+            out.update({f"{key}_Pa": math.nan, f"{key}_depth_m": math.nan})
+
     sel = a["depth"] >= tau_min_depth
-    if sel.any():
-        k = int(np.argmax(np.where(sel, a["shear_stress"], -np.inf)))
-        out.update({"peak_shear_stress_Pa": float(a["shear_stress"][k]), "peak_shear_stress_depth_m": float(a["depth"][k])})
+    peak(sel, "peak_shear_stress")
+    t_stem = stem_cut_until(rec)
+    if a["force"].size and not np.isfinite(a["force_stem"]).all():
+        peak(np.zeros_like(sel), "peak_shear_stress_after_stem")   # record without the part split
+        peak(np.zeros_like(sel), "peak_shear_stress_without_stem")
+        out["stem_cut_until_depth_m"] = math.nan
     else:
-        out.update({"peak_shear_stress_Pa": math.nan, "peak_shear_stress_depth_m": math.nan})
+        with np.errstate(invalid="ignore", divide="ignore"):
+            tau_no_stem = np.where(a["force"] != 0.0, a["shear_stress"] * (a["force"] - a["force_stem"]) / a["force"], 0.0)
+        peak(sel, "peak_shear_stress_without_stem", tau_no_stem)
+        peak(sel & (a["time"] > t_stem), "peak_shear_stress_after_stem")
+        out["stem_cut_until_depth_m"] = (float(a["depth"][a["time"] <= t_stem].max()) if math.isfinite(t_stem)
+                                         else None)
     return out
 
 
@@ -754,7 +820,13 @@ def plot_cases(records: dict, path: Path, title: str = "in-situ shear", edge_z0:
             z0 = a["displacement"][-1] - a["depth"][-1] if a["depth"][-1] > 0 else None
         line = None
         if z0 is not None:   # unknown start height (no edge_z0, never below the ground): no force curve
-            line, = ax[0].plot((a["displacement"] - z0) * 1e3, a["force"], "-", label=label)
+            x = (a["displacement"] - z0) * 1e3
+            line, = ax[0].plot(x, a["force"], "-", label=label)
+            if len(records) == 1:   # one run: its force split by the part the blade presses on
+                for part, style in (("soil", ":"), ("stem", "--"), ("roots", "-.")):
+                    f = a[f"force_{part}"]
+                    if np.isfinite(f).all() and np.abs(f).max(initial=0.0) > 0.0:
+                        ax[0].plot(x, f, style, lw=1, label=f"on {part}")
         sel = a["depth"] >= tau_min_depth
         if sel.any():
             ax[1].plot(a["shear_stress"][sel] / 1e3, a["depth"][sel] * 1e3, "-", label=label,
@@ -854,10 +926,11 @@ def run(cfg: ShearConfig, out_dir: Path | str | None, resume: Path | str | None 
         # the interval mean restarts only at scheduled samples: the extra sample of an interrupted
         # run leaves the average running, so that a resumed run continues it (identical results)
         on_schedule = t >= next_sample[0] * (1 - 1e-12)
+        parts = {k: float(v[2]) for k, v in blade.mean_part_reaction(reset=on_schedule).items()}
         fz = float(blade.mean_reaction(reset=on_schedule)[2])
         if on_schedule:
             next_sample[0] = next_scheduled_time(t, interval)
-        rec.add(t, disp, fz, depth, width)
+        rec.add(t, disp, fz, depth, width, parts)
 
     next_ck = [state.t + cfg.checkpoint_every / cfg.speed]
 

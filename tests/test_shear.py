@@ -38,6 +38,8 @@ def test_soil_only_tiny_run_writes_every_output(tmp_path, mesh_cache):
     cut = a["depth"] > 0.01
     assert np.all(a["force"][cut] > 0), "the soil resists the blade once it cuts"
     assert np.allclose(a["shear_stress"][cut], a["force"][cut] / (0.1 * a["depth"][cut]))
+    np.testing.assert_allclose(a["force_soil"] + a["force_stem"] + a["force_roots"], a["force"], rtol=1e-9, atol=1e-9)
+    assert np.all(a["force_stem"] == 0) and np.all(a["force_roots"] == 0)
     r = s["results"]
     assert r["max_force_N"] == pytest.approx(a["force"].max())
     assert s["energies"]["balance_error"] < 0.05
@@ -113,6 +115,59 @@ def test_analyse_max_force_below_ground_leaves_out_the_stem_above_it():
     r = analyse(rec, tau_min_depth=0.01)
     assert r["max_force_N"] == 1800.0 and r["max_force_below_ground_N"] == 700.0
     assert r["mean_force_N"] == pytest.approx(600.0)
+
+
+def test_analyse_leaves_out_the_stem_cut_for_the_peak_after_the_stem():
+    """The paper omitted site I's stem-cutting data (§3.2): the peak after the stem skips every
+    sample up to the last one in which the stem carries ≥ 5 % of the force, below the ground too;
+    the other reading subtracts the stem's force from every sample."""
+    rec = ShearRecord()
+    rows = ((0.01, 0.0, 1800.0, 1800.0), (0.03, 0.011, 1100.0, 900.0), (0.05, 0.03, 600.0, 200.0),
+            (0.07, 0.05, 500.0, 10.0), (0.09, 0.07, 700.0, 0.0), (0.11, 0.09, 650.0, 0.0))
+    for s, d, f, f_stem in rows:
+        rec.add(s, s, f, d, 0.1, {"stem": f_stem, "roots": 0.5 * (f - f_stem), "soil": 0.5 * (f - f_stem)})
+    r = analyse(rec, tau_min_depth=0.01)
+    assert r["peak_shear_stress_depth_m"] == pytest.approx(0.011)          # the stem below the ground
+    assert r["stem_cut_until_depth_m"] == pytest.approx(0.03)              # 10 N of 500 N is 2 %: not stem
+    assert r["peak_shear_stress_after_stem_depth_m"] == pytest.approx(0.05)
+    assert r["peak_shear_stress_after_stem_Pa"] == pytest.approx(500.0 / (0.1 * 0.05))
+    assert r["max_force_on_stem_N"] == 1800.0 and r["max_force_on_roots_N"] == pytest.approx(350.0)
+    # the other reading subtracts the stem's share from every sample: τ′ = (F − F_stem)/(w·d)
+    tau_no_stem = [(f - f_stem) / (0.1 * d) for _, d, f, f_stem in rows if d >= 0.01]
+    assert r["peak_shear_stress_without_stem_Pa"] == pytest.approx(max(tau_no_stem))
+    assert r["peak_shear_stress_without_stem_Pa"] == pytest.approx(200.0 / (0.1 * 0.011))
+    assert r["peak_shear_stress_without_stem_depth_m"] == pytest.approx(0.011)
+    # without stem contact the two peaks agree
+    rec2 = ShearRecord()
+    for s, d, f, _ in rows:
+        rec2.add(s, s, f, d, 0.1, {"soil": f})
+    r2 = analyse(rec2, tau_min_depth=0.01)
+    assert r2["stem_cut_until_depth_m"] is None
+    assert r2["peak_shear_stress_after_stem_Pa"] == r2["peak_shear_stress_Pa"]
+    assert r2["peak_shear_stress_without_stem_Pa"] == pytest.approx(r2["peak_shear_stress_Pa"], rel=1e-14)
+    # a stem that carries ≥ 5 % to the end leaves no sample after its cut
+    rec3 = ShearRecord()
+    for s, d, f, _ in rows:
+        rec3.add(s, s, f, d, 0.1, {"stem": 0.5 * f, "soil": 0.5 * f})
+    r3 = analyse(rec3, tau_min_depth=0.01)
+    assert np.isnan(r3["peak_shear_stress_after_stem_Pa"]) and r3["stem_cut_until_depth_m"] == pytest.approx(0.09)
+    assert r3["peak_shear_stress_without_stem_Pa"] == pytest.approx(0.5 * r3["peak_shear_stress_Pa"])
+
+
+def test_record_csv_keeps_the_part_split_and_reads_older_files(tmp_path):
+    rec = ShearRecord()
+    rec.add(0.1, 0.01, 5.0, 0.002, 0.1, {"soil": 2.0, "stem": 1.0, "roots": 2.0})
+    rec.add(0.2, 0.02, 7.0, 0.012, 0.1, {"soil": 7.0})
+    back = ShearRecord.read_csv(rec.write_csv(tmp_path / "f.csv")).arrays()
+    for k, v in rec.arrays().items():
+        np.testing.assert_array_equal(back[k], v)
+    old = tmp_path / "old.csv"
+    old.write_text("time_s,blade_displacement_m,vertical_force_N,cut_depth_m,shear_stress_Pa\n0.1,0.01,5.0,0.02,2500.0\n")
+    a = ShearRecord.read_csv(old).arrays()
+    assert a["force"][0] == 5.0 and np.isnan(a["force_stem"][0])
+    r = analyse(ShearRecord.read_csv(old), tau_min_depth=0.01)
+    assert r["peak_shear_stress_Pa"] == 2500.0 and np.isnan(r["peak_shear_stress_after_stem_Pa"])
+    assert np.isnan(r["peak_shear_stress_without_stem_Pa"])
 
 
 def test_outer_soil_as_particles_with_gap_contact(tmp_path, mesh_cache):
@@ -210,6 +265,18 @@ def test_stem_erosion_strain_is_the_stem_cards_fs(mesh_cache):
     assert not stem(stem_erosion_strain=0.0).erosion_on
     assert "stem_erosion_strain" not in ShearConfig(site="soil-only").fingerprint_inputs()
     assert ShearConfig(site="I").fingerprint_inputs()["stem_erosion_strain"] == 0.1
+
+
+def test_blade_force_is_split_into_stem_roots_and_soil_at_site_I(mesh_cache):
+    """Site I's blade candidates carry the part labels: stem nodes (shared ones included) as stem,
+    the other stubble nodes as roots, the rest as soil; every candidate has a label."""
+    b = build(tiny(mesh_cache, site="I", vtu=False))
+    blade = b.blade
+    assert blade.part_names == ["stem", "roots", "soil"]
+    stem_nodes = set(b.model.parts["stem"].node_ids.tolist())
+    lab = dict(zip(blade.ids.tolist(), blade.part_of.tolist()))
+    assert any(v == 0 for v in lab.values()) and any(v == 2 for v in lab.values())
+    assert all((v == 0) == (i in stem_nodes) for i, v in lab.items())
 
 
 def test_fingerprint_lets_runs_from_before_the_spg_rules_resume_under_them():

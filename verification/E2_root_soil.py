@@ -25,6 +25,15 @@ dynamic mass scaling — ``spgfem.shear.ShearConfig``):
   the ground — so the site II > site I row fails. At the last step 2.5 J of its 5.4 J kinetic energy
   are in the 31 082 free SPG particles (29 % of the soil; up to 15.6 m/s), 1.7 J in the selective
   added mass of the stubble's deformation modes, 0.26 J in 82 nodes left by eroded elements.
+
+Rerun on 2026-12-23 with the blade force split by part (``force_on_{soil,stem,roots}_N``; site II
+by ``make run``, identical to the digit: 468.0 N, 216.7 kPa at 19 mm; site I 5 635 steps, 54 min,
+mean 369.7 N, the maxima, the peak τ and KE/IE 0.087 as before). Site II: the roots carry 351.9 of
+the 415.4 N at the 19 mm peak. Site I: the stem carries 95–99 % of the force down to 46 mm (its
+bottom is at 51 mm) and ≥ 5 % to the end of the stroke, so "after its stem cut" has no sample (NaN,
+the row fails); with the stem's force subtracted from each sample site I peaks at 23.5 kPa at 16 mm
+and that row passes. §3.2 says only that the stem-cutting data were omitted; which reading the
+authors applied is not stated, so the stem-included row stays, and fails.
 """
 from __future__ import annotations
 
@@ -36,6 +45,13 @@ QUICK = False
 SOURCE = "maize-root-soil-FEM-SPG paper, Sections 3.3.1-3.3.2 (simulated peak at 116 mm)"
 
 
+nan = float("nan")
+
+
+def _mm(depth_m) -> str:
+    return "never" if depth_m is None else f"{depth_m * 1e3:.0f} mm of cut"
+
+
 def run(ctx):
     import os
 
@@ -44,7 +60,9 @@ def run(ctx):
                   "(site II 63 min, site I longer: its blade starts above the 84 mm stem; see the docstring); "
                   "set SPGFEM_VERIFY_COMPOSITE=1 to run them")
         return [harness.not_run("E2_root_soil", reason, q) for q in
-                ("peak shear stress site II − site I", "peak shear stress depth, site II (≥ 100 mm)",
+                ("peak shear stress site II − site I, stem cut included",
+                 "peak shear stress site II − site I after its stem cut",
+                 "peak shear stress site II − site I, site I's stem force subtracted", "peak shear stress depth, site II (≥ 100 mm)",
                  "peak shear stress depth, site II (≤ 150 mm)", "max force site II − soil only")]
     s1 = shear_run(ctx, "I")
     s2 = shear_run(ctx, "II")
@@ -52,9 +70,24 @@ def run(ctx):
     r1, r2, r0 = s1["results"], s2["results"], s0["results"]
     note = f"resolution {resolution()}"
     rows = [
-        harness.compare("E2_root_soil", "peak shear stress site II − site I", r2["peak_shear_stress_Pa"] - r1["peak_shear_stress_Pa"],
+        harness.compare("E2_root_soil", "peak shear stress site II − site I, stem cut included", r2["peak_shear_stress_Pa"] - r1["peak_shear_stress_Pa"],
                         0.0, 0.0, unit="Pa", source=SOURCE, mode="ge",
                         note=f"{note}; site I {r1['peak_shear_stress_Pa'] / 1e3:.1f} kPa, site II {r2['peak_shear_stress_Pa'] / 1e3:.1f} kPa"),
+        harness.compare("E2_root_soil", "peak shear stress site II − site I after its stem cut",
+                        r2.get("peak_shear_stress_after_stem_Pa", nan) - r1.get("peak_shear_stress_after_stem_Pa", nan),
+                        0.0, 0.0, unit="Pa", source=SOURCE + "; site I without its stem-cutting data, as the paper's §3.2",
+                        mode="ge",
+                        note=(f"{note}; site I {r1.get('peak_shear_stress_after_stem_Pa', nan) / 1e3:.1f} kPa at "
+                              f"{r1.get('peak_shear_stress_after_stem_depth_m', nan) * 1e3:.0f} mm once the stem carries "
+                              f"< 5 % of the force (until {_mm(r1.get('stem_cut_until_depth_m'))}), site II "
+                              f"{r2.get('peak_shear_stress_after_stem_Pa', nan) / 1e3:.1f} kPa")),
+        harness.compare("E2_root_soil", "peak shear stress site II − site I, site I's stem force subtracted",
+                        r2.get("peak_shear_stress_without_stem_Pa", nan) - r1.get("peak_shear_stress_without_stem_Pa", nan),
+                        0.0, 0.0, unit="Pa", mode="ge",
+                        source=SOURCE + "; the other reading of §3.2: τ′ = (F − F_stem)/(w·d), the soil and roots alone",
+                        note=(f"{note}; site I {r1.get('peak_shear_stress_without_stem_Pa', nan) / 1e3:.1f} kPa at "
+                              f"{r1.get('peak_shear_stress_without_stem_depth_m', nan) * 1e3:.0f} mm, site II "
+                              f"{r2.get('peak_shear_stress_without_stem_Pa', nan) / 1e3:.1f} kPa")),
         harness.compare("E2_root_soil", "peak shear stress depth, site II (≥ 100 mm)", r2["peak_shear_stress_depth_m"] * 1e3,
                         100.0, 0.0, unit="mm", source=SOURCE, mode="ge", note=note),
         harness.compare("E2_root_soil", "peak shear stress depth, site II (≤ 150 mm)", r2["peak_shear_stress_depth_m"] * 1e3,

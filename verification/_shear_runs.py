@@ -4,7 +4,10 @@ The runs are the packaged default case (:mod:`spgfem.shear`) at the resolution n
 ``SPGFEM_VERIFY_SHEAR_RESOLUTION`` (default ``default``; ``coarse`` for a cheaper report). Each
 run's directory ``<out>/shear/<site>_<resolution>[_<field><value>...]/`` keeps its outputs (the
 suffix names the ShearConfig fields given, e.g. ``_speed0.25``); a finished run (summary with
-status ``completed`` and the same configuration) is reused instead of being run again.
+status ``completed`` and the same configuration) is reused instead of being run again; its
+``results`` are recomputed from its ``force_displacement.csv`` with the current
+:func:`spgfem.shear.analyse`, so that a run made before a new result key still reports it (a
+record without the part split gives NaN for the stem-dependent keys).
 """
 from __future__ import annotations
 
@@ -20,7 +23,7 @@ def resolution() -> str:
 
 
 def shear_run(ctx, site: str, res: str | None = None, **kw) -> dict:
-    from spgfem.shear import ShearConfig, run
+    from spgfem.shear import ShearConfig, ShearRecord, analyse, run
 
     res = res or resolution()
     cfg = ShearConfig(site=site, resolution=res, vtu=False, **kw)
@@ -35,6 +38,9 @@ def shear_run(ctx, site: str, res: str | None = None, **kw) -> dict:
         cfg_old = json.loads((out / "config.json").read_text())
         if old.get("status") == "completed" and json.dumps(cfg_old, sort_keys=True, default=str) == key:
             old["out_dir"] = str(out)
+            record = out / "force_displacement.csv"
+            if record.is_file():
+                old["results"] = analyse(ShearRecord.read_csv(record), cfg.tau_min_depth)
             _MEMO[key] = old
             return old
     if summ.is_file():  # an older run of another configuration: never reuse its summary after a crash
