@@ -52,6 +52,15 @@ def _mm(depth_m) -> str:
     return "never" if depth_m is None else f"{depth_m * 1e3:.0f} mm of cut"
 
 
+def _after_stem(r) -> str:
+    tau = r.get("peak_shear_stress_after_stem_Pa", nan)
+    until = _mm(r.get("stem_cut_until_depth_m"))
+    if tau == tau:
+        return (f"site I {tau / 1e3:.1f} kPa at {r['peak_shear_stress_after_stem_depth_m'] * 1e3:.0f} mm once the stem "
+                f"carries < 5 % of the force (until {until})")
+    return f"site I: no sample once the stem carries < 5 % of the force (it does until {until})"
+
+
 def run(ctx):
     import os
 
@@ -77,10 +86,7 @@ def run(ctx):
                         r2.get("peak_shear_stress_after_stem_Pa", nan) - r1.get("peak_shear_stress_after_stem_Pa", nan),
                         0.0, 0.0, unit="Pa", source=SOURCE + "; site I without its stem-cutting data, as the paper's §3.2",
                         mode="ge",
-                        note=(f"{note}; site I {r1.get('peak_shear_stress_after_stem_Pa', nan) / 1e3:.1f} kPa at "
-                              f"{r1.get('peak_shear_stress_after_stem_depth_m', nan) * 1e3:.0f} mm once the stem carries "
-                              f"< 5 % of the force (until {_mm(r1.get('stem_cut_until_depth_m'))}), site II "
-                              f"{r2.get('peak_shear_stress_after_stem_Pa', nan) / 1e3:.1f} kPa")),
+                        note=f"{note}; {_after_stem(r1)}, site II {r2.get('peak_shear_stress_after_stem_Pa', nan) / 1e3:.1f} kPa"),
         harness.compare("E2_root_soil", "peak shear stress site II − site I, site I's stem force subtracted",
                         r2.get("peak_shear_stress_without_stem_Pa", nan) - r1.get("peak_shear_stress_without_stem_Pa", nan),
                         0.0, 0.0, unit="Pa", mode="ge",
