@@ -30,8 +30,9 @@ Rerun on 2026-12-23 with the blade force split by part (``force_on_{soil,stem,ro
 by ``make run``, identical to the digit: 468.0 N, 216.7 kPa at 19 mm; site I 5 635 steps, 54 min,
 mean 369.7 N, the maxima, the peak τ and KE/IE 0.087 as before). Site II: the roots carry 351.9 of
 the 415.4 N at the 19 mm peak. Site I: the stem carries 95–99 % of the force down to 46 mm (its
-bottom is at 51 mm) and ≥ 5 % to the end of the stroke, so "after its stem cut" has no sample (NaN,
-the row fails); with the stem's force subtracted from each sample site I peaks at 23.5 kPa at 16 mm
+bottom is at 51 mm) and ≥ 5 % to the end of the stroke — the split top of the stem (nodes that
+started 49–76 mm above the ground, of live elements) is clamped on the blade and rides down 192 mm
+with it — so "after its stem cut" has no sample (NaN, the row fails); with the stem's force subtracted from each sample site I peaks at 23.5 kPa at 16 mm
 and that row passes. §3.2 says only that the stem-cutting data were omitted; which reading the
 authors applied is not stated, so the stem-included row stays, and fails.
 """
