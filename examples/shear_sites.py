@@ -2,8 +2,9 @@
 
     python examples/shear_sites.py [--resolution default] [--out results/examples/sites]
 
-Prints the peak shear stress and its depth at both sites, and the peak once the stem no longer
-carries the force (the paper omitted site I's stem-cutting data, §3.2); the paper found site II >
+Prints the peak shear stress and its depth at both sites, the peak once the stem no longer carries
+the force and the peak with the stem's force subtracted (the paper omitted site I's stem-cutting
+data, §3.2, two readings of it); the paper found site II >
 site I and the peak at 100–150 mm (simulated 116 mm). Writes OUT/force_displacement_sites.png with both sites (and
 the soil-only run of examples/shear_soil_only.py when it is there: OUT/../soil_only, its default).
 """

@@ -744,7 +744,9 @@ def analyse(rec: ShearRecord, tau_min_depth: float) -> dict:
     up to the last one in which the stem carries ≥ :data:`STEM_SHARE` of the force
     (:func:`stem_cut_until`): "the data from stem cutting was omitted when processing the data at
     site I" (§3.2) read as the whole stem cut, the part below the ground included; NaN when the stem
-    carries that share to the end of the stroke. ``peak_shear_stress_without_stem_Pa`` and its depth
+    carries that share to the end of the stroke; ``stem_cut_until_depth_m`` is the cut depth of that
+    last sample (None when the stem never carries the share, NaN for a record without the part split).
+    ``peak_shear_stress_without_stem_Pa`` and its depth
     are the other reading, the stem's share subtracted from every sample: the peak over d ≥
     ``tau_min_depth`` of τ′ = (F − F_stem)/(w·d) = τ·(F − F_stem)/F, the force the blade needs for the
     soil and the roots alone. Where the blade never touches the stem all three peaks agree."""

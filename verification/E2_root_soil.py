@@ -32,11 +32,14 @@ mean 369.7 N, the maxima, the peak τ and KE/IE 0.087 as before). Site II: the r
 the 415.4 N at the 19 mm peak. Site I: the stem carries 95–99 % of the force down to 46 mm (its
 bottom is at 51 mm) and ≥ 5 % to the end of the stroke — the split top of the stem (nodes that
 started 49–76 mm above the ground, of live elements) is clamped on the blade and rides down 192 mm
-with it — so "after its stem cut" has no sample (NaN, the row fails); with the stem's force subtracted from each sample site I peaks at 23.5 kPa at 16 mm
-and that row passes. §3.2 says only that the stem-cutting data were omitted; which reading the
-authors applied is not stated, so the stem-included row stays, and fails.
+with it — so "after its stem cut" has no sample (NaN, the row fails); with the stem's force
+subtracted from each sample site I peaks at 23.5 kPa at 16 mm and that row passes. §3.2 says only
+that the stem-cutting data were omitted; which reading the authors applied is not stated, so the
+stem-included row stays, and fails.
 """
 from __future__ import annotations
+
+from math import nan
 
 from verification import harness
 from verification._shear_runs import resolution, shear_run
@@ -44,9 +47,6 @@ from verification._shear_runs import resolution, shear_run
 TITLE = "root-soil shear: site II > site I, peak-stress depth 100-150 mm, root-soil > soil-only"
 QUICK = False
 SOURCE = "maize-root-soil-FEM-SPG paper, Sections 3.3.1-3.3.2 (simulated peak at 116 mm)"
-
-
-nan = float("nan")
 
 
 def _mm(depth_m) -> str:
