@@ -116,6 +116,12 @@ class ShearConfig:
         40–60 mm; with VDC = 20 KE/IE 0.137 and the internal energy stays positive (max force
         181.0 N vs 176.3 N). With the default bond_fs = 0.3 almost no bond breaks and VDC = 0.
     cut_band_size : soil mesh size in a ±10 mm band around the cutting plane, m (None: no band).
+    tool_visibility : visibility criterion for the blade (:mod:`spgfem.spg.visibility`, our option,
+        not LS-DYNA's): at each reference update the SPG neighbour entries whose segment passes
+        through the blade are dead, so the soil on its two faces does not interact through the
+        steel. Default False: measured on soil only (README, resolution table) it raises the
+        force (default mesh 224.7 → 365.4 N) and does not remove the resolution dependence
+        (coarse / default / fine 293.8 / 365.4 / 255.6 N).
     imscl : mass scaling of the FEM stubble (stem and roots): 0 conventional (lumped added mass, the
         stubble is heavier in translation), 1 selective (LS-DYNA IMSCL; the added mass acts on the
         elements' deformation modes only, :class:`spgfem.mass_scaling.SelectiveMassScaling`).
@@ -175,6 +181,7 @@ class ShearConfig:
     contact_sst: float | None = None
     contact_vdc: float = 0.0
     cut_band_size: float | None = None
+    tool_visibility: bool = False
     imscl: int = 1
     dynamic_mass_scaling: bool = True
     damping: float = 0.0
@@ -226,6 +233,8 @@ class ShearConfig:
             bad("contact_vdc", self.contact_vdc, "[0, 100] % of critical")
         if self.imscl not in (0, 1):
             bad("imscl", self.imscl, "0 (conventional mass scaling) or 1 (selective)")
+        if not isinstance(self.tool_visibility, bool):
+            bad("tool_visibility", self.tool_visibility, "true or false")
         if not isinstance(self.dynamic_mass_scaling, bool):
             bad("dynamic_mass_scaling", self.dynamic_mass_scaling, "true or false")
         if not (0 <= self.contact_sst_factor <= 2):
@@ -295,6 +304,8 @@ class ShearConfig:
             d.pop("contact_sst", None)
         if d.get("volume_fail") == 0.1:  # added later: runs and checkpoints from before resume under the rule
             d.pop("volume_fail")
+        if not d.get("tool_visibility"):  # added later, as contact_sst
+            d.pop("tool_visibility", None)
         if d.get("imscl") == 0 or not self.stubble:  # added later, as contact_sst; no FEM part when soil only
             d.pop("imscl", None)
         if not self.stubble:
@@ -472,6 +483,9 @@ def build(cfg: ShearConfig) -> ShearModel:
         force_parts["soil"] = model.parts["inner_soil"].node_ids
     blade = RigidTool(grid, groups, velocity=(0.0, 0.0, -cfg.speed), name="blade", force_parts=force_parts)
     providers.append(blade)
+    if cfg.tool_visibility:
+        for part in spg_parts.values():
+            part.set_occluders([blade])
 
     # ---- boundaries
     constraints = []

@@ -295,3 +295,35 @@ def test_soil_only_builds_dynamic_scaling_of_its_particles(mesh_cache):
     assert dyn is not None and not dyn.parts and [p.name for p in dyn.spg_parts] == ["inner_soil"]
     assert next(p for p in b.providers if p.name == "inner_soil").options.volume_fail == 0.1
     assert build(tiny(mesh_cache, site="soil-only", vtu=False, dynamic_mass_scaling=False)).mass_scaling.dynamic is None
+
+
+def test_blade_visibility_cuts_the_soil_across_the_blade_and_resumes_identically(tmp_path, mesh_cache):
+    full = run(tiny(mesh_cache, vtu=False, tool_visibility=True), tmp_path / "full", progress=False)
+    assert full["status"] == "completed"
+    import csv
+
+    rows = list(csv.DictReader(open(tmp_path / "full" / "energies.csv")))
+    key = next(k for k in rows[0] if k.endswith("occluded_entries"))
+    assert float(rows[-1][key]) > 0, "the blade is in the soil at the end: entries through it are cut"
+    s1 = run(tiny(mesh_cache, vtu=False, tool_visibility=True, max_steps=full["steps"] // 2), tmp_path / "split",
+             progress=False)
+    assert s1["status"].startswith("stopped")
+    s2 = run(tiny(mesh_cache, vtu=False, tool_visibility=True), tmp_path / "x", resume=tmp_path / "split",
+             progress=False)
+    assert s2["steps"] == full["steps"]
+    a = ShearRecord.read_csv(tmp_path / "full" / "force_displacement.csv").arrays()
+    b = ShearRecord.read_csv(tmp_path / "split" / "force_displacement.csv").arrays()
+    assert np.allclose(a["force"], b["force"], rtol=1e-9, atol=1e-9)
+    with pytest.raises(UserError, match="from another case"):   # a run without it is another case
+        run(tiny(mesh_cache, vtu=False), tmp_path / "y", resume=tmp_path / "split", progress=False)
+
+
+def test_cli_visibility_flag_sets_the_config():
+    import argparse
+
+    from spgfem.commands import shear as cmd
+
+    ap = argparse.ArgumentParser()
+    cmd.register(ap.add_subparsers())
+    assert cmd.config_from_args(ap.parse_args(["shear", "--visibility"])).tool_visibility is True
+    assert cmd.config_from_args(ap.parse_args(["shear"])).tool_visibility is False

@@ -41,6 +41,9 @@ def register(sub) -> None:
                         "default 0.1, our choice: the paper gives none)")
     p.add_argument("--cut-band-mm", type=float, default=None,
                    help="soil mesh size (mm) in a ±10 mm band around the cutting plane (default: none)")
+    p.add_argument("--visibility", action="store_true",
+                   help="visibility criterion for the blade: SPG neighbours on its two faces do not interact "
+                        "through it (our option, not LS-DYNA's; default off)")
     p.add_argument("--soil", action="append", default=[], metavar="FIELD=VALUE",
                    help="override a field of the inner-soil card (fhwa_soil, SI units), e.g. --soil COH=1.2e5 "
                         "--soil PHIMAX=0.5; repeatable")
@@ -78,6 +81,8 @@ def config_from_args(args):
         kw["stem_erosion_strain"] = args.stem_fs
     if args.cut_band_mm is not None:
         kw["cut_band_size"] = args.cut_band_mm * 1e-3
+    if getattr(args, "visibility", False):
+        kw["tool_visibility"] = True
     soil = {}
     for item in args.soil:
         field, sep, value = item.partition("=")

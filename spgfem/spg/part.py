@@ -26,7 +26,7 @@ import materials
 from spgfem.errors import ModelError, UserError
 from spgfem.providers import ForceProvider, State
 
-from . import bonds, kernels, particles
+from . import bonds, kernels, particles, visibility
 from .operators import SPGOperators, support_sizes
 from .options import SPGOptions
 
@@ -107,6 +107,10 @@ class SPGPart(ForceProvider):
         self.sphere = opt.kernel_shape == "cubic_sphere"
         self.X_ref = self.X0.copy()
         self.free = np.zeros(self.n, dtype=np.uint8)
+        self.occluders: list = []         # rigid tools the visibility criterion applies to (set_occluders)
+        self._t_now = 0.0                 # time of the last post_step
+        self._t_pattern = 0.0             # time the current neighbour pattern was built at
+        self.occluded_entries = 0         # entries the visibility criterion killed in the current pattern
         self._broken_keys = np.empty(0, dtype=np.int64)  # sorted pair keys of the merged broken bonds
         self._pending_keys: list[np.ndarray] = []          # keys broken since the last merge
         self._build_operators(check=True)
@@ -161,6 +165,7 @@ class SPGPart(ForceProvider):
             if keys.size or free.any():
                 bptr, bcol = bonds.broken_partners(keys, n)
                 bonds.alive_mask_kernel(ops.indptr, ops.indices, free, bptr, bcol, ops.alive)
+            self.occluded_entries = sum(visibility.occlude(ops, tool, self._t_pattern) for tool in self.occluders)
 
         self.ops = SPGOperators(self.X_ref, self.a, self.sphere, alive_fn=mask, check=False,
                                 value_buffers=recycled, row_hint=row_hint)
@@ -257,6 +262,25 @@ class SPGPart(ForceProvider):
         own = np.repeat(rows, length)
         return ent[ops.indices[ent] != own]
 
+    def set_occluders(self, tools) -> None:
+        """Apply the visibility criterion (:mod:`spgfem.spg.visibility`) for these rigid tools: a
+        neighbour entry whose segment passes through a tool is dead in every pattern built from now
+        on (at each reference update; ``kernel_update = "updated"``). The current pattern is tested
+        at once, at the time of the last step, and its changed rows are rebuilt."""
+        self.occluders = list(tools)
+        for tool in self.occluders:
+            if not (hasattr(tool, "sdf") and hasattr(tool, "pose") and hasattr(tool, "p0")):
+                raise ModelError(f"spg part {self.name!r}: occluder {tool!r} is not a rigid tool "
+                                 "(needs sdf, p0 and pose(t))")
+        ops = self.ops
+        alive_before = ops.alive.copy()
+        self._t_pattern = self._t_now
+        self.occluded_entries = sum(visibility.occlude(ops, tool, self._t_pattern) for tool in self.occluders)
+        if self.occluded_entries:
+            dead = np.flatnonzero(alive_before != ops.alive)
+            rows = np.unique(np.searchsorted(ops.indptr, dead, side="right") - 1)
+            self._rows_changed(rows)
+
     # ------------------------------------------------------------------------------ provider
     def nodes(self) -> np.ndarray:
         return self.node_ids
@@ -304,6 +328,7 @@ class SPGPart(ForceProvider):
 
     def post_step(self, state: State) -> None:
         self.step += 1
+        self._t_now = float(state.t)
         opt = self.options
         if opt.volume_fail > 0.0:
             self.check_volumes()
@@ -348,6 +373,7 @@ class SPGPart(ForceProvider):
         self.X_ref = self.X_ref + self.d
         self.u_ref += self.d
         self.d[:] = 0.0
+        self._t_pattern = self._t_now
         self._build_operators(check=False)
         self.F[:] = 0.0
         self.F[:, [0, 4, 8]] = 1.0
@@ -512,8 +538,13 @@ class SPGPart(ForceProvider):
         ops.alive[ent] = 0
         ops.alive[ops.tpos[ent]] = 0
         self._pending_keys.append(bonds.pair_keys(rows, cols, self.n))
-        affected = np.unique(np.concatenate([rows, cols]))
-        ops.rebuild_rows(affected)
+        self._rows_changed(np.unique(np.concatenate([rows, cols])))
+
+    def _rows_changed(self, affected: np.ndarray) -> None:
+        """After entries of the rows ``affected`` died: rebuild them, free the particles left with a
+        singular moment matrix (and rebuild their neighbours), refresh F_prev of every rebuilt row
+        and flag them for :meth:`raise_point_steps`."""
+        self.ops.rebuild_rows(affected)
         rebuilt = self._free_cascade(affected)
         self._update_weights()
         rows = np.unique(np.concatenate([affected] + rebuilt)) if rebuilt else affected
@@ -549,14 +580,20 @@ class SPGPart(ForceProvider):
     def history(self):
         """Scalars for the CSV history (the integrator prefixes them with the part name):
         broken-bond fraction of the current pattern, number of free particles, number of particles
-        whose plastic return did not converge in the last step."""
+        whose plastic return did not converge in the last step; with occluders (:meth:`set_occluders`)
+        also the entries the visibility criterion killed in the current pattern, which the broken-bond
+        fraction leaves out."""
         cnt, tot = self._alive_counts()
-        return {
-            "broken_bond_fraction": float(1.0 - cnt.sum() / max(int(tot.sum()), 1)),
+        total = max(int(tot.sum()), 1)
+        out = {
+            "broken_bond_fraction": float((total - int(cnt.sum()) - self.occluded_entries) / total),
             "free_particles": float(np.count_nonzero(self.free)),
             "volume_failed_particles": float(self.volume_failed),
             "plastic_return_failures": float(materials.registry.count_unconverged(self.diag)),
         }
+        if self.occluders:
+            out["occluded_entries"] = float(self.occluded_entries)
+        return out
 
     def check_finite(self):
         for qty, arr in (("stress", self.stress), ("deformation gradient", self.F), ("internal force", self.f_int)):
@@ -573,6 +610,7 @@ class SPGPart(ForceProvider):
             "u_ref": self.u_ref.copy(), "X_ref": self.X_ref.copy(), "V0": self.V0.copy(),
             "free": self.free.copy(), "broken_keys": self._merged_broken_keys().copy(), "fs_acc": self.fs_acc.copy(),
             "step": np.array([self.step], dtype=np.int64),
+            "t_pattern": np.array([self._t_pattern, self._t_now]),
             "volume_failed": np.array([self.volume_failed], dtype=np.int64),
             "points_raised": np.array([self.points_raised, self.particles_raised], dtype=np.int64),
         }
@@ -588,6 +626,8 @@ class SPGPart(ForceProvider):
         self._broken_keys = np.array(data["broken_keys"], dtype=np.int64)
         self._pending_keys.clear()
         self.step = int(np.asarray(data["step"])[0])
+        if "t_pattern" in data:
+            self._t_pattern, self._t_now = (float(v) for v in np.asarray(data["t_pattern"]))
         self.volume_failed = int(np.asarray(data["volume_failed"])[0]) if "volume_failed" in data else 0
         raised = np.asarray(data["points_raised"]) if "points_raised" in data else np.zeros(2, dtype=np.int64)
         self.points_raised, self.particles_raised = int(raised[0]), int(raised[1])
