@@ -763,11 +763,15 @@ def analyse(rec: ShearRecord, tau_min_depth: float) -> dict:
     ``peak_shear_stress_without_stem_Pa`` and its depth
     are the other reading, the stem's share subtracted from every sample: the peak over d ≥
     ``tau_min_depth`` of τ′ = (F − F_stem)/(w·d) = τ·(F − F_stem)/F, the force the blade needs for the
-    soil and the roots alone. Where the blade never touches the stem all three peaks agree."""
+    soil and the roots alone. Where the blade never touches the stem all three peaks agree.
+    ``max_force_depth_m`` is the cut depth of the largest force below the ground: where the peak of
+    a shear stress F/A over a constant area A would lie (the usual direct-shear stress; the spec's τ
+    divides by the current depth)."""
     a = rec.arrays()
     cut = a["depth"] > 0
     out = {"max_force_N": float(a["force"].max()) if a["force"].size else math.nan,
            "max_force_below_ground_N": float(a["force"][cut].max()) if cut.any() else math.nan,
+           "max_force_depth_m": float(a["depth"][cut][np.argmax(a["force"][cut])]) if cut.any() else math.nan,
            "mean_force_N": float(a["force"][cut].mean()) if cut.any() else math.nan,
            "final_depth_m": float(a["depth"].max()) if a["depth"].size else 0.0}
     for part in ("soil", "stem", "roots"):

@@ -106,6 +106,7 @@ def test_analyse_peak_shear_depth_ignores_the_first_millimetres():
     assert r["max_force_N"] == 400.0
     assert r["peak_shear_stress_depth_m"] == pytest.approx(0.05)
     assert r["peak_shear_stress_Pa"] == pytest.approx(300.0 / (0.1 * 0.05))
+    assert r["max_force_depth_m"] == pytest.approx(0.1)    # the peak of F at a constant area
 
 
 def test_analyse_max_force_below_ground_leaves_out_the_stem_above_it():
@@ -114,6 +115,7 @@ def test_analyse_max_force_below_ground_leaves_out_the_stem_above_it():
         rec.add(s, s, f, d, 0.1)
     r = analyse(rec, tau_min_depth=0.01)
     assert r["max_force_N"] == 1800.0 and r["max_force_below_ground_N"] == 700.0
+    assert r["max_force_depth_m"] == pytest.approx(0.01)
     assert r["mean_force_N"] == pytest.approx(600.0)
 
 

@@ -96,7 +96,9 @@ def run(ctx):
                               f"{r1.get('peak_shear_stress_without_stem_depth_m', nan) * 1e3:.0f} mm, site II "
                               f"{r2.get('peak_shear_stress_without_stem_Pa', nan) / 1e3:.1f} kPa")),
         harness.compare("E2_root_soil", "peak shear stress depth, site II (≥ 100 mm)", r2["peak_shear_stress_depth_m"] * 1e3,
-                        100.0, 0.0, unit="mm", source=SOURCE, mode="ge", note=note),
+                        100.0, 0.0, unit="mm", source=SOURCE, mode="ge",
+                        note=(f"{note}; the maximum force (the peak of F/A at a constant area A) lies at "
+                              f"{r2.get('max_force_depth_m', nan) * 1e3:.0f} mm")),
         harness.compare("E2_root_soil", "peak shear stress depth, site II (≤ 150 mm)", r2["peak_shear_stress_depth_m"] * 1e3,
                         150.0, 0.0, unit="mm", source=SOURCE, mode="le", note=note),
         harness.compare("E2_root_soil", "max force site II − soil only", r2["max_force_N"] - r0["max_force_N"],
