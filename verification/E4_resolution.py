@@ -58,6 +58,22 @@ is not found; candidates are the lateral pressure on the blade faces (about 80 %
 their friction) once the particles are smaller than the 5 mm blade, and the bonds that do not
 break (FS = 0.3). Command: ``spgfem.shear.run(ShearConfig(site="soil-only", resolution="fine",
 stabilization_eta=η, vtu=False))``.
+
+Two more candidates ruled out, measured 2026-12-23 (soil only, 0.5 m/s, one thread beside a site
+run; README "Status"):
+
+* the soil on the two faces of the blade, which each reference update reconnects through the 5 mm
+  blade (support half-widths about 18 / 13 / 8 mm): with the blade visibility criterion
+  (``ShearConfig(tool_visibility=True)``, :mod:`spgfem.spg.visibility`) coarse / default / fine give
+  293.8 / 365.4 / 255.6 N (mean 180.6 / 234.3 / 179.5 N) — higher, and no closer to converged;
+* the contact thickness that scales with the particles (SST = 0.5 V^{1/3}): held at 4 mm for all
+  (``contact_sst=4e-3``) coarse / default / fine give 106.5 / 175.8 / 283.7 N (mean 64.4 / 115.4 /
+  211.2 N), +65 % and +61 % — the scaling had hidden part of the growth.
+
+F grows about as h^−1.1…−1.5 with the particle size h ≈ 12 / 8.5 / 5.5 mm, all at or above the
+blade's 5 mm thickness: the wedge the blade drives into the soil is not resolved at any of these
+resolutions, so no default → fine change can be expected below 10 % until the particles along the
+blade path are well below 5 mm.
 """
 from __future__ import annotations
 
