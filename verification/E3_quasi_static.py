@@ -33,32 +33,46 @@ QUICK = False
 SOURCE = "VERIFICATION.md E3; CONTACT_AND_BOUNDARIES.md (quasi-static loading)"
 
 
-def run(ctx):
-    import os
+def _energy_rows(s, label: str) -> list:
+    qs = s["quasi_static"]["energy_ratio"]
+    return [harness.compare("E3_quasi_static", f"max KE/IE, {label}", qs.get("ke_ie_max", float("nan")), 0.05, 0.0,
+                            source=SOURCE, mode="le",
+                            note=f"resolution {resolution()}, v_sim {s['inputs']['config']['speed']} m/s"),
+            harness.compare("E3_quasi_static", f"energy balance error, {label}", s["energies"]["balance_error"], 0.05,
+                            0.0, source=SOURCE, mode="le", note=f"resolution {resolution()}")]
 
-    rows = []
-    sites = ("soil-only", "II") if os.environ.get("SPGFEM_VERIFY_COMPOSITE") == "1" else ("soil-only",)
-    for site in sites:
-        s = shear_run(ctx, site)
-        qs = s["quasi_static"]["energy_ratio"]
-        rows.append(harness.compare("E3_quasi_static", f"max KE/IE, {site}", qs.get("ke_ie_max", float("nan")), 0.05, 0.0,
-                                    source=SOURCE, mode="le", note=f"resolution {resolution()}, v_sim {s['inputs']['config']['speed']} m/s"))
-        rows.append(harness.compare("E3_quasi_static", f"energy balance error, {site}", s["energies"]["balance_error"], 0.05,
-                                    0.0, source=SOURCE, mode="le", note=f"resolution {resolution()}"))
+
+def _two_speed_rows(ctx, site: str) -> tuple[list, dict]:
+    """Peak and mean force rows of the two-speed check (half the default speed against it); returns
+    the rows and the slow run's summary."""
     from spgfem.quasistatic import force_difference
     from spgfem.shear import ShearRecord
 
-    base = shear_run(ctx, "soil-only")
+    base = shear_run(ctx, site)
     v0 = float(base["inputs"]["config"]["speed"])
-    slow = shear_run(ctx, "soil-only", speed=0.5 * v0)
+    slow = shear_run(ctx, site, speed=0.5 * v0)
     a = ShearRecord.read_csv(Path(base["out_dir"]) / "force_displacement.csv").arrays()
     b = ShearRecord.read_csv(Path(slow["out_dir"]) / "force_displacement.csv").arrays()
     cmp = force_difference(a["displacement"], a["force"], b["displacement"], b["force"])
     note = (f"resolution {resolution()}: {v0:g} m/s peak {cmp['peak_a']:.1f} N, mean {cmp['mean_a']:.1f} N; "
             f"{0.5 * v0:g} m/s peak {cmp['peak_b']:.1f} N, mean {cmp['mean_b']:.1f} N (common displacement range); "
             f"KE/IE max {slow['quasi_static']['energy_ratio'].get('ke_ie_max', float('nan')):.3g} at {0.5 * v0:g} m/s")
-    rows.append(harness.compare("E3_quasi_static", f"two-speed check, soil-only: peak force {0.5 * v0:g} vs {v0:g} m/s",
-                                cmp["peak_diff"], cmp["limit"], 0.0, source=SOURCE, mode="le", note=note))
-    rows.append(harness.compare("E3_quasi_static", f"two-speed check, soil-only: mean force {0.5 * v0:g} vs {v0:g} m/s",
-                                cmp["mean_diff"], cmp["limit"], 0.0, source=SOURCE, mode="le", note=note))
+    rows = [harness.compare("E3_quasi_static", f"two-speed check, {site}: {q} force {0.5 * v0:g} vs {v0:g} m/s",
+                            cmp[f"{q}_diff"], cmp["limit"], 0.0, source=SOURCE, mode="le", note=note)
+            for q in ("peak", "mean")]
+    return rows, slow
+
+
+def run(ctx):
+    import os
+
+    composite = os.environ.get("SPGFEM_VERIFY_COMPOSITE") == "1"
+    rows = []
+    for site in ("soil-only", "II", "I") if composite else ("soil-only",):
+        rows += _energy_rows(shear_run(ctx, site), site)
+    two, _ = _two_speed_rows(ctx, "soil-only")
+    rows += two
+    if composite:  # site I is not quasi-static at 0.5 m/s (docstring): its half-speed run is the one to use
+        two, slow = _two_speed_rows(ctx, "I")
+        rows += _energy_rows(slow, f"I at {slow['inputs']['config']['speed']:g} m/s") + two
     return rows
