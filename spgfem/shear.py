@@ -235,6 +235,9 @@ class ShearConfig:
             bad("imscl", self.imscl, "0 (conventional mass scaling) or 1 (selective)")
         if not isinstance(self.tool_visibility, bool):
             bad("tool_visibility", self.tool_visibility, "true or false")
+        if self.tool_visibility and self.kernel_update != "updated":
+            raise UserError(f"shear: tool_visibility = true needs kernel_update = 'updated' (got "
+                            f"{self.kernel_update!r}: a Lagrangian pattern is never tested again as the blade moves)")
         if not isinstance(self.dynamic_mass_scaling, bool):
             bad("dynamic_mass_scaling", self.dynamic_mass_scaling, "true or false")
         if not (0 <= self.contact_sst_factor <= 2):

@@ -73,6 +73,7 @@ def test_resume_from_another_case_is_refused(tmp_path, mesh_cache):
     (dict(speed=-1.0), "speed"),
     (dict(offset=0.099), "outside the composite"),
     (dict(site="III"), "site = 'III' is not one of"),
+    (dict(tool_visibility=True, kernel_update="lagrangian"), "tool_visibility = true needs kernel_update = 'updated'"),
     (dict(clearance=-0.01), "blade must start outside the soil"),
     (dict(resolution="ultra"), "resolution"),
     (dict(soil={"COHX": 1e5}), r"soil.COHX is not a field of the inner-soil card .*did you mean 'COH'"),

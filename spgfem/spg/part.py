@@ -108,9 +108,9 @@ class SPGPart(ForceProvider):
         self.X_ref = self.X0.copy()
         self.free = np.zeros(self.n, dtype=np.uint8)
         self.occluders: list = []         # rigid tools the visibility criterion applies to (set_occluders)
-        self._t_now = 0.0                 # time of the last post_step
+        self._t_eval = 0.0                # time of the last force evaluation (the positions X_ref + d)
         self._t_pattern = 0.0             # time the current neighbour pattern was built at
-        self.occluded_entries = 0         # entries the visibility criterion killed in the current pattern
+        self._occluded_rows = None        # per row: entries the visibility criterion killed in the pattern
         self._broken_keys = np.empty(0, dtype=np.int64)  # sorted pair keys of the merged broken bonds
         self._pending_keys: list[np.ndarray] = []          # keys broken since the last merge
         self._build_operators(check=True)
@@ -165,7 +165,7 @@ class SPGPart(ForceProvider):
             if keys.size or free.any():
                 bptr, bcol = bonds.broken_partners(keys, n)
                 bonds.alive_mask_kernel(ops.indptr, ops.indices, free, bptr, bcol, ops.alive)
-            self.occluded_entries = sum(visibility.occlude(ops, tool, self._t_pattern) for tool in self.occluders)
+            self._occluded_rows = self._occlude(ops)
 
         self.ops = SPGOperators(self.X_ref, self.a, self.sphere, alive_fn=mask, check=False,
                                 value_buffers=recycled, row_hint=row_hint)
@@ -263,23 +263,42 @@ class SPGPart(ForceProvider):
         return ent[ops.indices[ent] != own]
 
     def set_occluders(self, tools) -> None:
-        """Apply the visibility criterion (:mod:`spgfem.spg.visibility`) for these rigid tools: a
-        neighbour entry whose segment passes through a tool is dead in every pattern built from now
-        on (at each reference update; ``kernel_update = "updated"``). The current pattern is tested
-        at once, at the time of the last step, and its changed rows are rebuilt."""
-        self.occluders = list(tools)
-        for tool in self.occluders:
+        """Apply the visibility criterion (:mod:`spgfem.spg.visibility`) for these rigid tools
+        (replacing any set before): a neighbour entry whose segment passes through a tool is dead
+        in every pattern built from now on, at each reference update — hence only with
+        ``kernel_update = "updated"``. The current pattern is tested at once, with the positions
+        and the time it was built at, and its changed rows are rebuilt."""
+        tools = list(tools)
+        for tool in tools:
             if not (hasattr(tool, "sdf") and hasattr(tool, "pose") and hasattr(tool, "p0")):
                 raise ModelError(f"spg part {self.name!r}: occluder {tool!r} is not a rigid tool "
                                  "(needs sdf, p0 and pose(t))")
-        ops = self.ops
-        alive_before = ops.alive.copy()
-        self._t_pattern = self._t_now
-        self.occluded_entries = sum(visibility.occlude(ops, tool, self._t_pattern) for tool in self.occluders)
-        if self.occluded_entries:
-            dead = np.flatnonzero(alive_before != ops.alive)
-            rows = np.unique(np.searchsorted(ops.indptr, dead, side="right") - 1)
-            self._rows_changed(rows)
+        if tools and self.options.kernel_update != "updated":
+            raise UserError(f"spg part {self.name!r}: the visibility criterion needs kernel_update = 'updated' "
+                            f"(got {self.options.kernel_update!r}: a Lagrangian pattern is never tested again "
+                            "as the tool moves)")
+        self.occluders = tools
+        before = self._occluded_rows
+        self._occluded_rows = self._occlude(self.ops)
+        if self._occluded_rows is not None:
+            changed = self._occluded_rows if before is None else self._occluded_rows - before
+            rows = np.flatnonzero(changed > 0)
+            if rows.size:
+                self._rows_changed(rows)
+
+    def _occlude(self, ops):
+        """Per-row counts of the entries the occluders kill in ``ops`` (None without occluders)."""
+        if not self.occluders:
+            return None
+        per_row = visibility.occlude(ops, self.occluders[0], self._t_pattern)
+        for tool in self.occluders[1:]:
+            per_row += visibility.occlude(ops, tool, self._t_pattern)
+        return per_row
+
+    @property
+    def occluded_entries(self) -> int:
+        """Entries the visibility criterion killed in the current pattern (both directions)."""
+        return 0 if self._occluded_rows is None else int(self._occluded_rows.sum())
 
     # ------------------------------------------------------------------------------ provider
     def nodes(self) -> np.ndarray:
@@ -325,10 +344,10 @@ class SPGPart(ForceProvider):
         kernels.pk1_kernel(self.F, self.stress, self.V0, self.Pw, self.Jdet, self.F_prev)
         kernels.force_kernel(ops.indptr, ops.indices, ops.SGt, self.Pw, self.xi, self.use_vci, self.fs_acc,
                              self.node_ids, f, self.f_int)
+        self._t_eval = float(state.t)
 
     def post_step(self, state: State) -> None:
         self.step += 1
-        self._t_now = float(state.t)
         opt = self.options
         if opt.volume_fail > 0.0:
             self.check_volumes()
@@ -373,7 +392,7 @@ class SPGPart(ForceProvider):
         self.X_ref = self.X_ref + self.d
         self.u_ref += self.d
         self.d[:] = 0.0
-        self._t_pattern = self._t_now
+        self._t_pattern = self._t_eval
         self._build_operators(check=False)
         self.F[:] = 0.0
         self.F[:, [0, 4, 8]] = 1.0
@@ -560,8 +579,11 @@ class SPGPart(ForceProvider):
 
     def damage(self) -> np.ndarray:
         """Broken-bond fraction per particle (LS-DYNA's SPG "damage"): dead / all off-diagonal
-        entries of the particle's row in the current neighbour pattern."""
+        entries of the particle's row in the current neighbour pattern; entries cut by the visibility
+        criterion (:meth:`set_occluders`) count as neither."""
         cnt, tot = self._alive_counts()
+        if self._occluded_rows is not None:
+            cnt = cnt + self._occluded_rows
         return np.clip(1.0 - cnt / np.maximum(tot, 1), 0.0, 1.0)
 
     def eps_p(self) -> np.ndarray:
@@ -610,9 +632,10 @@ class SPGPart(ForceProvider):
             "u_ref": self.u_ref.copy(), "X_ref": self.X_ref.copy(), "V0": self.V0.copy(),
             "free": self.free.copy(), "broken_keys": self._merged_broken_keys().copy(), "fs_acc": self.fs_acc.copy(),
             "step": np.array([self.step], dtype=np.int64),
-            "t_pattern": np.array([self._t_pattern, self._t_now]),
+            "t_pattern": np.array([self._t_pattern, self._t_eval]),
             "volume_failed": np.array([self.volume_failed], dtype=np.int64),
             "points_raised": np.array([self.points_raised, self.particles_raised], dtype=np.int64),
+            **({} if self._occluded_rows is None else {"occluded_rows": self._occluded_rows.copy()}),
         }
 
     def load_state_dict(self, data):
@@ -627,13 +650,17 @@ class SPGPart(ForceProvider):
         self._pending_keys.clear()
         self.step = int(np.asarray(data["step"])[0])
         if "t_pattern" in data:
-            self._t_pattern, self._t_now = (float(v) for v in np.asarray(data["t_pattern"]))
+            self._t_pattern, self._t_eval = (float(v) for v in np.asarray(data["t_pattern"]))
         self.volume_failed = int(np.asarray(data["volume_failed"])[0]) if "volume_failed" in data else 0
         raised = np.asarray(data["points_raised"]) if "points_raised" in data else np.zeros(2, dtype=np.int64)
         self.points_raised, self.particles_raised = int(raised[0]), int(raised[1])
         X_ref = np.array(data["X_ref"], dtype=np.float64)
         self.X_ref = self.X0 if np.array_equal(X_ref, self.X0) else X_ref
         self._build_operators(check=False)
+        if self._occluded_rows is not None and "occluded_rows" in data:
+            # the rebuilt pattern equals the saved one, but entries freed or broken after it was
+            # built were occluded first: keep the run's own count
+            self._occluded_rows = np.array(data["occluded_rows"], dtype=np.int64)
         self._refresh_F_prev()
 
     # ------------------------------------------------------------------------------ verification

@@ -100,32 +100,51 @@ def symmetrise_dead_kernel(indptr, tpos, alive, rows_mask):
                 alive[p] = 0
 
 
-def occlude(ops, tool, t: float, min_step: float | None = None) -> int:
+def occlude(ops, tool, t: float, min_step: float | None = None) -> np.ndarray:
     """Kill the entries of ``ops`` (an :class:`~spgfem.spg.operators.SPGOperators`) whose segment
     between the positions the pattern was built on (``ops.X``) passes through ``tool`` (a
-    :class:`~spgfem.contact.rigid.RigidTool`: ``sdf``, ``p0``, ``pose(t)``) at time ``t``. Only the
-    rows of particles within one support diagonal of the SDF grid box are tested; the dead set is
-    made symmetric. Returns the number of entries it killed. ``min_step`` defaults to half the SDF
-    grid step."""
+    :class:`~spgfem.contact.rigid.RigidTool`: ``sdf``, ``p0``, ``pose(t)``) at time ``t``; returns
+    the number of entries it killed in each row (int64, length ``ops.n``).
+
+    A particle whose centre lies inside the tool (a contact penetration deeper than its SST/2, or
+    point contact) is lifted to ``min_step`` outside the surface along the SDF normal before its
+    segments are traced: it lies on the face it touches, and only its segments to the other side
+    of the tool are cut. (Traced from inside, every segment of such a particle would be cut and the
+    particle freed for good by the free cascade — found in review, 2026-12-23.)
+
+    Only the rows of particles within one support diagonal of the SDF grid box are tested (a
+    segment that meets the tool has both ends there); the dead set is made symmetric.
+    ``min_step`` (m, > 0) defaults to half the SDF grid step: a sliver of the tool thinner than it
+    may be stepped over (measured on the blade's SDF: the deepest missed penetration of 1 M random
+    segments around its edge was 64 µm)."""
     R, c = tool.pose(t)
     s = tool.sdf
     if min_step is None:
         min_step = 0.5 * float(s.spacing.min())
+    if not (min_step > 0.0 and math.isfinite(min_step)):
+        raise ValueError(f"visibility: min_step = {min_step!r} must be in (0, inf) m")
+    per_row = np.zeros(ops.n, dtype=np.int64)
     body = np.ascontiguousarray((ops.X - c) @ R + tool.p0)
     reach = float(np.sqrt((ops.a ** 2).sum(axis=1)).max())
     lo = s.origin - reach
     hi = s.upper + reach
     rows = np.flatnonzero(np.all((body >= lo) & (body <= hi), axis=1)).astype(np.int64)
     if rows.size == 0:
-        return 0
+        return per_row
+    phi, nrm = s.query(body[rows])
+    inside = phi < 0.0
+    if inside.any():
+        k = rows[inside]
+        body[k] += (min_step - phi[inside])[:, None] * nrm[inside]
+    alive_before = ops.alive.copy()
     work = np.empty((rows.size, 3))
     killed = int(occlude_kernel(ops.indptr, ops.indices, ops.alive, body, rows, s.origin,
                                 np.ascontiguousarray(s.upper), s.spacing, s.values, s.grad,
                                 float(min_step), work))
     if killed:
-        before = ops.alive.size - int(np.count_nonzero(ops.alive))
         mask = np.zeros(ops.n, dtype=np.uint8)
         mask[rows] = 1
         symmetrise_dead_kernel(ops.indptr, ops.tpos, ops.alive, mask)
-        killed += ops.alive.size - int(np.count_nonzero(ops.alive)) - before
-    return killed
+        dead = np.flatnonzero(alive_before != ops.alive)
+        per_row += np.bincount(np.searchsorted(ops.indptr, dead, side="right") - 1, minlength=ops.n)
+    return per_row
