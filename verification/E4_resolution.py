@@ -65,7 +65,7 @@ run; README "Status"):
 * the soil on the two faces of the blade, which each reference update reconnects through the 5 mm
   blade (support half-widths about 18 / 13 / 8 mm): with the blade visibility criterion
   (``ShearConfig(tool_visibility=True)``, :mod:`spgfem.spg.visibility`) coarse / default / fine give
-  293.8 / 365.4 / 255.6 N (mean 180.6 / 234.3 / 179.5 N) — higher, and no closer to converged;
+  339.5 / 345.7 / 269.4 N (mean 179.7 / 234.3 / 174.9 N) — higher, and no closer to converged;
 * the contact thickness that scales with the particles (SST = 0.5 V^{1/3}): held at 4 mm for all
   (``contact_sst=4e-3``) coarse / default / fine give 106.5 / 175.8 / 283.7 N (mean 64.4 / 115.4 /
   211.2 N), +65 % and +61 % — the scaling had hidden part of the growth.
