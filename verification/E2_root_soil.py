@@ -36,6 +36,10 @@ with it — so "after its stem cut" has no sample (NaN, the row fails); with the
 subtracted from each sample site I peaks at 23.5 kPa at 16 mm and that row passes. §3.2 says only
 that the stem-cutting data were omitted; which reading the authors applied is not stated, so the
 stem-included row stays, and fails.
+Site I at 0.25 m/s over the whole stroke (2026-12-23, 11 269 steps; E3: KE/IE 0.035, but its mean
+force differs from the 0.5 m/s run's by 25 %): peak τ 342.2 kPa at 11 mm with the stem, 27.9 kPa at
+21 mm without its force, the stem still ≥ 5 % of the force to the end — the rows above would read
+the same way (they use the default speed, 0.5 m/s, as site II and soil only).
 """
 from __future__ import annotations
 

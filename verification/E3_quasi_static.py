@@ -20,6 +20,15 @@ reference update, then crushed particles that inverted. Resumed with the volume 
 467.6 N max, 269.4 N mean, KE/IE 0.024; against the 0.5 m/s run with both rules (474.8 N, 274.2 N,
 KE/IE 0.044, 24.1 min) over the whole cut peak 1.5 %, mean 1.3 % (the slow run's first 7 548 steps
 ran without the rules).
+
+Site I (default mesh, 2026-12-23; the rows with ``SPGFEM_VERIFY_COMPOSITE=1``): at 0.5 m/s KE/IE max
+0.087 (fails). ``spgfem shear --site I --speed 0.25`` over the whole stroke (11 269 steps, 1 h 45 min
+on 2 threads): KE/IE max 0.035 (0.028 without debris), energy balance error 1.4e-15 — the energy
+rows pass; two-speed check over the common range: peak 1815.8 vs 1835.4 N (1.1 %, the stem above
+the ground) passes, mean 472.6 vs 631.7 N (25 %) fails. The stem cut below the ground is rate
+dependent between the two speeds (max below the ground 506.8 vs 1196.8 N); from about 60 mm of cut
+on the two runs agree within the samples' scatter. A 0.125 m/s run (about 3.5 h) would tell
+whether 0.25 m/s is slow enough; not made.
 """
 from __future__ import annotations
 
