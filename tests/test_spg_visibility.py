@@ -68,6 +68,8 @@ def test_entries_through_the_tool_die_symmetrically_and_rows_still_reproduce():
     hist = part.history()
     assert hist["occluded_entries"] == part.occluded_entries
     assert part.free.sum() == 0 and hist["broken_bond_fraction"] == 0.0   # occluded is not broken
+    part.set_occluders([tool])                        # again: nothing new dies, nothing is recounted
+    assert part.occluded_entries == dead.sum() and part.history() == hist
     # segments that cross the plate are exactly the y = 0.5 ↔ 0.6 pairs under it (x, z inside)
     assert np.all(inside[dead] > 0.0)
     live = np.flatnonzero(part.free == 0)

@@ -81,7 +81,7 @@ def config_from_args(args):
         kw["stem_erosion_strain"] = args.stem_fs
     if args.cut_band_mm is not None:
         kw["cut_band_size"] = args.cut_band_mm * 1e-3
-    if getattr(args, "visibility", False):
+    if args.visibility:
         kw["tool_visibility"] = True
     soil = {}
     for item in args.soil:

@@ -278,13 +278,13 @@ class SPGPart(ForceProvider):
                             f"(got {self.options.kernel_update!r}: a Lagrangian pattern is never tested again "
                             "as the tool moves)")
         self.occluders = tools
-        before = self._occluded_rows
-        self._occluded_rows = self._occlude(self.ops)
-        if self._occluded_rows is not None:
-            changed = self._occluded_rows if before is None else self._occluded_rows - before
-            rows = np.flatnonzero(changed > 0)
-            if rows.size:
-                self._rows_changed(rows)
+        new = self._occlude(self.ops)      # entries already dead are not counted again
+        if new is None:
+            return
+        self._occluded_rows = new if self._occluded_rows is None else self._occluded_rows + new
+        rows = np.flatnonzero(new)
+        if rows.size:
+            self._rows_changed(rows)
 
     def _occlude(self, ops):
         """Per-row counts of the entries the occluders kill in ``ops`` (None without occluders)."""

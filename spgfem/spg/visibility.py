@@ -10,7 +10,7 @@ Fleming, Organ & Liu 1996), with the tool as the opaque surface: the soil on the
 blade does not interact through the blade.
 
 Why (measured, see ``ShearConfig.tool_visibility``): without it, at each reference update the
-neighbour search reconnects the particles on the two faces of the 5 mm blade (supports of 7–18 mm),
+neighbour search reconnects the particles on the two faces of the 5 mm blade (support half-widths of 8–18 mm),
 so the soil the blade parts is coupled across the steel.
 
 The test marches along the segment by sphere tracing — each step advances by the current φ (a lower
@@ -68,10 +68,12 @@ def _segment_blocked(a, b, origin, upper, spacing, values, grad, min_step, nb):
 
 
 @njit(parallel=True, cache=True)
-def occlude_kernel(indptr, indices, alive, body, rows, origin, upper, spacing, values, grad, min_step, work):
+def occlude_kernel(indptr, indices, alive, body, rows, origin, upper, spacing, values, grad, min_step, work,
+                   per_row):
     """alive[p] = 0 for the alive off-diagonal entries p = (N, J) of the rows ``rows`` whose segment
-    passes through the tool (``body`` (n, 3): the particles in the tool's body frame); returns how
-    many were set. Each row writes its own entries. ``work`` (len(rows), 3): scratch per row."""
+    passes through the tool (``body`` (n, 3): the particles in the tool's body frame); adds the count
+    of each row to ``per_row`` and returns the total. Each row writes its own entries.
+    ``work`` (len(rows), 3): scratch per row."""
     total = 0
     for q in prange(rows.shape[0]):
         i = rows[q]
@@ -83,21 +85,24 @@ def occlude_kernel(indptr, indices, alive, body, rows, origin, upper, spacing, v
             if _segment_blocked(body[i], body[j], origin, upper, spacing, values, grad, min_step, work[q]):
                 alive[p] = 0
                 cnt += 1
+        per_row[i] += cnt
         total += cnt
     return total
 
 
 @njit(parallel=True, cache=True)
-def symmetrise_dead_kernel(indptr, tpos, alive, rows_mask):
-    """An entry of a row in ``rows_mask`` dies when its transpose is dead (each row writes its own
-    entries; an entry whose transpose is dead lies in a tested row when its partner's is)."""
-    n = indptr.shape[0] - 1
-    for i in prange(n):
-        if rows_mask[i] == 0:
-            continue
+def symmetrise_dead_kernel(indptr, tpos, alive, rows, per_row):
+    """An entry of a row in ``rows`` dies when its transpose is dead; adds the deaths to ``per_row``
+    (each row writes its own entries; the transpose of an entry a tested row killed lies in a tested
+    row, since both ends of a segment through the tool are within reach of it)."""
+    for q in prange(rows.shape[0]):
+        i = rows[q]
+        cnt = 0
         for p in range(indptr[i], indptr[i + 1]):
             if alive[p] != 0 and alive[tpos[p]] == 0:
                 alive[p] = 0
+                cnt += 1
+        per_row[i] += cnt
 
 
 def occlude(ops, tool, t: float, min_step: float | None = None) -> np.ndarray:
@@ -136,15 +141,10 @@ def occlude(ops, tool, t: float, min_step: float | None = None) -> np.ndarray:
     if inside.any():
         k = rows[inside]
         body[k] += (min_step - phi[inside])[:, None] * nrm[inside]
-    alive_before = ops.alive.copy()
     work = np.empty((rows.size, 3))
-    killed = int(occlude_kernel(ops.indptr, ops.indices, ops.alive, body, rows, s.origin,
-                                np.ascontiguousarray(s.upper), s.spacing, s.values, s.grad,
-                                float(min_step), work))
+    killed = occlude_kernel(ops.indptr, ops.indices, ops.alive, body, rows, s.origin,
+                            np.ascontiguousarray(s.upper), s.spacing, s.values, s.grad,
+                            float(min_step), work, per_row)
     if killed:
-        mask = np.zeros(ops.n, dtype=np.uint8)
-        mask[rows] = 1
-        symmetrise_dead_kernel(ops.indptr, ops.tpos, ops.alive, mask)
-        dead = np.flatnonzero(alive_before != ops.alive)
-        per_row += np.bincount(np.searchsorted(ops.indptr, dead, side="right") - 1, minlength=ops.n)
+        symmetrise_dead_kernel(ops.indptr, ops.tpos, ops.alive, rows, per_row)
     return per_row
