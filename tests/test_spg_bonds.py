@@ -114,8 +114,8 @@ def test_idam1_mean_plastic_strain_criterion():
 
 
 def test_bookkeeping_after_breaks_matches_a_full_rebuild():
-    """After bonds break (and a particle goes free): the force's transposed copy SGt equals the
-    CSR values at tpos, F_prev on the rebuilt rows equals a full refresh, the mark kernel's count is
+    """After bonds break (and a particle goes free): the compact row and column records equal the
+    CSR values (zero for the broken entries), F_prev on the rebuilt rows equals a full refresh, the mark kernel's count is
     the number of marked entries, and the lazily merged broken keys survive a checkpoint."""
     from spgfem.spg import bonds, kernels
 
@@ -135,7 +135,8 @@ def test_bookkeeping_after_breaks_matches_a_full_rebuild():
     part.post_step(st)
     assert part.free[0] == 1 and part._pending_keys          # keys not merged yet
     ops = part.ops
-    assert np.array_equal(ops.SGt, np.column_stack([ops.S, ops.Gx, ops.Gy, ops.Gz])[ops.tpos])
+    assert_compact_matches(ops)
+    assert np.any((ops.alive == 0) & (ops.smap >= 0))       # broken entries keep their (zero) records
     F_full = np.empty_like(part.F_prev)
     kernels.deformation_gradient_kernel(ops.indptr, ops.indices, ops.Gx, ops.Gy, ops.Gz, part.d, F_full)
     assert np.array_equal(part.F_prev, F_full)
@@ -145,8 +146,25 @@ def test_bookkeeping_after_breaks_matches_a_full_rebuild():
     _, part2, _ = make(SPGOptions(stretch=1.5))
     part2.load_state_dict(data)
     assert np.array_equal(part2.broken_keys, keys) and np.array_equal(part2.ops.alive, part.ops.alive)
-    assert np.array_equal(part2.ops.SGt, np.column_stack([part2.ops.S, part2.ops.Gx, part2.ops.Gy,
-                                                          part2.ops.Gz])[part2.ops.tpos])
+    assert_compact_matches(part2.ops)
+
+
+def assert_compact_matches(ops):
+    """Every entry's values sit in its compact row record (smap) and in the column record of the
+    transposed entry's column (cmap), under the right index; structural zeros have none."""
+    vals = np.column_stack([ops.S, ops.Gx, ops.Gy, ops.Gz])
+    rows = ops.row_of()
+    has_r, has_c = ops.smap >= 0, ops.cmap >= 0
+    assert np.array_equal(has_r, has_c)
+    assert np.all(vals[~has_r] == 0.0)
+    assert np.array_equal(ops.SGr[ops.smap[has_r]], vals[has_r])
+    assert np.array_equal(ops.sind[ops.smap[has_r]], ops.indices[has_r])
+    assert np.array_equal(ops.SGc[ops.cmap[has_c]], vals[has_c])
+    assert np.array_equal(ops.find[ops.cmap[has_c]], rows[has_c])     # column J lists the rows N
+    col = ops.indices[has_c].astype(np.int64)
+    q = ops.cmap[has_c]
+    assert np.all((ops.fptr[col] <= q) & (q < ops.fptr[col + 1]))
+    assert np.unique(ops.smap[has_r]).size == ops.nnz_compact == np.unique(q).size
 
 
 def test_mark_kernel_row_skip_is_exact_for_the_plastic_strain_criterion():

@@ -402,11 +402,12 @@ def test_matrices_kept_across_a_reference_update_stay_unchanged():
     part.initialize(st)
     S, Gx, _, _ = part.matrices()
     S0, Gx0 = S.copy(), Gx.copy()
-    buffers = part.ops.value_buffers
+    buffers = dict(part.ops.value_buffers.buffers)
     st.u[:] = 0.02 * np.random.default_rng(2).standard_normal(X.shape)
     part.add_forces(st, np.zeros_like(X))
     part.update_reference()
-    assert part.ops.value_buffers[0] is buffers[0]          # written over, not reallocated
+    for name in ("S", "Gx", "SGr", "SGc", "smap"):
+        assert part.ops.value_buffers[name] is buffers[name]  # written over, not reallocated
     assert (S != S0).nnz == 0 and (Gx != Gx0).nnz == 0
     assert not np.array_equal(part.ops.Gx, Gx0.data) or part.ops.nnz != Gx0.nnz
 
@@ -476,3 +477,35 @@ def test_neighbour_search_edge_cases(sphere):
     _assert_search_matches_brute_force(X, a, sphere)
     with pytest.raises(ModelError, match="not all zero"):
         rk.neighbour_search(X, np.zeros_like(a), sphere)
+
+
+@pytest.mark.parametrize("integration", ["dni", "vci"])
+def test_compact_sweeps_give_the_bits_of_the_full_pattern(integration):
+    """The strain and force sweeps over the nonzero entries only (rk.compact_operators) give the
+    same bits as the same sweeps over every entry of the symmetric pattern, zeros included, on a
+    graded block whose one-sided pairs are structural zeros."""
+    from spgfem.spg import kernels
+
+    X, cells = block(7, 0.2, seed=21)
+    X = X.copy()
+    X[:, 0] = X[:, 0] ** 2                                   # graded spacing along x
+    part = SPGPart(X, np.arange(X.shape[0]), cells, "hexahedron", CARD, SPGOptions(integration=integration))
+    st = state_for(X)
+    part.initialize(st)
+    ops = part.ops
+    assert 0 < ops.nnz_compact < ops.nnz                      # there are one-sided zero entries
+    st.u[:] = 1e-3 * np.random.default_rng(4).standard_normal(X.shape)
+    f = np.zeros_like(X)
+    part.add_forces(st, f)
+    # the same sweeps over the full pattern: row records of every entry, column records via tpos
+    vals = np.ascontiguousarray(np.column_stack([ops.S, ops.Gx, ops.Gy, ops.Gz]))
+    n = part.n
+    F, deps, dspin, Pw = np.empty((n, 9)), np.empty((n, 6)), np.empty((n, 3)), np.empty((n, 12))
+    F_prev = np.zeros((n, 9))
+    F_prev[:, [0, 4, 8]] = 1.0
+    kernels.strain_kernel(ops.indptr, ops.indices, vals, part.d, F_prev, part.W, F, deps, dspin, Pw)
+    assert np.array_equal(F, part.F) and np.array_equal(Pw[:, 9:], part.Pw[:, 9:])
+    f_full, f_loc = np.zeros_like(X), np.empty((n, 3))
+    kernels.force_kernel(ops.indptr, ops.indices, np.ascontiguousarray(vals[ops.tpos]), part.Pw, part.xi,
+                         part.use_vci, part.fs_acc, part.node_ids, f_full, f_loc)
+    assert np.array_equal(f_full, f)

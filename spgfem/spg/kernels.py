@@ -3,7 +3,7 @@
 One SPG step is five kernel calls, none of which allocates:
 
 0. :func:`gather_kernel`: d = u − u_ref (displacement since the reference) for the part's nodes;
-1. :func:`strain_kernel` (gather over row N, parallel, writes row N only):
+1. :func:`strain_kernel` (gather over the nonzero entries of row N, parallel, writes row N only):
      F_N = I + Σ_J d_J ⊗ ∇_XΨ_J(X_N)            deformation gradient (reference = X_ref)
      ΔH_N = F_N − F_N,prev (= G Δu, F_prev kept from the last evaluation),  F_mid = F_N − ½ ΔH_N
      L·dt = ΔH_N F_mid⁻¹,  Δε = sym(L dt) (tensor shear), Ω = skew(L dt) → [Ω_xy, Ω_yz, Ω_zx]
@@ -11,13 +11,21 @@ One SPG step is five kernel calls, none of which allocates:
 2. the material kernel (common signature, Jaumann rotation inside) updates σ;
 3. :func:`pk1_kernel`: P_N = V⁰_N det(F_N) σ_N F_N⁻ᵀ (first Piola–Kirchhoff stress times volume),
    stored with w_N in one (n, 12) array so the force gather reads one contiguous row per neighbour;
-4. :func:`force_kernel` (gather over column J, the transposed values in ``SGt``, parallel, writes node J only):
+4. :func:`force_kernel` (gather over the nonzero entries of column J, parallel, writes node J only):
      g_J,i  = Σ_N P_N,ik ∂_kΨ_J(X_N)                        = (Gᵀ σ V)_J for small strain
      g_J   += (Σ_N P_N S_NJ) ξ_J                             (VCI correction, ξ = 0 for DNI)
      fs_J   = w_J − Σ_N S_NJ w_N                             = ((I − S)ᵀ W (I − S) d)_J
      f[node_ids[J]] −= g_J + fs_J
 With u_ref = 0 and small increments this is the linear operator
 K d = Gᵀ(V D G d) + (I − S)ᵀ W (I − S) d assembled in :mod:`spgfem.spg.operators`.
+
+The two sweeps read the compact row and column structures of the nonzero entries
+(:func:`spgfem.spg.rk.compact_operators`: one (S, Gx, Gy, Gz) record per entry). Measured on the
+19.0 M entries of the site II default pattern, 11.5 M of them nonzero (2 threads, 2026-12-24):
+strain 71 → 33 ms and force 78 → 45 ms per call (the reference update gains 0.3–0.5 s for
+the compaction, a net 0.305 → 0.252 s per step in the first 90 steps); the results are the same
+bits, since a skipped zero entry added exact zeros (soil-only default and coarse with
+``--visibility``: force_displacement.csv identical to the byte).
 """
 from __future__ import annotations
 
@@ -74,17 +82,19 @@ def deformation_gradient_rows_kernel(rows, indptr, indices, Gx, Gy, Gz, d, F):
 
 
 @njit(parallel=True, cache=True, fastmath=CONTRACT)
-def strain_kernel(indptr, indices, S, Gx, Gy, Gz, d, F_prev, Wd, F, deps, dspin, Pw):
-    """Gather over row N: F, Δε, Ω of the step and the stabilisation w_N = W_N (d − S d)_N
-    (into Pw[N, 9:12]); ΔH = F − F_prev (F_prev: F of the previous force evaluation)."""
-    n = indptr.shape[0] - 1
+def strain_kernel(sptr, sind, SGr, d, F_prev, Wd, F, deps, dspin, Pw):
+    """Gather over row N (its nonzero entries: ``sptr, sind, SGr`` of
+    :func:`spgfem.spg.rk.compact_operators`): F, Δε, Ω of the step and the stabilisation
+    w_N = W_N (d − S d)_N (into Pw[N, 9:12]); ΔH = F − F_prev (F_prev: F of the previous force
+    evaluation)."""
+    n = sptr.shape[0] - 1
     for i in prange(n):
         a00 = 0.0; a01 = 0.0; a02 = 0.0; a10 = 0.0; a11 = 0.0; a12 = 0.0; a20 = 0.0; a21 = 0.0; a22 = 0.0
         s0 = 0.0; s1 = 0.0; s2 = 0.0
-        for p in range(indptr[i], indptr[i + 1]):
-            j = indices[p]
+        for p in range(sptr[i], sptr[i + 1]):
+            j = sind[p]
             d0 = d[j, 0]; d1 = d[j, 1]; d2 = d[j, 2]
-            gx = Gx[p]; gy = Gy[p]; gz = Gz[p]; sv = S[p]
+            sv = SGr[p, 0]; gx = SGr[p, 1]; gy = SGr[p, 2]; gz = SGr[p, 3]
             a00 += d0 * gx; a01 += d0 * gy; a02 += d0 * gz
             a10 += d1 * gx; a11 += d1 * gy; a12 += d1 * gz
             a20 += d2 * gx; a21 += d2 * gy; a22 += d2 * gz
@@ -172,13 +182,13 @@ def pk1_kernel(F, stress, V0, Pw, J, F_prev):
 
 
 @njit(cache=True, inline="always", fastmath=CONTRACT)
-def _force_column(jj, indptr, indices, SGt, Pw, xi, vci, fs_acc, node_ids, f, f_loc):
+def _force_column(jj, fptr, find, SGc, Pw, xi, vci, fs_acc, node_ids, f, f_loc):
     g0 = 0.0; g1 = 0.0; g2 = 0.0
     q0 = 0.0; q1 = 0.0; q2 = 0.0
     t00 = 0.0; t01 = 0.0; t02 = 0.0; t10 = 0.0; t11 = 0.0; t12 = 0.0; t20 = 0.0; t21 = 0.0; t22 = 0.0
-    for p in range(indptr[jj], indptr[jj + 1]):
-        nn = indices[p]
-        sv = SGt[p, 0]; gx = SGt[p, 1]; gy = SGt[p, 2]; gz = SGt[p, 3]
+    for p in range(fptr[jj], fptr[jj + 1]):
+        nn = find[p]
+        sv = SGc[p, 0]; gx = SGc[p, 1]; gy = SGc[p, 2]; gz = SGc[p, 3]
         g0 += Pw[nn, 0] * gx + Pw[nn, 1] * gy + Pw[nn, 2] * gz
         g1 += Pw[nn, 3] * gx + Pw[nn, 4] * gy + Pw[nn, 5] * gz
         g2 += Pw[nn, 6] * gx + Pw[nn, 7] * gy + Pw[nn, 8] * gz
@@ -207,20 +217,20 @@ def _force_column(jj, indptr, indices, SGt, Pw, xi, vci, fs_acc, node_ids, f, f_
 
 
 @njit(parallel=True, cache=True, fastmath=CONTRACT)
-def force_kernel(indptr, indices, SGt, Pw, xi, use_vci, fs_acc, node_ids, f, f_loc):
-    """Gather over column J: f[node_ids[J]] −= g_J + fs_J + fs_acc_J (also into f_loc[J]), with the
-    column's values read from ``SGt`` (the transposed entries' S, Gx, Gy, Gz, contiguous per row;
-    :class:`spgfem.spg.operators.SPGOperators`); ``fs_acc`` is the stabilisation force carried over
+def force_kernel(fptr, find, SGc, Pw, xi, use_vci, fs_acc, node_ids, f, f_loc):
+    """Gather over column J: f[node_ids[J]] −= g_J + fs_J + fs_acc_J (also into f_loc[J]), over the
+    column's nonzero entries ``fptr, find, SGc`` (records (S_NJ, ∇Ψ_J(X_N)) of the N with S_NJ ≠ 0;
+    :func:`spgfem.spg.rk.compact_operators`); ``fs_acc`` is the stabilisation force carried over
     reference resets (zero for the Lagrangian reference). One loop per integration (the VCI test
     is a constant inside each: a test per entry cost 17 % of the DNI sweep, measured on the site II
     default pattern)."""
-    n = indptr.shape[0] - 1
+    n = fptr.shape[0] - 1
     if use_vci:
         for jj in prange(n):
-            _force_column(jj, indptr, indices, SGt, Pw, xi, True, fs_acc, node_ids, f, f_loc)
+            _force_column(jj, fptr, find, SGc, Pw, xi, True, fs_acc, node_ids, f, f_loc)
     else:
         for jj in prange(n):
-            _force_column(jj, indptr, indices, SGt, Pw, xi, False, fs_acc, node_ids, f, f_loc)
+            _force_column(jj, fptr, find, SGc, Pw, xi, False, fs_acc, node_ids, f, f_loc)
 
 
 @njit(parallel=True, cache=True)
@@ -344,17 +354,17 @@ def point_mass_fill_kernel(rows, omega_target, indptr, indices, alive, Gx, Gy, G
 
 
 @njit(parallel=True, cache=True)
-def diagonal_frequency_kernel(cols, indptr, indices, alive, SGt, V0, C1, free, node_ids, mass, out):
+def diagonal_frequency_kernel(cols, fptr, find, SGc, V0, C1, free, node_ids, mass, out):
     """ω_J = √(C₁ Σ_N V⁰_N |∇Ψ_J(X_N)|² / m_J) of the particles J = cols (0 for a free particle): the
     frequency of particle J alone against its bonded integration points N (the diagonal of the
-    stiffness, bounded with ‖D‖ ≤ C₁). The transposed values ``SGt`` of row J hold ∇Ψ_J(X_N)."""
+    stiffness, bounded with ‖D‖ ≤ C₁). The column records ``SGc`` of J hold ∇Ψ_J(X_N) (zero for a
+    broken bond: the rows of both its entries are rebuilt when it breaks)."""
     for r in prange(cols.shape[0]):
         j = cols[r]
         s = 0.0
         if free[j] == 0:
-            for p in range(indptr[j], indptr[j + 1]):
-                if alive[p] != 0:
-                    s += V0[indices[p]] * (SGt[p, 1] * SGt[p, 1] + SGt[p, 2] * SGt[p, 2] + SGt[p, 3] * SGt[p, 3])
+            for p in range(fptr[j], fptr[j + 1]):
+                s += V0[find[p]] * (SGc[p, 1] * SGc[p, 1] + SGc[p, 2] * SGc[p, 2] + SGc[p, 3] * SGc[p, 3])
         out[r] = np.sqrt(C1 * s / mass[node_ids[j]])
 
 

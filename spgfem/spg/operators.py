@@ -1,10 +1,11 @@
 """SPG operators on a particle set: neighbour pattern, S and G (CSR), VCI correction, linear stiffness.
 
 :class:`SPGOperators` owns the CSR arrays of SPG.md §2 (one int32 index array shared by the four
-float64 value arrays S, Gx, Gy, Gz, plus ``tpos`` for the transposed gather and ``SGt``, the
-values of the transposed entries as one (nnz, 4) record per entry, kept in step by
-:meth:`SPGOperators.rebuild_rows`) and gives them to
-scipy as ``scipy.sparse.csr_matrix`` for verification (:meth:`matrices`, :meth:`stiffness`).
+float64 value arrays S, Gx, Gy, Gz, plus ``tpos``, the position of each transposed entry), the
+compact row and column structures of the nonzero entries that the time step sweeps
+(:func:`spgfem.spg.rk.compact_operators`: ``sptr, sind, SGr`` and ``fptr, find, SGc``, kept in step
+by :meth:`SPGOperators.rebuild_rows`), and gives them to scipy as ``scipy.sparse.csr_matrix`` for
+verification (:meth:`matrices`, :meth:`stiffness`).
 
 Linear stiffness (small strain, the operator the explicit step applies to a small increment):
     K = Bᵀ diag(V) D B  +  ((I − S)ᵀ W (I − S)) ⊗ I₃,     W = diag(V η C / h²)
@@ -28,7 +29,7 @@ class SPGOperators:
     Parameters: X (n,3) positions the operators are built on (m); a (n,3) support sizes (m);
     sphere: spherical support. ``alive`` (uint8 per entry) masks broken bonds. ``value_buffers``: a
     one-element list holding the ``value_buffers`` of the operators being replaced; they are taken
-    out of the list (so that, when too small, they are freed before new ones are allocated) and
+    out of the list (so that one too small is freed before its replacement is allocated) and
     written over. ``row_hint``: the replaced operators' ``gather_counts`` (one-pass search).
     """
 
@@ -44,20 +45,19 @@ class SPGOperators:
         self.alive = np.ones(self.indices.shape[0], dtype=np.uint8)
         if alive_fn is not None:
             alive_fn(self)
-        # SGt[p] = (S, Gx, Gy, Gz) of the transposed entry tpos[p], so that the column gather of the
-        # force reads one contiguous record per entry instead of four scattered values; written by
-        # the shape-function build itself (one pass over the values instead of two)
-        handed = value_buffers.pop() if value_buffers else None   # now the only reference to them
-        if handed is not None and handed[0].shape[0] < self.nnz:
-            handed = None                                          # too small: freed before new ones
-        self.value_buffers = _value_buffers(self.nnz, handed)
-        del handed
+        # the value buffers of the replaced operators (now the only reference to them) are written over
+        self.value_buffers = _BufferPool(value_buffers.pop() if value_buffers else None)
         nnz = self.nnz
-        bS, bGx, bGy, bGz, bSGt = self.value_buffers
-        self.S, self.Gx, self.Gy, self.Gz, self.SGt = bS[:nnz], bGx[:nnz], bGy[:nnz], bGz[:nnz], bSGt[:nnz]
+        take = self.value_buffers.take
+        self.S, self.Gx, self.Gy, self.Gz = (take(k, (nnz,), np.float64) for k in ("S", "Gx", "Gy", "Gz"))
         self.cond = np.empty(self.n)
         rk.shape_functions(self.X, self.a, self.sphere, self.indptr, self.indices, self.alive,
-                           out=(self.S, self.Gx, self.Gy, self.Gz, self.cond), tpos=self.tpos, SGt=self.SGt)
+                           out=(self.S, self.Gx, self.Gy, self.Gz, self.cond))
+        c = rk.compact_operators(self.indptr, self.indices, self.tpos, self.S, self.Gx, self.Gy, self.Gz, alloc=take)
+        self.sptr, self.sind, self.SGr = c["sptr"], c["sind"], c["SGr"]
+        self.fptr, self.find, self.SGc = c["fptr"], c["find"], c["SGc"]
+        self.smap, self.cmap = c["smap"], c["cmap"]
+        self.value_buffers.release_unused()
         if check:
             self.check(ids)
 
@@ -83,23 +83,29 @@ class SPGOperators:
                 f"few or coplanar neighbours: refine the mesh or raise the dilation "
                 f"({bad.size} such particles)")
 
+    @property
+    def nnz_compact(self) -> int:
+        """Nonzero entries (the length of the compact row and column structures)."""
+        return int(self.sind.shape[0])
+
     def operator_bytes(self) -> int:
-        """Bytes of the operator storage: indptr, indices, tpos and the value buffers (S, Gx, Gy, Gz and
-        their transposed copy, with their headroom)."""
-        return int(self.indptr.nbytes + self.indices.nbytes + self.tpos.nbytes
-                   + sum(b.nbytes for b in self.value_buffers))
+        """Bytes of the operator storage: indptr, indices, tpos, the compact pointers and the value
+        buffers (S, Gx, Gy, Gz, the compact records, indices and maps, with their headroom)."""
+        return int(self.indptr.nbytes + self.indices.nbytes + self.tpos.nbytes + self.sptr.nbytes
+                   + self.fptr.nbytes + self.value_buffers.nbytes())
 
     def rebuild_rows(self, rows: np.ndarray) -> None:
-        """Rebuild S, G and SGt of ``rows``; a row listed twice is built once (no two parallel
-        iterations may write the same entries)."""
+        """Rebuild S, G and the compact records of ``rows``; a row listed twice is built once (no two
+        parallel iterations may write the same entries)."""
         rows = np.unique(np.asarray(rows, dtype=np.int64))
         rk.shape_functions(self.X, self.a, self.sphere, self.indptr, self.indices, self.alive,
-                           rows=rows, out=(self.S, self.Gx, self.Gy, self.Gz, self.cond), tpos=self.tpos, SGt=self.SGt)
+                           rows=rows, out=(self.S, self.Gx, self.Gy, self.Gz, self.cond),
+                           compact=(self.smap, self.SGr, self.cmap, self.SGc))
 
     # ------------------------------------------------------------------------------------
     def matrices(self):
         """(S, Gx, Gy, Gz) as scipy CSR matrices (n × n), on copies of the values and the pattern: the
-        value buffers are written over by the next reference update (:func:`_value_buffers`), so a
+        value buffers are written over by the next reference update (:class:`_BufferPool`), so a
         matrix kept across one must not share them."""
         shape = (self.n, self.n)
         mk = lambda v: sp.csr_matrix((v.copy(), self.indices.copy(), self.indptr.copy()), shape=shape)  # noqa: E731
@@ -164,19 +170,42 @@ class SPGOperators:
 
 
 VALUE_HEADROOM = 1.1
-"""Capacity of newly allocated value buffers, relative to the pattern's entries, so that the next
+"""Capacity of newly allocated value buffers, relative to what the pattern needs, so that the next
 reference updates (whose patterns differ by a few per cent) can write into the same memory."""
 
 
-def _value_buffers(nnz: int, recycled: tuple | None) -> tuple:
-    """Flat buffers (S, Gx, Gy, Gz: (cap,); SGt: (cap, 4)) with cap ≥ nnz: ``recycled`` (the
-    ``value_buffers`` of the operators being replaced) when large enough, else new ones with
-    :data:`VALUE_HEADROOM`. Reusing them matters: 1.2 GB of fresh pages per reference update of the
-    site II default (18.8 M entries) cost their page faults on the first write every time."""
-    if recycled is not None and recycled[0].shape[0] >= nnz:
-        return recycled
-    cap = int(np.ceil(nnz * VALUE_HEADROOM)) + 16
-    return (np.empty(cap), np.empty(cap), np.empty(cap), np.empty(cap), np.empty((cap, 4)))
+class _BufferPool:
+    """Flat value buffers by name, handed from the operators being replaced to the new ones: a
+    buffer large enough is written over, one too small is freed before a new one (with
+    :data:`VALUE_HEADROOM`) is allocated. Reusing them matters: 1.2 GB of fresh pages per reference
+    update of the site II default (18.8 M entries) cost their page faults on the first write every
+    time. ``take(name, shape, dtype)`` returns a view of the first ``shape[0]`` rows."""
+
+    def __init__(self, recycled: "_BufferPool | None" = None):
+        self.buffers = recycled.buffers if recycled is not None else {}
+        self._taken = set()
+
+    def take(self, name: str, shape: tuple, dtype) -> np.ndarray:
+        need = int(shape[0])
+        buf = self.buffers.get(name)
+        if buf is None or buf.dtype != np.dtype(dtype) or buf.shape[1:] != tuple(shape[1:]) or buf.shape[0] < need:
+            self.buffers.pop(name, None)
+            del buf
+            cap = int(np.ceil(need * VALUE_HEADROOM)) + 16
+            buf = np.empty((cap,) + tuple(shape[1:]), dtype=dtype)
+            self.buffers[name] = buf
+        self._taken.add(name)
+        return buf[:need]
+
+    def release_unused(self) -> None:
+        for name in set(self.buffers) - self._taken:
+            del self.buffers[name]
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.buffers[name]
+
+    def nbytes(self) -> int:
+        return int(sum(b.nbytes for b in self.buffers.values()))
 
 
 def support_sizes(h: np.ndarray, dilation: float, sphere: bool) -> np.ndarray:

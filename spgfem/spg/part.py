@@ -338,11 +338,11 @@ class SPGPart(ForceProvider):
     def add_forces(self, state: State, f: np.ndarray) -> None:
         ops = self.ops
         kernels.gather_kernel(self.node_ids, state.u, self.u_ref, self.d)
-        kernels.strain_kernel(ops.indptr, ops.indices, ops.S, ops.Gx, ops.Gy, ops.Gz, self.d,
-                              self.F_prev, self.W, self.F, self.deps, self.dspin, self.Pw)
+        kernels.strain_kernel(ops.sptr, ops.sind, ops.SGr, self.d, self.F_prev, self.W, self.F, self.deps,
+                              self.dspin, self.Pw)
         self.kernel(self.stress, self.hist, self.deps, self.dspin, float(state.dt), self.params, self.diag)
         kernels.pk1_kernel(self.F, self.stress, self.V0, self.Pw, self.Jdet, self.F_prev)
-        kernels.force_kernel(ops.indptr, ops.indices, ops.SGt, self.Pw, self.xi, self.use_vci, self.fs_acc,
+        kernels.force_kernel(ops.fptr, ops.find, ops.SGc, self.Pw, self.xi, self.use_vci, self.fs_acc,
                              self.node_ids, f, self.f_int)
         self._t_eval = float(state.t)
 
@@ -512,7 +512,7 @@ class SPGPart(ForceProvider):
         cols = np.arange(self.n, dtype=np.int64) if cols is None else cols
         ops = self.ops
         out = np.empty(cols.size)
-        kernels.diagonal_frequency_kernel(cols, ops.indptr, ops.indices, ops.alive, ops.SGt, self.V0,
+        kernels.diagonal_frequency_kernel(cols, ops.fptr, ops.find, ops.SGc, self.V0,
                                           self.indicator_modulus, self.free, self.node_ids, mass, out)
         return out
 

@@ -14,12 +14,19 @@ with a branch-free inside test and the rows sorted by a second transpose instead
 row — the same pattern each time.)
 The pattern is SYMMETRIC: (N, J) is an entry when X_N lies in J's support *or* X_J in N's support
 (cubic box: |ΔX_k| < a_k for all k; sphere: |ΔX| < a). The symmetric pattern is the bond set of
-SPG.md §5 and lets the force gather Gᵀ(σV) run row by row: ``tpos`` is the position of the
-transposed entry, and the force reads the transposed values from the copy ``SGt`` built through it
-(:class:`spgfem.spg.operators.SPGOperators`), so every parallel iteration writes only its own
-output. Entries whose kernel value is zero (one-sided pairs) are kept as explicit zeros.
-Storage: ``indptr`` int64 (n+1), ``indices`` int32, ``tpos`` int32, values S, Gx, Gy, Gz float64
-(and SGt (nnz, 4) float64 in the operators).
+SPG.md §5: ``tpos`` is the position of the transposed entry. Entries whose kernel value is zero
+(one-sided pairs: X_J in N's support but X_N outside J's, 39 % of the 19.0 M entries of the site II
+default, where the graded supports differ most) are kept as explicit zeros in S and G.
+Storage: ``indptr`` int64 (n+1), ``indices`` int32, ``tpos`` int32, values S, Gx, Gy, Gz float64.
+
+Compact operators (:func:`compact_operators`): the two per-step sweeps read only the nonzero
+entries, in two CSR structures of (S, Gx, Gy, Gz) records:
+  rows     (sptr, sind, SGr): the nonzero entries of row N in pattern order — the strain gather;
+  columns  (fptr, find, SGc): for column J the entries N with S_NJ ≠ 0, in the order of row J —
+           the force gather Gᵀ(σV), so that every parallel iteration writes only its own output.
+``smap[p]`` / ``cmap[p]`` are the positions of entry p's values in SGr / SGc (−1: a structural zero),
+through which a row rebuild writes them. A skipped entry added exact zeros (x·0 + a = a, a fused
+multiply-add included), so the sweeps give the same bits as over the full pattern.
 
 Kernel (cubic B-spline, z ≥ 0)
 ------------------------------
@@ -440,11 +447,11 @@ def _norm1(M):
 
 
 @njit(cache=True)
-def _build_row(i, X, a, sphere, indptr, indices, alive, S, Gx, Gy, Gz, cond, tpos, SGt):
+def _build_row(i, X, a, sphere, indptr, indices, alive, S, Gx, Gy, Gz, cond, smap, SGr, cmap, SGc):
     """Row i: M = Σ_J φ_J H Hᵀ and ∂_k M over the alive entries, b = M⁻¹ e₀ and
     ∂_k b = −M⁻¹ ∂_k M b, then S_iJ = bᵀH φ_J and G^k_iJ = ∂_k(bᵀH φ_J) (SPG.md §2). With
-    ``SGt.shape[0] > 0`` the values are also written to the transposed record SGt[tpos[p]] (the
-    force gather's copy; tpos is an involution, so each record has one writer).
+    ``smap.shape[0] > 0`` the values are also written to the compact records SGr[smap[p]] and
+    SGc[cmap[p]] (where ≥ 0; :func:`compact_operators`; each record has one entry, so one writer).
 
     ∂_k M = Σ_J ∂_kφ_J H Hᵀ + Σ_J φ_J (∂_k H Hᵀ + H ∂_k Hᵀ), and with ∂_k H = e_{k+1}/s_k the second
     sum is (e_{k+1} m₀ᵀ + m₀ e_{k+1}ᵀ)/s_k, m₀ = M e₀ = Σ_J φ_J H (H₀ = 1): it is added once per row,
@@ -507,7 +514,7 @@ def _build_row(i, X, a, sphere, indptr, indices, alive, S, Gx, Gy, Gz, cond, tpo
             M[c, r] = M[r, c]
             for k in range(3):
                 dM[k, c, r] = dM[k, r, c]
-    write_t = SGt.shape[0] > 0
+    write_c = smap.shape[0] > 0
     Mi = np.empty((4, 4))
     ok = _inv4(M, Mi)
     if not ok:
@@ -520,12 +527,9 @@ def _build_row(i, X, a, sphere, indptr, indices, alive, S, Gx, Gy, Gz, cond, tpo
             Gx[p] = 0.0
             Gy[p] = 0.0
             Gz[p] = 0.0
-            if write_t:
-                t = tpos[p]
-                SGt[t, 0] = 0.0
-                SGt[t, 1] = 0.0
-                SGt[t, 2] = 0.0
-                SGt[t, 3] = 0.0
+            if write_c:
+                _put_record(smap[p], SGr, 0.0, 0.0, 0.0, 0.0)
+                _put_record(cmap[p], SGc, 0.0, 0.0, 0.0, 0.0)
         return
     b0 = Mi[0, 0]
     b1 = Mi[1, 0]
@@ -566,26 +570,35 @@ def _build_row(i, X, a, sphere, indptr, indices, alive, S, Gx, Gy, Gz, cond, tpo
         Gx[p] = g0
         Gy[p] = g1
         Gz[p] = g2
-        if write_t:
-            t = tpos[p]
-            SGt[t, 0] = sv
-            SGt[t, 1] = g0
-            SGt[t, 2] = g1
-            SGt[t, 3] = g2
+        if write_c:
+            _put_record(smap[p], SGr, sv, g0, g1, g2)
+            _put_record(cmap[p], SGc, sv, g0, g1, g2)
+
+
+@njit(cache=True, inline="always")
+def _put_record(q, rec, sv, g0, g1, g2):
+    if q >= 0:
+        rec[q, 0] = sv
+        rec[q, 1] = g0
+        rec[q, 2] = g1
+        rec[q, 3] = g2
 
 
 @njit(parallel=True, cache=True)
-def build_rows(rows, X, a, sphere, indptr, indices, alive, S, Gx, Gy, Gz, cond, tpos, SGt):
-    """(Re)build S and G (and SGt, if it has entries) for the listed rows; each iteration writes
-    only its own row and its transposed records, so ``rows`` must hold each row once."""
+def build_rows(rows, X, a, sphere, indptr, indices, alive, S, Gx, Gy, Gz, cond, smap, SGr, cmap, SGc):
+    """(Re)build S and G (and the compact records, if ``smap`` has entries) for the listed rows;
+    each iteration writes only its own row and its entries' records, so ``rows`` must hold each
+    row once."""
     for r in prange(rows.shape[0]):
-        _build_row(rows[r], X, a, sphere, indptr, indices, alive, S, Gx, Gy, Gz, cond, tpos, SGt)
+        _build_row(rows[r], X, a, sphere, indptr, indices, alive, S, Gx, Gy, Gz, cond, smap, SGr, cmap, SGc)
 
 
-def shape_functions(X, a, sphere, indptr, indices, alive=None, rows=None, out=None, tpos=None, SGt=None):
+def shape_functions(X, a, sphere, indptr, indices, alive=None, rows=None, out=None, compact=None):
     """S, Gx, Gy, Gz (values on the CSR pattern) and κ₁ per row. ``rows`` limits the rebuild (each
-    row once); ``out`` = (S, Gx, Gy, Gz, cond) arrays updated in place; with ``tpos`` and ``SGt``
-    ((nnz, 4)) the transposed records SGt[tpos[p]] = (S, Gx, Gy, Gz)[p] of the rebuilt rows too."""
+    row once); ``out`` = (S, Gx, Gy, Gz, cond) arrays updated in place; ``compact`` = (smap, SGr,
+    cmap, SGc) of :func:`compact_operators`: the rebuilt rows' values are written to the compact
+    records too (a rebuild on the pattern they were made for, where no structural zero can become
+    nonzero: the positions do not move, and an entry only dies)."""
     nnz = indices.shape[0]
     n = indptr.shape[0] - 1
     if alive is None:
@@ -594,11 +607,109 @@ def shape_functions(X, a, sphere, indptr, indices, alive=None, rows=None, out=No
         out = (np.zeros(nnz), np.zeros(nnz), np.zeros(nnz), np.zeros(nnz), np.zeros(n))
     if rows is None:
         rows = np.arange(n, dtype=np.int64)
-    if SGt is None:
-        tpos = np.empty(0, dtype=np.int32)
-        SGt = np.empty((0, 4))
-    elif tpos is None or SGt.shape != (nnz, 4):
-        raise ValueError("shape_functions: SGt must be (nnz, 4) and come with tpos")
+    if compact is None:
+        nomap = np.empty(0, dtype=np.int32)
+        norec = np.empty((0, 4))
+        compact = (nomap, norec, nomap, norec)
+    elif compact[0].shape[0] != nnz or compact[2].shape[0] != nnz:
+        raise ValueError("shape_functions: the compact maps must have one position per pattern entry")
     build_rows(np.asarray(rows, dtype=np.int64), np.ascontiguousarray(X, dtype=np.float64),
-               np.ascontiguousarray(a, dtype=np.float64), bool(sphere), indptr, indices, alive, *out, tpos, SGt)
+               np.ascontiguousarray(a, dtype=np.float64), bool(sphere), indptr, indices, alive, *out, *compact)
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# compact operators: the nonzero entries of rows and columns
+# --------------------------------------------------------------------------------------------
+@njit(cache=True, inline="always")
+def _nonzero(S, Gx, Gy, Gz, p):
+    return S[p] != 0.0 or Gx[p] != 0.0 or Gy[p] != 0.0 or Gz[p] != 0.0
+
+
+@njit(parallel=True, cache=True)
+def _compact_row_counts(indptr, S, Gx, Gy, Gz, count):
+    n = indptr.shape[0] - 1
+    for i in prange(n):
+        r = 0
+        for p in range(indptr[i], indptr[i + 1]):
+            if _nonzero(S, Gx, Gy, Gz, p):
+                r += 1
+        count[i] = r
+
+
+@njit(parallel=True, cache=True)
+def _compact_row_records(indptr, indices, S, Gx, Gy, Gz, sptr, sind, SGr, smap):
+    n = indptr.shape[0] - 1
+    for i in prange(n):
+        r = sptr[i]
+        for p in range(indptr[i], indptr[i + 1]):
+            if _nonzero(S, Gx, Gy, Gz, p):
+                sind[r] = indices[p]
+                SGr[r, 0] = S[p]; SGr[r, 1] = Gx[p]; SGr[r, 2] = Gy[p]; SGr[r, 3] = Gz[p]
+                smap[p] = r
+                r += 1
+            else:
+                smap[p] = -1
+
+
+@njit(parallel=True, cache=True)
+def _compact_column_counts(indptr, tpos, smap, count):
+    n = indptr.shape[0] - 1
+    for i in prange(n):
+        c = 0
+        for p in range(indptr[i], indptr[i + 1]):
+            if smap[tpos[p]] >= 0:
+                c += 1
+        count[i] = c
+
+
+@njit(parallel=True, cache=True)
+def _compact_column_records(indptr, indices, tpos, smap, SGr, fptr, find, SGc, cmap):
+    """Column i: the records of the entries (j, i) with nonzero values, read from the row records
+    (one contiguous 32-byte record per transposed entry)."""
+    n = indptr.shape[0] - 1
+    for i in prange(n):
+        c = fptr[i]
+        for p in range(indptr[i], indptr[i + 1]):
+            t = tpos[p]   # entry (j, i): S_ji is the value column i needs from row j
+            q = smap[t]
+            if q >= 0:
+                find[c] = indices[p]
+                SGc[c, 0] = SGr[q, 0]; SGc[c, 1] = SGr[q, 1]; SGc[c, 2] = SGr[q, 2]; SGc[c, 3] = SGr[q, 3]
+                cmap[t] = c   # tpos is an involution: entry t has this one writer
+                c += 1
+            else:
+                cmap[t] = -1
+
+
+COMPACT_ARRAYS = ("sind", "SGr", "find", "SGc", "smap", "cmap")
+"""The arrays of :func:`compact_operators` that an ``alloc`` provides (besides sptr and fptr)."""
+
+
+def compact_operators(indptr, indices, tpos, S, Gx, Gy, Gz, alloc=None):
+    """The compact row and column structures of the nonzero entries (module docstring).
+
+    Returns a dict: ``sptr``, ``fptr`` (int64, n+1), ``sind``, ``find`` (int32), ``SGr``, ``SGc``
+    ((m, 4) float64 records), ``smap``, ``cmap`` (int32, one per pattern entry). An entry is a
+    structural zero when its four values are zero: a kernel zero, or an entry dead at the build
+    (it stays dead until the next pattern). ``alloc(name, shape, dtype)`` provides the arrays of
+    :data:`COMPACT_ARRAYS` (recycled buffers); default ``np.empty``."""
+    if alloc is None:
+        alloc = lambda name, shape, dtype: np.empty(shape, dtype=dtype)  # noqa: E731
+    n = indptr.shape[0] - 1
+    nnz = indices.shape[0]
+    count = np.empty(n, dtype=np.int64)
+    sptr = np.zeros(n + 1, dtype=np.int64)
+    _compact_row_counts(indptr, S, Gx, Gy, Gz, count)
+    np.cumsum(count, out=sptr[1:])
+    m = int(sptr[-1])
+    out = {"sptr": sptr, "sind": alloc("sind", (m,), np.int32), "SGr": alloc("SGr", (m, 4), np.float64),
+           "smap": alloc("smap", (nnz,), np.int32)}
+    _compact_row_records(indptr, indices, S, Gx, Gy, Gz, sptr, out["sind"], out["SGr"], out["smap"])
+    fptr = np.zeros(n + 1, dtype=np.int64)
+    _compact_column_counts(indptr, tpos, out["smap"], count)
+    np.cumsum(count, out=fptr[1:])
+    out.update(fptr=fptr, find=alloc("find", (m,), np.int32), SGc=alloc("SGc", (m, 4), np.float64),
+               cmap=alloc("cmap", (nnz,), np.int32))
+    _compact_column_records(indptr, indices, tpos, out["smap"], out["SGr"], fptr, out["find"], out["SGc"], out["cmap"])
     return out
