@@ -136,7 +136,6 @@ def test_bookkeeping_after_breaks_matches_a_full_rebuild():
     assert part.free[0] == 1 and part._pending_keys          # keys not merged yet
     ops = part.ops
     assert_compact_matches(ops)
-    assert np.any((ops.alive == 0) & (ops.smap >= 0))       # broken entries keep their (zero) records
     F_full = np.empty_like(part.F_prev)
     kernels.deformation_gradient_kernel(ops.indptr, ops.indices, ops.Gx, ops.Gy, ops.Gz, part.d, F_full)
     assert np.array_equal(part.F_prev, F_full)
@@ -150,21 +149,21 @@ def test_bookkeeping_after_breaks_matches_a_full_rebuild():
 
 
 def assert_compact_matches(ops):
-    """Every entry's values sit in its compact row record (smap) and in the column record of the
-    transposed entry's column (cmap), under the right index; structural zeros have none."""
-    vals = np.column_stack([ops.S, ops.Gx, ops.Gy, ops.Gz])
-    rows = ops.row_of()
-    has_r, has_c = ops.smap >= 0, ops.cmap >= 0
-    assert np.array_equal(has_r, has_c)
-    assert np.all(vals[~has_r] == 0.0)
-    assert np.array_equal(ops.SGr[ops.smap[has_r]], vals[has_r])
-    assert np.array_equal(ops.sind[ops.smap[has_r]], ops.indices[has_r])
-    assert np.array_equal(ops.SGc[ops.cmap[has_c]], vals[has_c])
-    assert np.array_equal(ops.find[ops.cmap[has_c]], rows[has_c])     # column J lists the rows N
-    col = ops.indices[has_c].astype(np.int64)
-    q = ops.cmap[has_c]
-    assert np.all((ops.fptr[col] <= q) & (q < ops.fptr[col + 1]))
-    assert np.unique(ops.smap[has_r]).size == ops.nnz_compact == np.unique(q).size
+    """The compact row records hold the same matrices S, Gx, Gy, Gz as the full pattern (every
+    nonzero value, exactly), and the column records their transposes."""
+    import scipy.sparse as sp
+
+    shape = (ops.n, ops.n)
+    assert ops.nnz_compact <= ops.nnz and np.any(ops.alive == 0)    # broken entries: zero records
+    for k, full in enumerate((ops.S, ops.Gx, ops.Gy, ops.Gz)):
+        A = sp.csr_matrix((full, ops.indices, ops.indptr), shape=shape)
+        R = sp.csr_matrix((ops.SGr[:, k], ops.sind, ops.sptr), shape=shape)
+        C = sp.csr_matrix((ops.SGc[:, k], ops.find, ops.fptr), shape=shape)
+        assert (A != R).nnz == 0 and (A.T.tocsr() != C).nnz == 0
+    rows = np.repeat(np.arange(ops.n), np.diff(ops.sptr))
+    # sind / find are sorted subsequences of the symmetric rows, cinv the transposed positions
+    assert np.all(ops.find[ops.cinv] == rows)
+    assert np.all((ops.fptr[ops.sind] <= ops.cinv) & (ops.cinv < ops.fptr[ops.sind.astype(np.int64) + 1]))
 
 
 def test_mark_kernel_row_skip_is_exact_for_the_plastic_strain_criterion():

@@ -406,7 +406,7 @@ def test_matrices_kept_across_a_reference_update_stay_unchanged():
     st.u[:] = 0.02 * np.random.default_rng(2).standard_normal(X.shape)
     part.add_forces(st, np.zeros_like(X))
     part.update_reference()
-    for name in ("S", "Gx", "SGr", "SGc", "smap"):
+    for name in ("S", "Gx", "SGr", "SGc"):
         assert part.ops.value_buffers[name] is buffers[name]  # written over, not reallocated
     assert (S != S0).nnz == 0 and (Gx != Gx0).nnz == 0
     assert not np.array_equal(part.ops.Gx, Gx0.data) or part.ops.nnz != Gx0.nnz
@@ -481,7 +481,7 @@ def test_neighbour_search_edge_cases(sphere):
 
 @pytest.mark.parametrize("integration", ["dni", "vci"])
 def test_compact_sweeps_give_the_bits_of_the_full_pattern(integration):
-    """The strain and force sweeps over the nonzero entries only (rk.compact_operators) give the
+    """The strain and force sweeps over the compact structures (rk, "Compact operators") give the
     same bits as the same sweeps over every entry of the symmetric pattern, zeros included, on a
     graded block whose one-sided pairs are structural zeros."""
     from spgfem.spg import kernels

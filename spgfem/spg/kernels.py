@@ -20,7 +20,7 @@ With u_ref = 0 and small increments this is the linear operator
 K d = Gᵀ(V D G d) + (I − S)ᵀ W (I − S) d assembled in :mod:`spgfem.spg.operators`.
 
 The two sweeps read the compact row and column structures of the nonzero entries
-(:func:`spgfem.spg.rk.compact_operators`: one (S, Gx, Gy, Gz) record per entry). Measured on the
+(:mod:`spgfem.spg.rk`, "Compact operators": one (S, Gx, Gy, Gz) record per entry). Measured on the
 19.0 M entries of the site II default pattern, 11.5 M of them nonzero (2 threads, 2026-12-24):
 strain 71 → 33 ms and force 78 → 45 ms per call (the reference update gains 0.3–0.5 s for
 the compaction, a net 0.305 → 0.252 s per step in the first 90 steps); the results are the same
@@ -84,7 +84,7 @@ def deformation_gradient_rows_kernel(rows, indptr, indices, Gx, Gy, Gz, d, F):
 @njit(parallel=True, cache=True, fastmath=CONTRACT)
 def strain_kernel(sptr, sind, SGr, d, F_prev, Wd, F, deps, dspin, Pw):
     """Gather over row N (its nonzero entries: ``sptr, sind, SGr`` of
-    :func:`spgfem.spg.rk.compact_operators`): F, Δε, Ω of the step and the stabilisation
+    :mod:`spgfem.spg.rk`): F, Δε, Ω of the step and the stabilisation
     w_N = W_N (d − S d)_N (into Pw[N, 9:12]); ΔH = F − F_prev (F_prev: F of the previous force
     evaluation)."""
     n = sptr.shape[0] - 1
@@ -220,7 +220,7 @@ def _force_column(jj, fptr, find, SGc, Pw, xi, vci, fs_acc, node_ids, f, f_loc):
 def force_kernel(fptr, find, SGc, Pw, xi, use_vci, fs_acc, node_ids, f, f_loc):
     """Gather over column J: f[node_ids[J]] −= g_J + fs_J + fs_acc_J (also into f_loc[J]), over the
     column's nonzero entries ``fptr, find, SGc`` (records (S_NJ, ∇Ψ_J(X_N)) of the N with S_NJ ≠ 0;
-    :func:`spgfem.spg.rk.compact_operators`); ``fs_acc`` is the stabilisation force carried over
+    :mod:`spgfem.spg.rk`); ``fs_acc`` is the stabilisation force carried over
     reference resets (zero for the Lagrangian reference). One loop per integration (the VCI test
     is a constant inside each: a test per entry cost 17 % of the DNI sweep, measured on the site II
     default pattern)."""

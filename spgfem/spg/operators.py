@@ -2,9 +2,9 @@
 
 :class:`SPGOperators` owns the CSR arrays of SPG.md §2 (one int32 index array shared by the four
 float64 value arrays S, Gx, Gy, Gz, plus ``tpos``, the position of each transposed entry), the
-compact row and column structures of the nonzero entries that the time step sweeps
-(:func:`spgfem.spg.rk.compact_operators`: ``sptr, sind, SGr`` and ``fptr, find, SGc``, kept in step
-by :meth:`SPGOperators.rebuild_rows`), and gives them to scipy as ``scipy.sparse.csr_matrix`` for
+compact row and column structures of the entries with nonzero values that the time step sweeps
+(:mod:`spgfem.spg.rk`, "Compact operators": ``sptr, sind, SGr`` and ``fptr, find, SGc``, kept in
+step by :meth:`SPGOperators.rebuild_rows`), and gives them to scipy as ``scipy.sparse.csr_matrix`` for
 verification (:meth:`matrices`, :meth:`stiffness`).
 
 Linear stiffness (small strain, the operator the explicit step applies to a small increment):
@@ -40,8 +40,12 @@ class SPGOperators:
         self.a = np.ascontiguousarray(a, dtype=np.float64)
         self.sphere = bool(sphere)
         self.n = self.X.shape[0]
-        self.indptr, self.indices, self.tpos, self.gather_counts = rk.neighbour_search(
-            self.X, self.a, self.sphere, row_hint=row_hint, return_counts=True)
+        self.indptr, self.indices, self.tpos, self.gather_counts, one_sided = rk.neighbour_search(
+            self.X, self.a, self.sphere, row_hint=row_hint, return_counts=True, one_sided=True)
+        self.sptr, self.sind = one_sided["sptr"], one_sided["sind"]
+        self.fptr, self.find = one_sided["fptr"], one_sided["find"]
+        self.cinv = one_sided["cinv"]
+        del one_sided
         self.alive = np.ones(self.indices.shape[0], dtype=np.uint8)
         if alive_fn is not None:
             alive_fn(self)
@@ -50,14 +54,12 @@ class SPGOperators:
         nnz = self.nnz
         take = self.value_buffers.take
         self.S, self.Gx, self.Gy, self.Gz = (take(k, (nnz,), np.float64) for k in ("S", "Gx", "Gy", "Gz"))
+        m = self.nnz_compact
+        self.SGr, self.SGc = take("SGr", (m, 4), np.float64), take("SGc", (m, 4), np.float64)
+        self.value_buffers.release_unused()
         self.cond = np.empty(self.n)
         rk.shape_functions(self.X, self.a, self.sphere, self.indptr, self.indices, self.alive,
-                           out=(self.S, self.Gx, self.Gy, self.Gz, self.cond))
-        c = rk.compact_operators(self.indptr, self.indices, self.tpos, self.S, self.Gx, self.Gy, self.Gz, alloc=take)
-        self.sptr, self.sind, self.SGr = c["sptr"], c["sind"], c["SGr"]
-        self.fptr, self.find, self.SGc = c["fptr"], c["find"], c["SGc"]
-        self.smap, self.cmap = c["smap"], c["cmap"]
-        self.value_buffers.release_unused()
+                           out=(self.S, self.Gx, self.Gy, self.Gz, self.cond), compact=self.compact)
         if check:
             self.check(ids)
 
@@ -85,22 +87,27 @@ class SPGOperators:
 
     @property
     def nnz_compact(self) -> int:
-        """Nonzero entries (the length of the compact row and column structures)."""
+        """Entries of the compact row and column structures (those whose values can be nonzero)."""
         return int(self.sind.shape[0])
+
+    @property
+    def compact(self) -> tuple:
+        """(sptr, sind, cinv, SGr, SGc): what a row build writes its compact records through."""
+        return self.sptr, self.sind, self.cinv, self.SGr, self.SGc
 
     def operator_bytes(self) -> int:
         """Bytes of the operator storage: indptr, indices, tpos, the compact pointers and the value
-        buffers (S, Gx, Gy, Gz, the compact records, indices and maps, with their headroom)."""
+        buffers (S, Gx, Gy, Gz and the compact records, with their headroom)."""
         return int(self.indptr.nbytes + self.indices.nbytes + self.tpos.nbytes + self.sptr.nbytes
-                   + self.fptr.nbytes + self.value_buffers.nbytes())
+                   + self.sind.nbytes + self.fptr.nbytes + self.find.nbytes + self.cinv.nbytes
+                   + self.value_buffers.nbytes())
 
     def rebuild_rows(self, rows: np.ndarray) -> None:
         """Rebuild S, G and the compact records of ``rows``; a row listed twice is built once (no two
         parallel iterations may write the same entries)."""
         rows = np.unique(np.asarray(rows, dtype=np.int64))
         rk.shape_functions(self.X, self.a, self.sphere, self.indptr, self.indices, self.alive,
-                           rows=rows, out=(self.S, self.Gx, self.Gy, self.Gz, self.cond),
-                           compact=(self.smap, self.SGr, self.cmap, self.SGc))
+                           rows=rows, out=(self.S, self.Gx, self.Gy, self.Gz, self.cond), compact=self.compact)
 
     # ------------------------------------------------------------------------------------
     def matrices(self):

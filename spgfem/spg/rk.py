@@ -19,14 +19,17 @@ SPG.md §5: ``tpos`` is the position of the transposed entry. Entries whose kern
 default, where the graded supports differ most) are kept as explicit zeros in S and G.
 Storage: ``indptr`` int64 (n+1), ``indices`` int32, ``tpos`` int32, values S, Gx, Gy, Gz float64.
 
-Compact operators (:func:`compact_operators`): the two per-step sweeps read only the nonzero
-entries, in two CSR structures of (S, Gx, Gy, Gz) records:
-  rows     (sptr, sind, SGr): the nonzero entries of row N in pattern order — the strain gather;
-  columns  (fptr, find, SGc): for column J the entries N with S_NJ ≠ 0, in the order of row J —
-           the force gather Gᵀ(σV), so that every parallel iteration writes only its own output.
-``smap[p]`` / ``cmap[p]`` are the positions of entry p's values in SGr / SGc (−1: a structural zero),
-through which a row rebuild writes them. A skipped entry added exact zeros (x·0 + a = a, a fused
-multiply-add included), so the sweeps give the same bits as over the full pattern.
+Compact operators: the two per-step sweeps read only the entries whose values can be nonzero, in
+two CSR structures that the search builds anyway (``neighbour_search(..., one_sided=True)``):
+  columns  (fptr, find): the one-sided rows {N : X_N in J's support} = {N : S_NJ ≠ 0} — the force
+           gather Gᵀ(σV) over column J, so that every parallel iteration writes only its own output;
+  rows     (sptr, sind): their transpose, {J : X_N in J's support} — the strain gather over row N;
+both sorted, so each is a subsequence of the symmetric row. Their values are (S, Gx, Gy, Gz) records
+SGr (rows) and SGc (columns), written by the row build (:func:`_build_row`): the row's records in
+step with its symmetric entries, and each into the column record ``cinv[r]`` (the transposed
+position, recorded by the search's second transpose). An entry dead at the build is a zero record.
+A skipped zero added exact zeros (x·0 + a = a, a fused multiply-add included), so the sweeps give
+the same bits as over the full pattern.
 
 Kernel (cubic B-spline, z ≥ 0)
 ------------------------------
@@ -180,8 +183,10 @@ def _gather(X, a, sphere, lo, cs, dims, skeys, Xs, items, level_of, indptr, indi
 
 
 @njit(cache=True)
-def _transpose_pattern(indptr, indices, tptr, tind):
-    """CSR transpose (rows come out sorted: rows are visited in increasing order)."""
+def _transpose_pattern(indptr, indices, tptr, tind, pos):
+    """CSR transpose (rows come out sorted: rows are visited in increasing order); with
+    ``pos.shape[0] > 0`` also pos[p] = the position of entry p in the transpose."""
+    record = pos.shape[0] > 0
     n = indptr.shape[0] - 1
     for p in range(indices.shape[0]):
         tptr[indices[p] + 1] += 1
@@ -192,6 +197,8 @@ def _transpose_pattern(indptr, indices, tptr, tind):
         for p in range(indptr[i], indptr[i + 1]):
             j = indices[p]
             tind[nxt[j]] = i
+            if record:
+                pos[p] = nxt[j]
             nxt[j] += 1
 
 
@@ -301,7 +308,7 @@ def _compact_rows(bptr, buf, counts, gptr, gind):
 
 
 def neighbour_search(X: np.ndarray, a: np.ndarray, sphere: bool, row_hint: np.ndarray | None = None,
-                     return_counts: bool = False):
+                     return_counts: bool = False, one_sided: bool = False):
     """Symmetric CSR neighbour pattern (indptr int64, indices int32, tpos int32), self included.
 
     X (n,3) positions, a (n,3) support sizes (for ``sphere`` all three columns hold a_J).
@@ -312,6 +319,10 @@ def neighbour_search(X: np.ndarray, a: np.ndarray, sphere: bool, row_hint: np.nd
     fourth value returned with ``return_counts``). With it the rows are gathered in one pass into
     room for :data:`ROW_SLACK` more, instead of a counting pass and a filling pass (0.10 s of the
     0.55 s search on the site II default); the pattern is the same either way.
+
+    ``one_sided``: also return the compact structures of the module docstring as a dict (after
+    the counts): ``fptr, find`` (the sorted one-sided rows), ``sptr, sind`` (their transpose) and
+    ``cinv`` (int32: the position in ``find`` of each row entry of ``sind``).
     """
     X = np.ascontiguousarray(X, dtype=np.float64)
     a = np.ascontiguousarray(a, dtype=np.float64)
@@ -341,12 +352,14 @@ def neighbour_search(X: np.ndarray, a: np.ndarray, sphere: bool, row_hint: np.nd
     del Xs, skeys, items
     tptr = np.zeros(n + 1, dtype=np.int64)
     tind = np.empty(gind.size, dtype=np.int32)
-    _transpose_pattern(gptr, gind, tptr, tind)
+    nopos = np.empty(0, dtype=np.int32)
+    _transpose_pattern(gptr, gind, tptr, tind, nopos)
     # the gathered rows are in cell order; the transpose of the transpose is the same pattern with
     # sorted rows, for the merge (one serial pass, 0.05 s on the site II default pattern, against
     # 0.18 s for a sort of each row on 2 threads)
     gptr[:] = 0
-    _transpose_pattern(tptr, tind, gptr, gind)
+    cinv = np.empty(tind.size, dtype=np.int32) if one_sided else nopos
+    _transpose_pattern(tptr, tind, gptr, gind, cinv)
     indptr = np.zeros(n + 1, dtype=np.int64)
     dummy = np.empty(0, dtype=np.int32)
     _union_rows(gptr, gind, tptr, tind, indptr, dummy, False)
@@ -358,9 +371,10 @@ def neighbour_search(X: np.ndarray, a: np.ndarray, sphere: bool, row_hint: np.nd
                          "of the pattern (2^31); coarsen the particles or lower the dilation")
     tpos = np.empty(indptr[-1], dtype=np.int32)
     _transpose_positions(indptr, indices, tpos)
-    if return_counts:
-        return indptr, indices, tpos, counts
-    return indptr, indices, tpos
+    out = (indptr, indices, tpos) + ((counts,) if return_counts else ())
+    if one_sided:
+        out += ({"fptr": gptr, "find": gind, "sptr": tptr, "sind": tind, "cinv": cinv},)
+    return out
 
 
 # --------------------------------------------------------------------------------------------
@@ -447,11 +461,11 @@ def _norm1(M):
 
 
 @njit(cache=True)
-def _build_row(i, X, a, sphere, indptr, indices, alive, S, Gx, Gy, Gz, cond, smap, SGr, cmap, SGc):
+def _build_row(i, X, a, sphere, indptr, indices, alive, S, Gx, Gy, Gz, cond, sptr, sind, cinv, SGr, SGc):
     """Row i: M = Σ_J φ_J H Hᵀ and ∂_k M over the alive entries, b = M⁻¹ e₀ and
     ∂_k b = −M⁻¹ ∂_k M b, then S_iJ = bᵀH φ_J and G^k_iJ = ∂_k(bᵀH φ_J) (SPG.md §2). With
-    ``smap.shape[0] > 0`` the values are also written to the compact records SGr[smap[p]] and
-    SGc[cmap[p]] (where ≥ 0; :func:`compact_operators`; each record has one entry, so one writer).
+    ``sptr.shape[0] > 0`` the values of the compact row i (module docstring) are also written to
+    its records SGr[r] and SGc[cinv[r]] (each record belongs to one row: one writer).
 
     ∂_k M = Σ_J ∂_kφ_J H Hᵀ + Σ_J φ_J (∂_k H Hᵀ + H ∂_k Hᵀ), and with ∂_k H = e_{k+1}/s_k the second
     sum is (e_{k+1} m₀ᵀ + m₀ e_{k+1}ᵀ)/s_k, m₀ = M e₀ = Σ_J φ_J H (H₀ = 1): it is added once per row,
@@ -514,7 +528,7 @@ def _build_row(i, X, a, sphere, indptr, indices, alive, S, Gx, Gy, Gz, cond, sma
             M[c, r] = M[r, c]
             for k in range(3):
                 dM[k, c, r] = dM[k, r, c]
-    write_c = smap.shape[0] > 0
+    write_c = sptr.shape[0] > 0
     Mi = np.empty((4, 4))
     ok = _inv4(M, Mi)
     if not ok:
@@ -527,9 +541,10 @@ def _build_row(i, X, a, sphere, indptr, indices, alive, S, Gx, Gy, Gz, cond, sma
             Gx[p] = 0.0
             Gy[p] = 0.0
             Gz[p] = 0.0
-            if write_c:
-                _put_record(smap[p], SGr, 0.0, 0.0, 0.0, 0.0)
-                _put_record(cmap[p], SGc, 0.0, 0.0, 0.0, 0.0)
+        if write_c:
+            for rc in range(sptr[i], sptr[i + 1]):
+                _put_record(rc, SGr, 0.0, 0.0, 0.0, 0.0)
+                _put_record(cinv[rc], SGc, 0.0, 0.0, 0.0, 0.0)
         return
     b0 = Mi[0, 0]
     b1 = Mi[1, 0]
@@ -554,6 +569,8 @@ def _build_row(i, X, a, sphere, indptr, indices, alive, S, Gx, Gy, Gz, cond, sma
     c1 = b1 / s0
     c2 = b2 / s1
     c3 = b3 / s2
+    rc = sptr[i] if write_c else 0          # the next record of the compact row
+    rc_end = sptr[i + 1] if write_c else 0
     for p in range(start, end):
         if alive[p] == 0:
             sv = 0.0; g0 = 0.0; g1 = 0.0; g2 = 0.0
@@ -570,35 +587,33 @@ def _build_row(i, X, a, sphere, indptr, indices, alive, S, Gx, Gy, Gz, cond, sma
         Gx[p] = g0
         Gy[p] = g1
         Gz[p] = g2
-        if write_c:
-            _put_record(smap[p], SGr, sv, g0, g1, g2)
-            _put_record(cmap[p], SGc, sv, g0, g1, g2)
+        if rc < rc_end and sind[rc] == indices[p]:   # the compact row is a subsequence of the row
+            _put_record(rc, SGr, sv, g0, g1, g2)
+            _put_record(cinv[rc], SGc, sv, g0, g1, g2)
+            rc += 1
 
 
 @njit(cache=True, inline="always")
 def _put_record(q, rec, sv, g0, g1, g2):
-    if q >= 0:
-        rec[q, 0] = sv
-        rec[q, 1] = g0
-        rec[q, 2] = g1
-        rec[q, 3] = g2
+    rec[q, 0] = sv
+    rec[q, 1] = g0
+    rec[q, 2] = g1
+    rec[q, 3] = g2
 
 
 @njit(parallel=True, cache=True)
-def build_rows(rows, X, a, sphere, indptr, indices, alive, S, Gx, Gy, Gz, cond, smap, SGr, cmap, SGc):
-    """(Re)build S and G (and the compact records, if ``smap`` has entries) for the listed rows;
+def build_rows(rows, X, a, sphere, indptr, indices, alive, S, Gx, Gy, Gz, cond, sptr, sind, cinv, SGr, SGc):
+    """(Re)build S and G (and the compact records, if ``sptr`` has entries) for the listed rows;
     each iteration writes only its own row and its entries' records, so ``rows`` must hold each
     row once."""
     for r in prange(rows.shape[0]):
-        _build_row(rows[r], X, a, sphere, indptr, indices, alive, S, Gx, Gy, Gz, cond, smap, SGr, cmap, SGc)
+        _build_row(rows[r], X, a, sphere, indptr, indices, alive, S, Gx, Gy, Gz, cond, sptr, sind, cinv, SGr, SGc)
 
 
 def shape_functions(X, a, sphere, indptr, indices, alive=None, rows=None, out=None, compact=None):
     """S, Gx, Gy, Gz (values on the CSR pattern) and κ₁ per row. ``rows`` limits the rebuild (each
-    row once); ``out`` = (S, Gx, Gy, Gz, cond) arrays updated in place; ``compact`` = (smap, SGr,
-    cmap, SGc) of :func:`compact_operators`: the rebuilt rows' values are written to the compact
-    records too (a rebuild on the pattern they were made for, where no structural zero can become
-    nonzero: the positions do not move, and an entry only dies)."""
+    row once); ``out`` = (S, Gx, Gy, Gz, cond) arrays updated in place; ``compact`` = (sptr, sind,
+    cinv, SGr, SGc) of the module docstring: the rows' compact records are written too."""
     nnz = indices.shape[0]
     n = indptr.shape[0] - 1
     if alive is None:
@@ -608,108 +623,10 @@ def shape_functions(X, a, sphere, indptr, indices, alive=None, rows=None, out=No
     if rows is None:
         rows = np.arange(n, dtype=np.int64)
     if compact is None:
-        nomap = np.empty(0, dtype=np.int32)
         norec = np.empty((0, 4))
-        compact = (nomap, norec, nomap, norec)
-    elif compact[0].shape[0] != nnz or compact[2].shape[0] != nnz:
-        raise ValueError("shape_functions: the compact maps must have one position per pattern entry")
+        compact = (np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int32), np.empty(0, dtype=np.int32), norec, norec)
+    elif compact[0].shape[0] != n + 1:
+        raise ValueError("shape_functions: the compact row pointer must have n + 1 entries")
     build_rows(np.asarray(rows, dtype=np.int64), np.ascontiguousarray(X, dtype=np.float64),
                np.ascontiguousarray(a, dtype=np.float64), bool(sphere), indptr, indices, alive, *out, *compact)
-    return out
-
-
-# --------------------------------------------------------------------------------------------
-# compact operators: the nonzero entries of rows and columns
-# --------------------------------------------------------------------------------------------
-@njit(cache=True, inline="always")
-def _nonzero(S, Gx, Gy, Gz, p):
-    return S[p] != 0.0 or Gx[p] != 0.0 or Gy[p] != 0.0 or Gz[p] != 0.0
-
-
-@njit(parallel=True, cache=True)
-def _compact_row_counts(indptr, S, Gx, Gy, Gz, count):
-    n = indptr.shape[0] - 1
-    for i in prange(n):
-        r = 0
-        for p in range(indptr[i], indptr[i + 1]):
-            if _nonzero(S, Gx, Gy, Gz, p):
-                r += 1
-        count[i] = r
-
-
-@njit(parallel=True, cache=True)
-def _compact_row_records(indptr, indices, S, Gx, Gy, Gz, sptr, sind, SGr, smap):
-    n = indptr.shape[0] - 1
-    for i in prange(n):
-        r = sptr[i]
-        for p in range(indptr[i], indptr[i + 1]):
-            if _nonzero(S, Gx, Gy, Gz, p):
-                sind[r] = indices[p]
-                SGr[r, 0] = S[p]; SGr[r, 1] = Gx[p]; SGr[r, 2] = Gy[p]; SGr[r, 3] = Gz[p]
-                smap[p] = r
-                r += 1
-            else:
-                smap[p] = -1
-
-
-@njit(parallel=True, cache=True)
-def _compact_column_counts(indptr, tpos, smap, count):
-    n = indptr.shape[0] - 1
-    for i in prange(n):
-        c = 0
-        for p in range(indptr[i], indptr[i + 1]):
-            if smap[tpos[p]] >= 0:
-                c += 1
-        count[i] = c
-
-
-@njit(parallel=True, cache=True)
-def _compact_column_records(indptr, indices, tpos, smap, SGr, fptr, find, SGc, cmap):
-    """Column i: the records of the entries (j, i) with nonzero values, read from the row records
-    (one contiguous 32-byte record per transposed entry)."""
-    n = indptr.shape[0] - 1
-    for i in prange(n):
-        c = fptr[i]
-        for p in range(indptr[i], indptr[i + 1]):
-            t = tpos[p]   # entry (j, i): S_ji is the value column i needs from row j
-            q = smap[t]
-            if q >= 0:
-                find[c] = indices[p]
-                SGc[c, 0] = SGr[q, 0]; SGc[c, 1] = SGr[q, 1]; SGc[c, 2] = SGr[q, 2]; SGc[c, 3] = SGr[q, 3]
-                cmap[t] = c   # tpos is an involution: entry t has this one writer
-                c += 1
-            else:
-                cmap[t] = -1
-
-
-COMPACT_ARRAYS = ("sind", "SGr", "find", "SGc", "smap", "cmap")
-"""The arrays of :func:`compact_operators` that an ``alloc`` provides (besides sptr and fptr)."""
-
-
-def compact_operators(indptr, indices, tpos, S, Gx, Gy, Gz, alloc=None):
-    """The compact row and column structures of the nonzero entries (module docstring).
-
-    Returns a dict: ``sptr``, ``fptr`` (int64, n+1), ``sind``, ``find`` (int32), ``SGr``, ``SGc``
-    ((m, 4) float64 records), ``smap``, ``cmap`` (int32, one per pattern entry). An entry is a
-    structural zero when its four values are zero: a kernel zero, or an entry dead at the build
-    (it stays dead until the next pattern). ``alloc(name, shape, dtype)`` provides the arrays of
-    :data:`COMPACT_ARRAYS` (recycled buffers); default ``np.empty``."""
-    if alloc is None:
-        alloc = lambda name, shape, dtype: np.empty(shape, dtype=dtype)  # noqa: E731
-    n = indptr.shape[0] - 1
-    nnz = indices.shape[0]
-    count = np.empty(n, dtype=np.int64)
-    sptr = np.zeros(n + 1, dtype=np.int64)
-    _compact_row_counts(indptr, S, Gx, Gy, Gz, count)
-    np.cumsum(count, out=sptr[1:])
-    m = int(sptr[-1])
-    out = {"sptr": sptr, "sind": alloc("sind", (m,), np.int32), "SGr": alloc("SGr", (m, 4), np.float64),
-           "smap": alloc("smap", (nnz,), np.int32)}
-    _compact_row_records(indptr, indices, S, Gx, Gy, Gz, sptr, out["sind"], out["SGr"], out["smap"])
-    fptr = np.zeros(n + 1, dtype=np.int64)
-    _compact_column_counts(indptr, tpos, out["smap"], count)
-    np.cumsum(count, out=fptr[1:])
-    out.update(fptr=fptr, find=alloc("find", (m,), np.int32), SGc=alloc("SGc", (m, 4), np.float64),
-               cmap=alloc("cmap", (nnz,), np.int32))
-    _compact_column_records(indptr, indices, tpos, out["smap"], out["SGr"], fptr, out["find"], out["SGc"], out["cmap"])
     return out
