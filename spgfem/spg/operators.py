@@ -28,9 +28,9 @@ class SPGOperators:
 
     Parameters: X (n,3) positions the operators are built on (m); a (n,3) support sizes (m);
     sphere: spherical support. ``alive`` (uint8 per entry) masks broken bonds. ``value_buffers``: a
-    one-element list holding the ``value_buffers`` of the operators being replaced; they are taken
-    out of the list (so that one too small is freed before its replacement is allocated) and
-    written over. ``row_hint``: the replaced operators' ``gather_counts`` (one-pass search).
+    one-element list holding the ``value_buffers`` (:class:`_BufferPool`: every array with one
+    value per entry) of the operators being replaced; they are taken out of the list (so that one
+    too small is freed before its replacement is allocated) and written over. ``row_hint``: the replaced operators' ``gather_counts`` (one-pass search).
     """
 
     def __init__(self, X: np.ndarray, a: np.ndarray, sphere: bool, alive_fn=None, check: bool = True,
@@ -40,19 +40,20 @@ class SPGOperators:
         self.a = np.ascontiguousarray(a, dtype=np.float64)
         self.sphere = bool(sphere)
         self.n = self.X.shape[0]
+        # the buffers of the replaced operators (now the only reference to them) are written over
+        self.value_buffers = _BufferPool(value_buffers.pop() if value_buffers else None)
+        take = self.value_buffers.take
         self.indptr, self.indices, self.tpos, self.gather_counts, one_sided = rk.neighbour_search(
-            self.X, self.a, self.sphere, row_hint=row_hint, return_counts=True, one_sided=True)
+            self.X, self.a, self.sphere, row_hint=row_hint, return_counts=True, one_sided=True, alloc=take)
         self.sptr, self.sind = one_sided["sptr"], one_sided["sind"]
         self.fptr, self.find = one_sided["fptr"], one_sided["find"]
         self.cinv = one_sided["cinv"]
         del one_sided
-        self.alive = np.ones(self.indices.shape[0], dtype=np.uint8)
+        self.alive = take("alive", (self.nnz,), np.uint8)
+        self.alive.fill(1)
         if alive_fn is not None:
             alive_fn(self)
-        # the value buffers of the replaced operators (now the only reference to them) are written over
-        self.value_buffers = _BufferPool(value_buffers.pop() if value_buffers else None)
         nnz = self.nnz
-        take = self.value_buffers.take
         self.S, self.Gx, self.Gy, self.Gz = (take(k, (nnz,), np.float64) for k in ("S", "Gx", "Gy", "Gz"))
         m = self.nnz_compact
         self.SGr, self.SGc = take("SGr", (m, 4), np.float64), take("SGc", (m, 4), np.float64)
@@ -182,11 +183,13 @@ reference updates (whose patterns differ by a few per cent) can write into the s
 
 
 class _BufferPool:
-    """Flat value buffers by name, handed from the operators being replaced to the new ones: a
-    buffer large enough is written over, one too small is freed before a new one (with
-    :data:`VALUE_HEADROOM`) is allocated. Reusing them matters: 1.2 GB of fresh pages per reference
-    update of the site II default (18.8 M entries) cost their page faults on the first write every
-    time. ``take(name, shape, dtype)`` returns a view of the first ``shape[0]`` rows."""
+    """Per-entry buffers by name (pattern, compact structures, values, the search's scratch),
+    handed from the operators being replaced to the new ones: a buffer large enough is written
+    over, one too small is freed before a new one (with :data:`VALUE_HEADROOM`) is allocated.
+    Reusing them matters: 1.2 GB of fresh value pages per reference update of the site II default
+    (18.8 M entries) cost their page faults on the first write every time, and the pattern's own
+    arrays (0.37 GB) did so too until 2026-12-24. ``take(name, shape, dtype)`` returns a view of the
+    first ``shape[0]`` rows."""
 
     def __init__(self, recycled: "_BufferPool | None" = None):
         self.buffers = recycled.buffers if recycled is not None else {}

@@ -307,8 +307,12 @@ def _compact_rows(bptr, buf, counts, gptr, gind):
             gind[d + k] = buf[s + k]
 
 
+def _fresh(name, shape, dtype):
+    return np.empty(shape, dtype=dtype)
+
+
 def neighbour_search(X: np.ndarray, a: np.ndarray, sphere: bool, row_hint: np.ndarray | None = None,
-                     return_counts: bool = False, one_sided: bool = False):
+                     return_counts: bool = False, one_sided: bool = False, alloc=None):
     """Symmetric CSR neighbour pattern (indptr int64, indices int32, tpos int32), self included.
 
     X (n,3) positions, a (n,3) support sizes (for ``sphere`` all three columns hold a_J).
@@ -323,7 +327,13 @@ def neighbour_search(X: np.ndarray, a: np.ndarray, sphere: bool, row_hint: np.nd
     ``one_sided``: also return the compact structures of the module docstring as a dict (after
     the counts): ``fptr, find`` (the sorted one-sided rows), ``sptr, sind`` (their transpose) and
     ``cinv`` (int32: the position in ``find`` of each row entry of ``sind``).
+
+    ``alloc(name, shape, dtype)`` provides the arrays with one value per entry (``buf``, ``find``,
+    ``sind``, ``cinv``, ``indices``, ``tpos``): the buffers of the pattern being replaced
+    (:class:`spgfem.spg.operators.SPGOperators`), whose pages are already mapped; default ``np.empty``.
     """
+    if alloc is None:
+        alloc = _fresh
     X = np.ascontiguousarray(X, dtype=np.float64)
     a = np.ascontiguousarray(a, dtype=np.float64)
     n = X.shape[0]
@@ -336,40 +346,40 @@ def neighbour_search(X: np.ndarray, a: np.ndarray, sphere: bool, row_hint: np.nd
         cap = row_hint + (row_hint * ROW_SLACK).astype(np.int64) + 8
         bptr = np.zeros(n + 1, dtype=np.int64)
         np.cumsum(cap, out=bptr[1:])
-        buf = np.empty(bptr[-1], dtype=np.int32)
+        buf = alloc("buf", (int(bptr[-1]),), np.int32)
         _gather(X, a, sphere, lo, cs, dims, skeys, Xs, items, level_of, bptr, buf, True, counts)
         if np.all(counts <= cap):
             np.cumsum(counts, out=gptr[1:])
-            gind = np.empty(gptr[-1], dtype=np.int32)
+            gind = alloc("find", (int(gptr[-1]),), np.int32)
             _compact_rows(bptr, buf, counts, gptr, gind)
         del buf, bptr
     if gind is None:
         dummy = np.empty(0, dtype=np.int32)
         _gather(X, a, sphere, lo, cs, dims, skeys, Xs, items, level_of, gptr, dummy, False, counts)
         np.cumsum(counts, out=gptr[1:])
-        gind = np.empty(gptr[-1], dtype=np.int32)
+        gind = alloc("find", (int(gptr[-1]),), np.int32)
         _gather(X, a, sphere, lo, cs, dims, skeys, Xs, items, level_of, gptr, gind, True, counts)
     del Xs, skeys, items
     tptr = np.zeros(n + 1, dtype=np.int64)
-    tind = np.empty(gind.size, dtype=np.int32)
+    tind = alloc("sind", (gind.size,), np.int32)
     nopos = np.empty(0, dtype=np.int32)
     _transpose_pattern(gptr, gind, tptr, tind, nopos)
     # the gathered rows are in cell order; the transpose of the transpose is the same pattern with
     # sorted rows, for the merge (one serial pass, 0.05 s on the site II default pattern, against
     # 0.18 s for a sort of each row on 2 threads)
     gptr[:] = 0
-    cinv = np.empty(tind.size, dtype=np.int32) if one_sided else nopos
+    cinv = alloc("cinv", (tind.size,), np.int32) if one_sided else nopos
     _transpose_pattern(tptr, tind, gptr, gind, cinv)
     indptr = np.zeros(n + 1, dtype=np.int64)
     dummy = np.empty(0, dtype=np.int32)
     _union_rows(gptr, gind, tptr, tind, indptr, dummy, False)
     np.cumsum(indptr, out=indptr)
-    indices = np.empty(indptr[-1], dtype=np.int32)
+    indices = alloc("indices", (int(indptr[-1]),), np.int32)
     _union_rows(gptr, gind, tptr, tind, indptr, indices, True)
     if indptr[-1] >= 2 ** 31:
         raise ModelError(f"neighbour search: {int(indptr[-1])} neighbour entries exceed the int32 positions "
                          "of the pattern (2^31); coarsen the particles or lower the dilation")
-    tpos = np.empty(indptr[-1], dtype=np.int32)
+    tpos = alloc("tpos", (int(indptr[-1]),), np.int32)
     _transpose_positions(indptr, indices, tpos)
     out = (indptr, indices, tpos) + ((counts,) if return_counts else ())
     if one_sided:
