@@ -480,9 +480,11 @@ def _build_row(i, X, a, sphere, indptr, indices, alive, S, Gx, Gy, Gz, cond, spt
     ∂_k M = Σ_J ∂_kφ_J H Hᵀ + Σ_J φ_J (∂_k H Hᵀ + H ∂_k Hᵀ), and with ∂_k H = e_{k+1}/s_k the second
     sum is (e_{k+1} m₀ᵀ + m₀ e_{k+1}ᵀ)/s_k, m₀ = M e₀ = Σ_J φ_J H (H₀ = 1): it is added once per row,
     not per entry. M and the three Σ ∂_kφ H Hᵀ are symmetric: their 10 upper-triangle entries are
-    accumulated in scalars (registers) and mirrored. Zero-weight entries (one-sided pairs) add exact
-    zeros, so they are not branched around. Each entry's φ, ∇φ and H are kept from the first pass
-    for the second (0.59 s against 0.75 s for evaluating them again, on the site II default pattern)."""
+    accumulated in scalars (registers) and mirrored. With the compact row, the entries outside it
+    (X_i outside J's support: φ_J(X_i) = 0 and ∇φ_J(X_i) = 0 exactly, so they would add exact
+    zeros) are skipped in both passes — 39 % of the site II default pattern; without it they are not
+    branched around. Each entry's φ, ∇φ and H are kept from the first pass for the second (0.59 s
+    against 0.75 s for evaluating them again, on the site II default pattern)."""
     start = indptr[i]
     end = indptr[i + 1]
     s0 = a[i, 0]
@@ -497,10 +499,18 @@ def _build_row(i, X, a, sphere, indptr, indices, alive, S, Gx, Gy, Gz, cond, spt
     y00 = 0.0; y01 = 0.0; y02 = 0.0; y03 = 0.0; y11 = 0.0; y12 = 0.0; y13 = 0.0; y22 = 0.0; y23 = 0.0; y33 = 0.0
     z00 = 0.0; z01 = 0.0; z02 = 0.0; z03 = 0.0; z11 = 0.0; z12 = 0.0; z13 = 0.0; z22 = 0.0; z23 = 0.0; z33 = 0.0
     row = np.empty((end - start, 7))   # φ, ∂φ/∂x, ∂φ/∂y, ∂φ/∂z, H1, H2, H3 of each entry, for the second pass
+    write_c = sptr.shape[0] > 0
+    rc = sptr[i] if write_c else 0          # the next record of the compact row
+    rc_end = sptr[i + 1] if write_c else 0
     for p in range(start, end):
+        j = indices[p]
+        if write_c:
+            if rc < rc_end and sind[rc] == j:   # the compact row is a subsequence of the row
+                rc += 1
+            else:
+                continue
         if alive[p] == 0:
             continue
-        j = indices[p]
         w, gx, gy, gz = _weight(X, a, sphere, i, j)
         h1 = (xi0 - X[j, 0]) / s0
         h2 = (xi1 - X[j, 1]) / s1
@@ -538,7 +548,6 @@ def _build_row(i, X, a, sphere, indptr, indices, alive, S, Gx, Gy, Gz, cond, spt
             M[c, r] = M[r, c]
             for k in range(3):
                 dM[k, c, r] = dM[k, r, c]
-    write_c = sptr.shape[0] > 0
     Mi = np.empty((4, 4))
     ok = _inv4(M, Mi)
     if not ok:
@@ -579,10 +588,12 @@ def _build_row(i, X, a, sphere, indptr, indices, alive, S, Gx, Gy, Gz, cond, spt
     c1 = b1 / s0
     c2 = b2 / s1
     c3 = b3 / s2
-    rc = sptr[i] if write_c else 0          # the next record of the compact row
-    rc_end = sptr[i + 1] if write_c else 0
+    rc = sptr[i] if write_c else 0
     for p in range(start, end):
-        if alive[p] == 0:
+        in_compact = False
+        if write_c and rc < rc_end and sind[rc] == indices[p]:
+            in_compact = True
+        if alive[p] == 0 or (write_c and not in_compact):
             sv = 0.0; g0 = 0.0; g1 = 0.0; g2 = 0.0
         else:
             q = p - start
@@ -597,7 +608,7 @@ def _build_row(i, X, a, sphere, indptr, indices, alive, S, Gx, Gy, Gz, cond, spt
         Gx[p] = g0
         Gy[p] = g1
         Gz[p] = g2
-        if rc < rc_end and sind[rc] == indices[p]:   # the compact row is a subsequence of the row
+        if in_compact:
             _put_record(rc, SGr, sv, g0, g1, g2)
             _put_record(cinv[rc], SGc, sv, g0, g1, g2)
             rc += 1
