@@ -22,10 +22,12 @@ K d = Gᵀ(V D G d) + (I − S)ᵀ W (I − S) d assembled in :mod:`spgfem.spg.o
 The two sweeps read the compact row and column structures of the nonzero entries
 (:mod:`spgfem.spg.rk`, "Compact operators": one (S, Gx, Gy, Gz) record per entry). Measured on the
 19.0 M entries of the site II default pattern, 11.5 M of them nonzero (2 threads, 2026-12-24):
-strain 71 → 33 ms and force 78 → 45 ms per call (the reference update gains 0.3–0.5 s for
-the compaction, a net 0.305 → 0.252 s per step in the first 90 steps); the results are the same
-bits, since a skipped zero entry added exact zeros (soil-only default and coarse with
-``--visibility``: force_displacement.csv identical to the byte).
+strain 71 → 33 ms and force 78 → 45 ms per call. Same-machine 60-step profiles (``spgfem bench
+shear_profile --site II``, two alternating runs each, 1f30302 against 139faf2): the SPG
+``add_forces`` 6.90 / 5.54 → 3.46 / 3.73 s from the start of the stroke, 6.38 / 5.78 → 3.96 /
+4.35 s from the end-of-run checkpoint. The results are the same bits, since a skipped zero entry
+added exact zeros: force_displacement.csv of the site II default run (3 912 steps) identical to
+the byte to that of 2026-12-23, and so are the soil-only default and coarse ``--visibility`` runs.
 """
 from __future__ import annotations
 
