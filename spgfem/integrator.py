@@ -136,7 +136,11 @@ def mid_dot(f, v_minus, v_plus):
 
 @dataclass
 class Energies:
-    kinetic: float = 0.0
+    """Energy accounts (J). ``kinetic`` is the snapshot ½ vᵀM v of the last step; its selective-mass
+    share ½ vᵀM_s v is evaluated when it is read (:attr:`kinetic`), not every step: the kinetic
+    energy is only read for outputs and stop criteria, and the sweep over the stubble elements cost
+    6–8 ms of a 0.2 s site II step (measured 2026-12-24). The value read is the same float."""
+    kinetic_lumped: float = 0.0
     internal: float = 0.0
     external_work: float = 0.0
     constraint_work: float = 0.0
@@ -147,6 +151,19 @@ class Energies:
     kinetic0: float = 0.0
     internal0: float = 0.0
     added_mass_energy: float = 0.0   # ½Δm|v|² of mass added during the run (DynamicMassScaling)
+    kinetic_pending: Callable[[], float] | None = field(default=None, repr=False, compare=False)
+
+    @property
+    def kinetic(self) -> float:
+        if self.kinetic_pending is not None:
+            self.kinetic_lumped += self.kinetic_pending()
+            self.kinetic_pending = None
+        return self.kinetic_lumped
+
+    @kinetic.setter
+    def kinetic(self, value: float) -> None:
+        self.kinetic_lumped = float(value)
+        self.kinetic_pending = None
 
     def balance_error(self) -> float:
         total_in = self.external_work + self.constraint_work + self.added_mass_energy
@@ -324,16 +341,17 @@ class Simulation:
             for c in self.constraints:
                 c.apply(st, st.v, t_half)
         ke, wc, dd = step_energies(self.v_prev, self.v_free, st.v, st.mass, dt_avg, self.damping)
+        E = self.energies
+        E.kinetic = ke
         if sms is not None:
-            # the added matrix's share: ½ v₊ᵀM_s v₊ and αΔt v̄_freeᵀ M_s v̄ (no constrained node is coupled,
-            # so the constraint work needs no share)
-            ke += 0.5 * sms.quadratic(st.v, st.v)
+            # the added matrix's share: ½ v₊ᵀM_s v₊ (when read: st.v is this step's until the next
+            # step) and αΔt v̄_freeᵀ M_s v̄ (no constrained node is coupled, so the constraint work
+            # needs no share)
+            E.kinetic_pending = self._selective_kinetic
             if self.damping > 0.0:
                 mean_pair(st.v, self.v_prev, self._vbar)
                 mean_pair(self.v_free, self.v_prev, self._vbar_free)
                 dd += self.damping * dt_avg * sms.quadratic(self._vbar_free, self._vbar)
-        E = self.energies
-        E.kinetic = ke
         E.constraint_work += wc
         E.damping += dd
         for k, p in enumerate(self.providers):
@@ -370,6 +388,11 @@ class Simulation:
                     q, idx, what = info
                     self._fail(f"non-finite {q} in {p.name}", idx, q, None, entity=what)
         self.steps_done += 1
+
+    def _selective_kinetic(self) -> float:
+        """½ vᵀM_s v of the current velocities (J): the selective-mass share of the kinetic energy."""
+        v = self.state.v
+        return 0.5 * self.selective_mass.quadratic(v, v)
 
     def _fail(self, message: str, node: int, quantity: str, comp: int | None, entity: str = "node"):
         st = self.state
