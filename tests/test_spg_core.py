@@ -509,3 +509,24 @@ def test_compact_sweeps_give_the_bits_of_the_full_pattern(integration):
     kernels.force_kernel(ops.indptr, ops.indices, np.ascontiguousarray(vals[ops.tpos]), part.Pw, part.xi,
                          part.use_vci, part.fs_acc, part.node_ids, f_full, f_loc)
     assert np.array_equal(f_full, f)
+
+
+@pytest.mark.parametrize("n, m", [(1, 0), (7, 5), (60, 500), (2000, 30000)])
+def test_blocked_transpose_equals_the_serial_transpose(n, m):
+    """rk._transpose_pattern (parallel over row blocks) gives scipy's transpose with sorted rows, and
+    the positions it records place every entry (i, j) at i in row j, in row order."""
+    import scipy.sparse as sps
+
+    rng = np.random.default_rng(n)
+    A = sps.csr_matrix((np.ones(m), (rng.integers(0, n, m), rng.integers(0, n, m))), shape=(n, n))
+    A.sum_duplicates()
+    A.sort_indices()
+    ip, ind = A.indptr.astype(np.int64), A.indices.astype(np.int32)
+    tptr, tind, pos = np.zeros(n + 1, dtype=np.int64), np.empty(ind.size, dtype=np.int32), np.empty(ind.size, dtype=np.int32)
+    rk._transpose_pattern(ip, ind, tptr, tind, pos)
+    B = A.T.tocsr()
+    B.sort_indices()
+    assert np.array_equal(tptr, B.indptr) and np.array_equal(tind, B.indices)
+    rows = np.repeat(np.arange(n), np.diff(ip))
+    assert np.array_equal(tind[pos], rows) and np.unique(pos).size == ind.size
+    assert np.all((tptr[ind] <= pos) & (pos < tptr[ind.astype(np.int64) + 1]))

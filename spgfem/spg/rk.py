@@ -182,24 +182,70 @@ def _gather(X, a, sphere, lo, cs, dims, skeys, Xs, items, level_of, indptr, indi
         counts[i] = cnt
 
 
-@njit(cache=True)
-def _transpose_pattern(indptr, indices, tptr, tind, pos):
-    """CSR transpose (rows come out sorted: rows are visited in increasing order); with
-    ``pos.shape[0] > 0`` also pos[p] = the position of entry p in the transpose."""
-    record = pos.shape[0] > 0
+TRANSPOSE_BLOCKS = 8
+"""Row blocks of the parallel transpose (:func:`_transpose_pattern`); the result does not depend on
+it (nor on the thread count)."""
+
+
+def _row_blocks(indptr, nblocks):
+    """Bounds of ``nblocks`` contiguous row blocks with about equal entries (int64, nblocks + 1)."""
     n = indptr.shape[0] - 1
-    for p in range(indices.shape[0]):
-        tptr[indices[p] + 1] += 1
-    for i in range(n):
-        tptr[i + 1] += tptr[i]
-    nxt = tptr[:-1].copy()
-    for i in range(n):
-        for p in range(indptr[i], indptr[i + 1]):
-            j = indices[p]
-            tind[nxt[j]] = i
-            if record:
-                pos[p] = nxt[j]
-            nxt[j] += 1
+    targets = np.linspace(0, indptr[-1], nblocks + 1)
+    bounds = np.searchsorted(indptr, targets, side="left").astype(np.int64)
+    bounds[0], bounds[-1] = 0, n
+    return np.maximum.accumulate(np.minimum(bounds, n))
+
+
+@njit(parallel=True, cache=True)
+def _block_column_counts(indptr, indices, bounds, cnt):
+    for b in prange(bounds.shape[0] - 1):
+        for i in range(bounds[b], bounds[b + 1]):
+            for p in range(indptr[i], indptr[i + 1]):
+                cnt[b, indices[p]] += 1
+
+
+@njit(parallel=True, cache=True)
+def _block_offsets(tptr, cnt, off):
+    """off[b, j] = tptr[j] + Σ_{b' < b} cnt[b', j]: where block b's first entry of column j goes."""
+    nb = cnt.shape[0]
+    for j in prange(cnt.shape[1]):
+        r = tptr[j]
+        for b in range(nb):
+            c = cnt[b, j]   # read before the write: off may be cnt itself
+            off[b, j] = r
+            r += c
+
+
+@njit(parallel=True, cache=True)
+def _block_scatter(indptr, indices, bounds, off, tind, pos):
+    write_ind = tind.shape[0] > 0
+    record = pos.shape[0] > 0
+    for b in prange(bounds.shape[0] - 1):
+        for i in range(bounds[b], bounds[b + 1]):
+            for p in range(indptr[i], indptr[i + 1]):
+                j = indices[p]
+                q = off[b, j]
+                off[b, j] = q + 1
+                if write_ind:
+                    tind[q] = i
+                if record:
+                    pos[p] = q
+
+
+def _transpose_pattern(indptr, indices, tptr, tind, pos):
+    """CSR transpose into ``tptr`` (zeros on entry) and ``tind``; rows come out sorted, since each
+    column's entries are placed in the order of their rows. With ``pos.shape[0] > 0`` also
+    pos[p] = the position of entry p in the transpose. Parallel over :data:`TRANSPOSE_BLOCKS` row
+    blocks: each block places its entries of column j from its own offset (the entries of the
+    earlier blocks before them), so the result is that of one serial pass over the rows (0.058 →
+    0.038 s per transpose of the 11.5 M one-sided entries of the site II default, 2 threads)."""
+    n = indptr.shape[0] - 1
+    bounds = _row_blocks(indptr, TRANSPOSE_BLOCKS)
+    cnt = np.zeros((bounds.shape[0] - 1, n), dtype=np.int64)
+    _block_column_counts(indptr, indices, bounds, cnt)
+    np.cumsum(cnt.sum(axis=0), out=tptr[1:])
+    _block_offsets(tptr, cnt, cnt)   # in place: each column's counts become its offsets
+    _block_scatter(indptr, indices, bounds, cnt, tind, pos)
 
 
 @njit(parallel=True, cache=True)
@@ -234,7 +280,9 @@ def _union_rows(aptr, aind, bptr, bind, uptr, uind, fill):
 @njit(cache=True)
 def _transpose_positions(indptr, indices, tpos):
     """tpos[p] of the entry (i, j) = position of (j, i). Rows i are visited in increasing order, so
-    the entries of row j are met in their sorted order: one running pointer per row."""
+    the entries of row j are met in their sorted order: one running pointer per row (serial: one
+    pass, 0.036 s on the site II default pattern; the blocked parallel form of
+    :func:`_transpose_pattern` needs a counting pass and took 0.047 s)."""
     n = indptr.shape[0] - 1
     nxt = indptr[:-1].copy()
     for i in range(n):
