@@ -97,11 +97,10 @@ class SPGOperators:
         return self.sptr, self.sind, self.cinv, self.SGr, self.SGc
 
     def operator_bytes(self) -> int:
-        """Bytes of the operator storage: indptr, indices, tpos, the compact pointers and the value
-        buffers (S, Gx, Gy, Gz and the compact records, with their headroom)."""
-        return int(self.indptr.nbytes + self.indices.nbytes + self.tpos.nbytes + self.sptr.nbytes
-                   + self.sind.nbytes + self.fptr.nbytes + self.find.nbytes + self.cinv.nbytes
-                   + self.value_buffers.nbytes())
+        """Bytes of the operator storage: the row pointers and the buffer pool (the pattern, the
+        compact indices and records, S, Gx, Gy, Gz, the alive mask and the search's scratch, with
+        their headroom: the memory the operators hold)."""
+        return int(self.indptr.nbytes + self.sptr.nbytes + self.fptr.nbytes + self.value_buffers.nbytes())
 
     def rebuild_rows(self, rows: np.ndarray) -> None:
         """Rebuild S, G and the compact records of ``rows``; a row listed twice is built once (no two
