@@ -140,7 +140,7 @@ class Energies:
     share ½ vᵀM_s v is evaluated when it is read (:attr:`kinetic`), not every step: the kinetic
     energy is only read for outputs and stop criteria, and the sweep over the stubble elements cost
     6–8 ms of a 0.2 s site II step (measured 2026-12-24). The value read is the same float."""
-    kinetic_lumped: float = 0.0
+    kinetic_stored: float = 0.0     # the lumped share until the pending share is added on a read
     internal: float = 0.0
     external_work: float = 0.0
     constraint_work: float = 0.0
@@ -156,13 +156,13 @@ class Energies:
     @property
     def kinetic(self) -> float:
         if self.kinetic_pending is not None:
-            self.kinetic_lumped += self.kinetic_pending()
+            self.kinetic_stored += self.kinetic_pending()
             self.kinetic_pending = None
-        return self.kinetic_lumped
+        return self.kinetic_stored
 
     @kinetic.setter
     def kinetic(self, value: float) -> None:
-        self.kinetic_lumped = float(value)
+        self.kinetic_stored = float(value)
         self.kinetic_pending = None
 
     def balance_error(self) -> float:

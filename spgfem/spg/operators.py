@@ -30,7 +30,8 @@ class SPGOperators:
     sphere: spherical support. ``alive`` (uint8 per entry) masks broken bonds. ``value_buffers``: a
     one-element list holding the ``value_buffers`` (:class:`_BufferPool`: every array with one
     value per entry) of the operators being replaced; they are taken out of the list (so that one
-    too small is freed before its replacement is allocated) and written over. ``row_hint``: the replaced operators' ``gather_counts`` (one-pass search).
+    too small is freed before its replacement is allocated) and written over. ``row_hint``: the
+    replaced operators' ``gather_counts`` (one-pass search).
     """
 
     def __init__(self, X: np.ndarray, a: np.ndarray, sphere: bool, alive_fn=None, check: bool = True,

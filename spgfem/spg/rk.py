@@ -191,9 +191,9 @@ def _row_blocks(indptr, nblocks):
     """Bounds of ``nblocks`` contiguous row blocks with about equal entries (int64, nblocks + 1)."""
     n = indptr.shape[0] - 1
     targets = np.linspace(0, indptr[-1], nblocks + 1)
-    bounds = np.searchsorted(indptr, targets, side="left").astype(np.int64)
+    bounds = np.minimum(np.searchsorted(indptr, targets), n).astype(np.int64)
     bounds[0], bounds[-1] = 0, n
-    return np.maximum.accumulate(np.minimum(bounds, n))
+    return bounds
 
 
 @njit(parallel=True, cache=True)
@@ -205,14 +205,15 @@ def _block_column_counts(indptr, indices, bounds, cnt):
 
 
 @njit(parallel=True, cache=True)
-def _block_offsets(tptr, cnt, off):
-    """off[b, j] = tptr[j] + Σ_{b' < b} cnt[b', j]: where block b's first entry of column j goes."""
+def _block_offsets(tptr, cnt):
+    """In place, cnt[b, j] ← tptr[j] + Σ_{b' < b} cnt[b', j]: where block b's first entry of
+    column j goes."""
     nb = cnt.shape[0]
     for j in prange(cnt.shape[1]):
         r = tptr[j]
         for b in range(nb):
-            c = cnt[b, j]   # read before the write: off may be cnt itself
-            off[b, j] = r
+            c = cnt[b, j]
+            cnt[b, j] = r
             r += c
 
 
@@ -244,7 +245,7 @@ def _transpose_pattern(indptr, indices, tptr, tind, pos):
     cnt = np.zeros((bounds.shape[0] - 1, n), dtype=np.int64)
     _block_column_counts(indptr, indices, bounds, cnt)
     np.cumsum(cnt.sum(axis=0), out=tptr[1:])
-    _block_offsets(tptr, cnt, cnt)   # in place: each column's counts become its offsets
+    _block_offsets(tptr, cnt)
     _block_scatter(indptr, indices, bounds, cnt, tind, pos)
 
 
@@ -413,8 +414,8 @@ def neighbour_search(X: np.ndarray, a: np.ndarray, sphere: bool, row_hint: np.nd
     nopos = np.empty(0, dtype=np.int32)
     _transpose_pattern(gptr, gind, tptr, tind, nopos)
     # the gathered rows are in cell order; the transpose of the transpose is the same pattern with
-    # sorted rows, for the merge (one serial pass, 0.05 s on the site II default pattern, against
-    # 0.18 s for a sort of each row on 2 threads)
+    # sorted rows, for the merge (0.04 s on the site II default pattern, against 0.18 s for a sort
+    # of each row on 2 threads)
     gptr[:] = 0
     cinv = alloc("cinv", (tind.size,), np.int32) if one_sided else nopos
     _transpose_pattern(tptr, tind, gptr, gind, cinv)
