@@ -137,7 +137,7 @@ def test_bookkeeping_after_breaks_matches_a_full_rebuild():
     ops = part.ops
     assert_compact_matches(ops)
     F_full = np.empty_like(part.F_prev)
-    kernels.deformation_gradient_kernel(ops.indptr, ops.indices, ops.Gx, ops.Gy, ops.Gz, part.d, F_full)
+    kernels.deformation_gradient_kernel(ops.indptr, ops.indices, reference_values(ops), part.d, F_full)
     assert np.array_equal(part.F_prev, F_full)
     keys = part.broken_keys                                 # merges
     assert not part._pending_keys and keys.size > 0 and np.all(np.diff(keys) > 0)
@@ -148,15 +148,27 @@ def test_bookkeeping_after_breaks_matches_a_full_rebuild():
     assert_compact_matches(part2.ops)
 
 
+def reference_values(ops):
+    """(nnz, 4) records S, Gx, Gy, Gz of every entry of the symmetric pattern, evaluated there (the
+    one-sided zeros included) by the reference form of the row build, with the bonds' alive mask."""
+    from spgfem.spg import rk
+
+    ref = rk.shape_functions(ops.X, ops.a, ops.sphere, ops.indptr, ops.indices, ops.alive)
+    return np.ascontiguousarray(np.column_stack(ref[:4]))
+
+
 def assert_compact_matches(ops):
-    """The compact row records hold the same matrices S, Gx, Gy, Gz as the full pattern (every
-    nonzero value, exactly), and the column records their transposes."""
+    """The compact row records hold the same matrices S, Gx, Gy, Gz as the reference build over the
+    full pattern (every nonzero value, exactly), the column records their transposes, and
+    ``full_values`` spreads them onto the pattern."""
     import scipy.sparse as sp
 
     shape = (ops.n, ops.n)
     assert ops.nnz_compact <= ops.nnz and np.any(ops.alive == 0)    # broken entries: zero records
-    for k, full in enumerate((ops.S, ops.Gx, ops.Gy, ops.Gz)):
-        A = sp.csr_matrix((full, ops.indices, ops.indptr), shape=shape)
+    ref = reference_values(ops)
+    assert np.array_equal(ops.full_values(), ref)
+    for k in range(4):
+        A = sp.csr_matrix((ref[:, k], ops.indices, ops.indptr), shape=shape)
         R = sp.csr_matrix((ops.SGr[:, k], ops.sind, ops.sptr), shape=shape)
         C = sp.csr_matrix((ops.SGc[:, k], ops.find, ops.fptr), shape=shape)
         assert (A != R).nnz == 0 and (A.T.tocsr() != C).nnz == 0
@@ -164,6 +176,10 @@ def assert_compact_matches(ops):
     # sind / find are sorted subsequences of the symmetric rows, cinv the transposed positions
     assert np.all(ops.find[ops.cinv] == rows)
     assert np.all((ops.fptr[ops.sind] <= ops.cinv) & (ops.cinv < ops.fptr[ops.sind.astype(np.int64) + 1]))
+    # spos: each row record's entry in the symmetric row, in order
+    assert np.array_equal(ops.indices[ops.spos], ops.sind)
+    assert np.all((ops.indptr[rows] <= ops.spos) & (ops.spos < ops.indptr[rows + 1]))
+    assert np.all(np.diff(ops.spos) > 0)
 
 
 def test_mark_kernel_row_skip_is_exact_for_the_plastic_strain_criterion():
@@ -454,11 +470,12 @@ def test_point_mass_fill_reaches_the_target_exactly_and_leaves_small_terms():
     w0 = part.point_frequencies(mass)[N]
     before = mass.copy()
     added = np.zeros_like(mass)
-    kernels.point_mass_fill_kernel(np.array([N]), 0.5 * w0, ops.indptr, ops.indices, ops.alive, ops.Gx, ops.Gy,
-                                   ops.Gz, part.V0, part.indicator_modulus, part.node_ids, mass, added)
+    kernels.point_mass_fill_kernel(np.array([N]), 0.5 * w0, ops.sptr, ops.sind, ops.SGr, part.V0,
+                                   part.indicator_modulus, part.node_ids, mass, added)
     assert abs(part.point_frequencies(mass)[N] / (0.5 * w0) - 1.0) < 1e-12
     row = ops.indices[ops.indptr[N]:ops.indptr[N + 1]]
-    g2 = (ops.Gx ** 2 + ops.Gy ** 2 + ops.Gz ** 2)[ops.indptr[N]:ops.indptr[N + 1]]
+    G = ops.full_values()[ops.indptr[N]:ops.indptr[N + 1], 1:]
+    g2 = (G ** 2).sum(axis=1)
     grown = mass[row] > before[row]
     tau = g2[grown] / mass[row][grown]
     assert np.allclose(tau, tau[0], rtol=1e-12)                       # capped terms sit at one level

@@ -180,7 +180,8 @@ def test_gradient_matches_finite_difference_of_shape_function():
     N = 62  # an interior particle
     nb = ops.indices[ops.indptr[N]:ops.indptr[N + 1]].astype(np.int64)
     eps = 1e-6
-    for k, G in enumerate((ops.Gx, ops.Gy, ops.Gz)):
+    R = ops.full_values()
+    for k, G in enumerate((R[:, 1], R[:, 2], R[:, 3])):
         vals = []
         for sgn in (1.0, -1.0):
             # evaluation point = a ghost particle at X_N ± ε e_k with N's support, neighbours nb
@@ -406,10 +407,10 @@ def test_matrices_kept_across_a_reference_update_stay_unchanged():
     st.u[:] = 0.02 * np.random.default_rng(2).standard_normal(X.shape)
     part.add_forces(st, np.zeros_like(X))
     part.update_reference()
-    for name in ("S", "Gx", "SGr", "SGc"):
+    for name in ("indices", "spos", "SGr", "SGc"):
         assert part.ops.value_buffers[name] is buffers[name]  # written over, not reallocated
     assert (S != S0).nnz == 0 and (Gx != Gx0).nnz == 0
-    assert not np.array_equal(part.ops.Gx, Gx0.data) or part.ops.nnz != Gx0.nnz
+    assert not np.array_equal(part.ops.full_values()[:, 1], Gx0.data) or part.ops.nnz != Gx0.nnz
 
 
 def test_forces_do_not_depend_on_thread_count():
@@ -498,7 +499,9 @@ def test_compact_sweeps_give_the_bits_of_the_full_pattern(integration):
     f = np.zeros_like(X)
     part.add_forces(st, f)
     # the same sweeps over the full pattern: row records of every entry, column records via tpos
-    vals = np.ascontiguousarray(np.column_stack([ops.S, ops.Gx, ops.Gy, ops.Gz]))
+    vals = np.ascontiguousarray(np.column_stack(rk.shape_functions(ops.X, ops.a, ops.sphere, ops.indptr,
+                                                                   ops.indices, ops.alive)[:4]))
+    assert np.array_equal(vals, ops.full_values())
     n = part.n
     F, deps, dspin, Pw = np.empty((n, 9)), np.empty((n, 6)), np.empty((n, 3)), np.empty((n, 12))
     F_prev = np.zeros((n, 9))

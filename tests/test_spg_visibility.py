@@ -180,6 +180,6 @@ def test_reference_update_tests_the_moved_tool_and_a_checkpoint_restores_the_pat
     part2.set_occluders([tool2])
     part2.load_state_dict(state)
     assert np.array_equal(part2.ops.alive, part.ops.alive)
-    assert np.array_equal(part2.ops.S, part.ops.S)
+    assert np.array_equal(part2.ops.SGr, part.ops.SGr) and np.array_equal(part2.ops.SGc, part.ops.SGc)
     assert part2.history() == hist
     assert np.array_equal(part2.damage(), part.damage())

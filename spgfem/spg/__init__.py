@@ -1,5 +1,5 @@
 """Smoothed Particle Galerkin soil core (SPG.md): particles from a mesh, linked-cell neighbour
-search, RK shape functions (S, G as CSR), direct nodal integration with the displacement-smoothing
+search, RK shape functions (S, G as CSR records of the nonzero entries), direct nodal integration with the displacement-smoothing
 stabilisation, VCI, Lagrangian/updated reference, bond failure, and the SPG force provider.
 
 Where each equation of SPG.md lives
@@ -11,8 +11,9 @@ SPG.md                                                 code
                                                        :func:`operators.support_sizes`
 §2 cubic B-spline φ(z), box / sphere supports           :func:`rk.cubic`, :func:`rk._weight`
 §2 M, Ψ_J = Hᵀ(0) M⁻¹ H φ, ∂Ψ (exact), κ₁(M) bound       :func:`rk._build_row`, :data:`rk.COND_MAX`
-§2 S_NJ, G^k_NJ as CSR (+ tpos transpose positions)     :func:`rk.neighbour_search`, :class:`SPGOperators`
-§2 the nonzero entries: compact row/column records      :mod:`rk` ("Compact operators"), ``SPGOperators.SGr/SGc``
+§2 the symmetric pattern (+ tpos transpose positions)  :func:`rk.neighbour_search`, :class:`SPGOperators`
+§2 S_NJ, G^k_NJ: compact row/column records            :mod:`rk` ("Compact operators"), ``SPGOperators.SGr/SGc``,
+                                                       :func:`rk.compact_shape_functions`
 §3 ∇u = G d, g = Gᵀ(σV), f_s = (I−S)ᵀW(I−S)d, W        :mod:`kernels` (strain/pk1/force kernels),
                                                        :meth:`SPGOperators.stiffness` (assembled K)
 §3 VCI ξ_J, boundary area vectors n_b A_b              :meth:`SPGOperators.vci_xi`,

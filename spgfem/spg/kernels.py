@@ -28,6 +28,9 @@ shear_profile --site II``, two alternating runs each, 1f30302 against 139faf2): 
 4.35 s from the end-of-run checkpoint. The results are the same bits, since a skipped zero entry
 added exact zeros: force_displacement.csv of the site II default run (3 912 steps) identical to
 the byte to that of 2026-12-23, and so are the soil-only default and coarse ``--visibility`` runs.
+The other readers of S and G (the deformation gradient after a rebuild, the point frequencies and
+the water filling of the dynamic mass scaling, the VCI column sums) read the same records since
+2026-12-24: the values are kept nowhere else.
 """
 from __future__ import annotations
 
@@ -54,12 +57,12 @@ def gather_kernel(node_ids, u_global, u_ref, d):
 
 
 @njit(cache=True, inline="always", fastmath=CONTRACT)
-def _deformation_gradient_row(i, indptr, indices, Gx, Gy, Gz, d, F):
+def _deformation_gradient_row(i, sptr, sind, SGr, d, F):
     a00 = 0.0; a01 = 0.0; a02 = 0.0; a10 = 0.0; a11 = 0.0; a12 = 0.0; a20 = 0.0; a21 = 0.0; a22 = 0.0
-    for p in range(indptr[i], indptr[i + 1]):
-        j = indices[p]
+    for p in range(sptr[i], sptr[i + 1]):
+        j = sind[p]
         d0 = d[j, 0]; d1 = d[j, 1]; d2 = d[j, 2]
-        gx = Gx[p]; gy = Gy[p]; gz = Gz[p]
+        gx = SGr[p, 1]; gy = SGr[p, 2]; gz = SGr[p, 3]
         a00 += d0 * gx; a01 += d0 * gy; a02 += d0 * gz
         a10 += d1 * gx; a11 += d1 * gy; a12 += d1 * gz
         a20 += d2 * gx; a21 += d2 * gy; a22 += d2 * gz
@@ -69,18 +72,18 @@ def _deformation_gradient_row(i, indptr, indices, Gx, Gy, Gz, d, F):
 
 
 @njit(parallel=True, cache=True, fastmath=CONTRACT)
-def deformation_gradient_kernel(indptr, indices, Gx, Gy, Gz, d, F):
-    """F_N = I + Σ_J d_J ⊗ ∇Ψ_J(X_N), row-major into F[N, 0:9]."""
-    n = indptr.shape[0] - 1
+def deformation_gradient_kernel(sptr, sind, SGr, d, F):
+    """F_N = I + Σ_J d_J ⊗ ∇Ψ_J(X_N), row-major into F[N, 0:9] (over the compact rows)."""
+    n = sptr.shape[0] - 1
     for i in prange(n):
-        _deformation_gradient_row(i, indptr, indices, Gx, Gy, Gz, d, F)
+        _deformation_gradient_row(i, sptr, sind, SGr, d, F)
 
 
 @njit(parallel=True, cache=True, fastmath=CONTRACT)
-def deformation_gradient_rows_kernel(rows, indptr, indices, Gx, Gy, Gz, d, F):
+def deformation_gradient_rows_kernel(rows, sptr, sind, SGr, d, F):
     """:func:`deformation_gradient_kernel` for the listed rows only (after a partial operator rebuild)."""
     for r in prange(rows.shape[0]):
-        _deformation_gradient_row(rows[r], indptr, indices, Gx, Gy, Gz, d, F)
+        _deformation_gradient_row(rows[r], sptr, sind, SGr, d, F)
 
 
 @njit(parallel=True, cache=True, fastmath=CONTRACT)
@@ -236,18 +239,19 @@ def force_kernel(fptr, find, SGc, Pw, xi, use_vci, fs_acc, node_ids, f, f_loc):
 
 
 @njit(parallel=True, cache=True)
-def column_sums_kernel(indptr, indices, tpos, S, Gx, Gy, Gz, V, A, colS, colG, colA):
-    """colS_J = Σ_N V_N S_NJ, colG_J = Σ_N V_N ∇Ψ_J(X_N), colA_J = Σ_b S_bJ A_b (VCI, SPG.md §3)."""
-    n = indptr.shape[0] - 1
+def column_sums_kernel(fptr, find, SGc, V, A, colS, colG, colA):
+    """colS_J = Σ_N V_N S_NJ, colG_J = Σ_N V_N ∇Ψ_J(X_N), colA_J = Σ_b S_bJ A_b (VCI, SPG.md §3), over
+    the compact columns."""
+    n = fptr.shape[0] - 1
     for jj in prange(n):
         s = 0.0; g0 = 0.0; g1 = 0.0; g2 = 0.0; b0 = 0.0; b1 = 0.0; b2 = 0.0
-        for p in range(indptr[jj], indptr[jj + 1]):
-            nn = indices[p]
-            q = tpos[p]
+        for p in range(fptr[jj], fptr[jj + 1]):
+            nn = find[p]
             v = V[nn]
-            s += v * S[q]
-            g0 += v * Gx[q]; g1 += v * Gy[q]; g2 += v * Gz[q]
-            b0 += S[q] * A[nn, 0]; b1 += S[q] * A[nn, 1]; b2 += S[q] * A[nn, 2]
+            sv = SGc[p, 0]
+            s += v * sv
+            g0 += v * SGc[p, 1]; g1 += v * SGc[p, 2]; g2 += v * SGc[p, 3]
+            b0 += sv * A[nn, 0]; b1 += sv * A[nn, 1]; b2 += sv * A[nn, 2]
         colS[jj] = s
         colG[jj, 0] = g0; colG[jj, 1] = g1; colG[jj, 2] = g2
         colA[jj, 0] = b0; colA[jj, 1] = b1; colA[jj, 2] = b2
@@ -281,15 +285,16 @@ def copy3_kernel(src, dst):
 
 
 @njit(cache=True, inline="always")
-def _grad_sq(Gx, Gy, Gz, p):
-    """|∇Ψ|² of CSR entry p."""
-    return Gx[p] * Gx[p] + Gy[p] * Gy[p] + Gz[p] * Gz[p]
+def _grad_sq(SG, p):
+    """|∇Ψ|² of record p."""
+    return SG[p, 1] * SG[p, 1] + SG[p, 2] * SG[p, 2] + SG[p, 3] * SG[p, 3]
 
 
 @njit(parallel=True, cache=True)
-def point_frequency_kernel(rows, indptr, indices, alive, Gx, Gy, Gz, V0, C1, free, node_ids, mass, out):
-    """ω_N = √(C₁ V⁰_N Σ_J |∇Ψ_J(X_N)|² / m_J) of the integration points N = rows (bonded entries,
-    self included; 0 for a free particle), C₁ = (1 + η) C, m_J the current lumped masses (global).
+def point_frequency_kernel(rows, sptr, sind, SGr, V0, C1, free, node_ids, mass, out):
+    """ω_N = √(C₁ V⁰_N Σ_J |∇Ψ_J(X_N)|² / m_J) of the integration points N = rows (over the compact
+    row; a broken bond's record is zero; 0 for a free particle), C₁ = (1 + η) C, m_J the current
+    lumped masses (global).
 
     Integration point N alone contributes V⁰_N B_Nᵀ D B_N to the stiffness, B_N its row of ∇Ψ; its
     largest frequency against the lumped masses is at most ω_N/√(1 + η): with A = Σ_J u_J ⊗ ∇Ψ_J,
@@ -300,33 +305,29 @@ def point_frequency_kernel(rows, indptr, indices, alive, Gx, Gy, Gz, V0, C1, fre
         i = rows[r]
         s = 0.0
         if free[i] == 0:
-            for p in range(indptr[i], indptr[i + 1]):
-                if alive[p] != 0:
-                    s += _grad_sq(Gx, Gy, Gz, p) / mass[node_ids[indices[p]]]
+            for p in range(sptr[i], sptr[i + 1]):
+                s += _grad_sq(SGr, p) / mass[node_ids[sind[p]]]
         out[r] = np.sqrt(C1 * V0[i] * s)
 
 
 @njit(cache=True)
-def point_mass_fill_kernel(rows, omega_target, indptr, indices, alive, Gx, Gy, Gz, V0, C1, node_ids, mass,
-                           added):
+def point_mass_fill_kernel(rows, omega_target, sptr, sind, SGr, V0, C1, node_ids, mass, added):
     """Lower ω_N of each integration point N in ``rows`` to ``omega_target`` by raising the masses of
     its particles with the largest terms t_J = |∇Ψ_J(X_N)|²/m_J to m_J = |∇Ψ_J(X_N)|²/τ, τ the level
     at which Σ_J min(t_J, τ) = ω_target² / (C₁ V⁰_N) (water filling: only the particles with the
     largest terms gain mass; not the least total mass, which would make the terms ∝ |∇Ψ_J|). Serial,
     rows in order, each with the masses the earlier ones left;
     ``mass`` (global) is raised in place and the increments are added to ``added`` (global). Returns
-    the number of particles whose mass grew."""
+    the number of particles whose mass grew. Over the compact rows (a broken bond's record is zero)."""
     grown = 0
     for r in range(rows.shape[0]):
         i = rows[r]
-        a = indptr[i]
-        b = indptr[i + 1]
+        a = sptr[i]
+        b = sptr[i + 1]
         t = np.empty(b - a)
         s = 0.0
         for p in range(a, b):
-            v = 0.0
-            if alive[p] != 0:
-                v = _grad_sq(Gx, Gy, Gz, p) / mass[node_ids[indices[p]]]
+            v = _grad_sq(SGr, p) / mass[node_ids[sind[p]]]
             t[p - a] = v
             s += v
         cap = omega_target * omega_target / (C1 * V0[i])
@@ -346,8 +347,8 @@ def point_mass_fill_kernel(rows, omega_target, indptr, indices, alive, Gx, Gy, G
             tau = cap / nt
         for p in range(a, b):
             if t[p - a] > tau:
-                g = node_ids[indices[p]]
-                m_new = _grad_sq(Gx, Gy, Gz, p) / tau
+                g = node_ids[sind[p]]
+                m_new = _grad_sq(SGr, p) / tau
                 if m_new > mass[g]:
                     added[g] += m_new - mass[g]
                     mass[g] = m_new

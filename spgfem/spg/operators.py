@@ -1,11 +1,11 @@
 """SPG operators on a particle set: neighbour pattern, S and G (CSR), VCI correction, linear stiffness.
 
-:class:`SPGOperators` owns the CSR arrays of SPG.md §2 (one int32 index array shared by the four
-float64 value arrays S, Gx, Gy, Gz, plus ``tpos``, the position of each transposed entry), the
-compact row and column structures of the entries with nonzero values that the time step sweeps
-(:mod:`spgfem.spg.rk`, "Compact operators": ``sptr, sind, SGr`` and ``fptr, find, SGc``, kept in
-step by :meth:`SPGOperators.rebuild_rows`), and gives them to scipy as ``scipy.sparse.csr_matrix`` for
-verification (:meth:`matrices`, :meth:`stiffness`).
+:class:`SPGOperators` owns the symmetric CSR pattern of SPG.md §2 (int32 ``indices``, ``tpos`` the
+position of each transposed entry, the ``alive`` mask of the bonds), the compact row and column
+structures of the entries with nonzero values and their (S, Gx, Gy, Gz) records, which hold the
+values (:mod:`spgfem.spg.rk`, "Compact operators": ``sptr, sind, SGr`` and ``fptr, find, SGc``, kept
+in step by :meth:`SPGOperators.rebuild_rows`), and gives them to scipy as ``scipy.sparse.csr_matrix``
+on the symmetric pattern for verification (:meth:`full_values`, :meth:`matrices`, :meth:`stiffness`).
 
 Linear stiffness (small strain, the operator the explicit step applies to a small increment):
     K = Bᵀ diag(V) D B  +  ((I − S)ᵀ W (I − S)) ⊗ I₃,     W = diag(V η C / h²)
@@ -48,20 +48,18 @@ class SPGOperators:
             self.X, self.a, self.sphere, row_hint=row_hint, return_counts=True, one_sided=True, alloc=take)
         self.sptr, self.sind = one_sided["sptr"], one_sided["sind"]
         self.fptr, self.find = one_sided["fptr"], one_sided["find"]
-        self.cinv = one_sided["cinv"]
+        self.cinv, self.spos = one_sided["cinv"], one_sided["spos"]
         del one_sided
         self.alive = take("alive", (self.nnz,), np.uint8)
         self.alive.fill(1)
         if alive_fn is not None:
             alive_fn(self)
-        nnz = self.nnz
-        self.S, self.Gx, self.Gy, self.Gz = (take(k, (nnz,), np.float64) for k in ("S", "Gx", "Gy", "Gz"))
         m = self.nnz_compact
         self.SGr, self.SGc = take("SGr", (m, 4), np.float64), take("SGc", (m, 4), np.float64)
         self.value_buffers.release_unused()
         self.cond = np.empty(self.n)
-        rk.shape_functions(self.X, self.a, self.sphere, self.indptr, self.indices, self.alive,
-                           out=(self.S, self.Gx, self.Gy, self.Gz, self.cond), compact=self.compact)
+        rk.compact_shape_functions(self.X, self.a, self.sphere, self.sptr, self.sind, self.spos, self.cinv,
+                                   self.alive, self.SGr, self.SGc, self.cond)
         if check:
             self.check(ids)
 
@@ -92,32 +90,35 @@ class SPGOperators:
         """Entries of the compact row and column structures (those whose values can be nonzero)."""
         return int(self.sind.shape[0])
 
-    @property
-    def compact(self) -> tuple:
-        """(sptr, sind, cinv, SGr, SGc): what a row build writes its compact records through."""
-        return self.sptr, self.sind, self.cinv, self.SGr, self.SGc
-
     def operator_bytes(self) -> int:
         """Bytes of the operator storage: the row pointers and the buffer pool (the pattern, the
-        compact indices and records, S, Gx, Gy, Gz, the alive mask and the search's scratch, with
-        their headroom: the memory the operators hold)."""
+        compact indices and records, the alive mask and the search's scratch, with their headroom:
+        the memory the operators hold)."""
         return int(self.indptr.nbytes + self.sptr.nbytes + self.fptr.nbytes + self.value_buffers.nbytes())
 
     def rebuild_rows(self, rows: np.ndarray) -> None:
         """Rebuild S, G and the compact records of ``rows``; a row listed twice is built once (no two
         parallel iterations may write the same entries)."""
         rows = np.unique(np.asarray(rows, dtype=np.int64))
-        rk.shape_functions(self.X, self.a, self.sphere, self.indptr, self.indices, self.alive,
-                           rows=rows, out=(self.S, self.Gx, self.Gy, self.Gz, self.cond), compact=self.compact)
+        rk.compact_shape_functions(self.X, self.a, self.sphere, self.sptr, self.sind, self.spos, self.cinv,
+                                   self.alive, self.SGr, self.SGc, self.cond, rows=rows)
 
     # ------------------------------------------------------------------------------------
+    def full_values(self) -> np.ndarray:
+        """(nnz, 4) records (S, Gx, Gy, Gz) on every entry of the symmetric pattern: the row records
+        at their positions ``spos``, exact zeros elsewhere (a new array; for verification)."""
+        R = np.zeros((self.nnz, 4))
+        R[self.spos] = self.SGr
+        return R
+
     def matrices(self):
-        """(S, Gx, Gy, Gz) as scipy CSR matrices (n × n), on copies of the values and the pattern: the
-        value buffers are written over by the next reference update (:class:`_BufferPool`), so a
-        matrix kept across one must not share them."""
+        """(S, Gx, Gy, Gz) as scipy CSR matrices (n × n) on the symmetric pattern (the one-sided
+        entries explicit zeros), on copies of the pattern: its buffers are written over by the next
+        reference update (:class:`_BufferPool`), so a matrix kept across one must not share them."""
         shape = (self.n, self.n)
-        mk = lambda v: sp.csr_matrix((v.copy(), self.indices.copy(), self.indptr.copy()), shape=shape)  # noqa: E731
-        return mk(self.S), mk(self.Gx), mk(self.Gy), mk(self.Gz)
+        R = self.full_values()
+        mk = lambda v: sp.csr_matrix((v, self.indices.copy(), self.indptr.copy()), shape=shape)  # noqa: E731
+        return tuple(mk(R[:, k].copy()) for k in range(4))
 
     def vci_xi(self, V: np.ndarray, A: np.ndarray) -> np.ndarray:
         """VCI vectors ξ_J (n,3), 1/m: Σ_N V_N (∇Ψ_J + ξ_J Ψ_J)(X_N) = Σ_b Ψ_J(X_b) A_b.
@@ -127,8 +128,7 @@ class SPGOperators:
         colS = np.empty(self.n)
         colG = np.empty((self.n, 3))
         colA = np.empty((self.n, 3))
-        kernels.column_sums_kernel(self.indptr, self.indices, self.tpos, self.S, self.Gx, self.Gy,
-                                   self.Gz, np.ascontiguousarray(V, dtype=np.float64),
+        kernels.column_sums_kernel(self.fptr, self.find, self.SGc, np.ascontiguousarray(V, dtype=np.float64),
                                    np.ascontiguousarray(A, dtype=np.float64), colS, colG, colA)
         xi = np.zeros((self.n, 3))
         ok = np.abs(colS) > 0.0
@@ -187,8 +187,8 @@ class _BufferPool:
     handed from the operators being replaced to the new ones: a buffer large enough is written
     over, one too small is freed before a new one (with :data:`VALUE_HEADROOM`) is allocated.
     Reusing them matters: 1.2 GB of fresh value pages per reference update of the site II default
-    (18.8 M entries) cost their page faults on the first write every time, and the pattern's own
-    arrays (0.37 GB) did so too until 2026-12-24. ``take(name, shape, dtype)`` returns a view of the
+    (18.8 M entries, when S and G were also kept on the full pattern) cost their page faults on the
+    first write every time, and the pattern's own arrays (0.37 GB) did so too until 2026-12-24. ``take(name, shape, dtype)`` returns a view of the
     first ``shape[0]`` rows."""
 
     def __init__(self, recycled: "_BufferPool | None" = None):

@@ -320,10 +320,10 @@ class SPGPart(ForceProvider):
         the rows whose G changed)."""
         ops = self.ops
         if rows is None:
-            kernels.deformation_gradient_kernel(ops.indptr, ops.indices, ops.Gx, ops.Gy, ops.Gz, self.d, self.F_prev)
+            kernels.deformation_gradient_kernel(ops.sptr, ops.sind, ops.SGr, self.d, self.F_prev)
         else:
-            kernels.deformation_gradient_rows_kernel(np.asarray(rows, dtype=np.int64), ops.indptr, ops.indices,
-                                                     ops.Gx, ops.Gy, ops.Gz, self.d, self.F_prev)
+            kernels.deformation_gradient_rows_kernel(np.asarray(rows, dtype=np.int64), ops.sptr, ops.sind,
+                                                     ops.SGr, self.d, self.F_prev)
 
     def stable_dt(self, state: State | None = None) -> float:
         if state is not None:
@@ -493,8 +493,8 @@ class SPGPart(ForceProvider):
             bad = rows[fast][np.argsort(-omega[fast], kind="stable")]  # the worst first
             if added is None:
                 added = np.zeros(mass.shape[0])
-            kernels.point_mass_fill_kernel(bad, w_target, ops.indptr, ops.indices, ops.alive, ops.Gx, ops.Gy,
-                                           ops.Gz, self.V0, self.indicator_modulus, self.node_ids, mass, added)
+            kernels.point_mass_fill_kernel(bad, w_target, ops.sptr, ops.sind, ops.SGr, self.V0,
+                                           self.indicator_modulus, self.node_ids, mass, added)
             self.points_raised += int(bad.size)
         if added is None:
             return None
@@ -522,8 +522,8 @@ class SPGPart(ForceProvider):
         rows = np.arange(self.n, dtype=np.int64) if rows is None else rows
         ops = self.ops
         out = np.empty(rows.size)
-        kernels.point_frequency_kernel(rows, ops.indptr, ops.indices, ops.alive, ops.Gx, ops.Gy, ops.Gz, self.V0,
-                                       self.indicator_modulus, self.free, self.node_ids, mass, out)
+        kernels.point_frequency_kernel(rows, ops.sptr, ops.sind, ops.SGr, self.V0, self.indicator_modulus,
+                                       self.free, self.node_ids, mass, out)
         return out
 
     def check_bonds(self, state: State) -> int:

@@ -14,22 +14,25 @@ with a branch-free inside test and the rows sorted by a second transpose instead
 row — the same pattern each time.)
 The pattern is SYMMETRIC: (N, J) is an entry when X_N lies in J's support *or* X_J in N's support
 (cubic box: |ΔX_k| < a_k for all k; sphere: |ΔX| < a). The symmetric pattern is the bond set of
-SPG.md §5: ``tpos`` is the position of the transposed entry. Entries whose kernel value is zero
-(one-sided pairs: X_J in N's support but X_N outside J's, 39 % of the 19.0 M entries of the site II
-default, where the graded supports differ most) are kept as explicit zeros in S and G.
-Storage: ``indptr`` int64 (n+1), ``indices`` int32, ``tpos`` int32, values S, Gx, Gy, Gz float64.
+SPG.md §5: ``tpos`` is the position of the transposed entry; it carries the alive mask of the
+bonds. Its entries whose kernel value is zero (one-sided pairs: X_J in N's support but X_N outside
+J's, 39 % of the 19.0 M entries of the site II default, where the graded supports differ most) hold
+no values: S and G live only in the compact records below.
+Storage: ``indptr`` int64 (n+1), ``indices`` int32, ``tpos`` int32.
 
-Compact operators: the two per-step sweeps read only the entries whose values can be nonzero, in
-two CSR structures that the search builds anyway (``neighbour_search(..., one_sided=True)``):
+Compact operators: the values, on the entries that can be nonzero, in two CSR structures that the
+search builds anyway (``neighbour_search(..., one_sided=True)``):
   columns  (fptr, find): the one-sided rows {N : X_N in J's support} = {N : S_NJ ≠ 0} — the force
            gather Gᵀ(σV) over column J, so that every parallel iteration writes only its own output;
   rows     (sptr, sind): their transpose, {J : X_N in J's support} — the strain gather over row N;
 both sorted, so each is a subsequence of the symmetric row. Their values are (S, Gx, Gy, Gz) records
-SGr (rows) and SGc (columns), written by the row build (:func:`_build_row`): the row's records in
-step with its symmetric entries, and each into the column record ``cinv[r]`` (the transposed
-position, recorded by the search's second transpose). An entry dead at the build is a zero record.
-A skipped zero added exact zeros (x·0 + a = a, a fused multiply-add included), so the sweeps give
-the same bits as over the full pattern.
+SGr (rows) and SGc (columns), written by the row build (:func:`_build_row`, walking the compact row):
+each into its row record and into the column record ``cinv[r]`` (the transposed position, recorded
+by the search's second transpose). ``spos[r]`` is the record's position in the symmetric pattern
+(recorded by the union), where the build reads whether the bond is alive; an entry dead at the
+build is a zero record. A left-out zero added exact zeros (x·0 + a = a, a fused multiply-add
+included), so every sweep over the records gives the same bits as over the full pattern
+(:meth:`spgfem.spg.operators.SPGOperators.full_values` spreads them onto it, for verification).
 
 Kernel (cubic B-spline, z ≥ 0)
 ------------------------------
@@ -250,9 +253,11 @@ def _transpose_pattern(indptr, indices, tptr, tind, pos):
 
 
 @njit(parallel=True, cache=True)
-def _union_rows(aptr, aind, bptr, bind, uptr, uind, fill):
-    """Row-wise union of two sorted CSR patterns (count into uptr[i+1], or fill uind)."""
+def _union_rows(aptr, aind, bptr, bind, uptr, uind, fill, bpos):
+    """Row-wise union of two sorted CSR patterns (count into uptr[i+1], or fill uind). With
+    ``fill`` and ``bpos.shape[0] > 0`` also bpos[q] = the position in the union of entry q of b."""
     n = aptr.shape[0] - 1
+    record = bpos.shape[0] > 0
     for i in prange(n):
         p = aptr[i]
         pe = aptr[i + 1]
@@ -261,18 +266,23 @@ def _union_rows(aptr, aind, bptr, bind, uptr, uind, fill):
         cnt = 0
         base = uptr[i] if fill else 0
         while p < pe or q < qe:
+            from_b = False
             if q >= qe or (p < pe and aind[p] < bind[q]):
                 v = aind[p]
                 p += 1
             elif p >= pe or bind[q] < aind[p]:
                 v = bind[q]
+                from_b = True
                 q += 1
             else:
                 v = aind[p]
+                from_b = True
                 p += 1
                 q += 1
             if fill:
                 uind[base + cnt] = v
+                if record and from_b:
+                    bpos[q - 1] = base + cnt
             cnt += 1
         if not fill:
             uptr[i + 1] = cnt
@@ -374,11 +384,12 @@ def neighbour_search(X: np.ndarray, a: np.ndarray, sphere: bool, row_hint: np.nd
     0.55 s search on the site II default); the pattern is the same either way.
 
     ``one_sided``: also return the compact structures of the module docstring as a dict (after
-    the counts): ``fptr, find`` (the sorted one-sided rows), ``sptr, sind`` (their transpose) and
-    ``cinv`` (int32: the position in ``find`` of each row entry of ``sind``).
+    the counts): ``fptr, find`` (the sorted one-sided rows), ``sptr, sind`` (their transpose),
+    ``cinv`` (int32: the position in ``find`` of each row entry of ``sind``) and ``spos`` (int32:
+    its position in the symmetric pattern, recorded by the union's filling pass).
 
     ``alloc(name, shape, dtype)`` provides the arrays with one value per entry (``buf``, ``find``,
-    ``sind``, ``cinv``, ``indices``, ``tpos``): the buffers of the pattern being replaced
+    ``sind``, ``cinv``, ``indices``, ``spos``, ``tpos``): the buffers of the pattern being replaced
     (:class:`spgfem.spg.operators.SPGOperators`), whose pages are already mapped; default ``np.empty``.
     """
     if alloc is None:
@@ -421,10 +432,11 @@ def neighbour_search(X: np.ndarray, a: np.ndarray, sphere: bool, row_hint: np.nd
     _transpose_pattern(tptr, tind, gptr, gind, cinv)
     indptr = np.zeros(n + 1, dtype=np.int64)
     dummy = np.empty(0, dtype=np.int32)
-    _union_rows(gptr, gind, tptr, tind, indptr, dummy, False)
+    _union_rows(gptr, gind, tptr, tind, indptr, dummy, False, nopos)
     np.cumsum(indptr, out=indptr)
     indices = alloc("indices", (int(indptr[-1]),), np.int32)
-    _union_rows(gptr, gind, tptr, tind, indptr, indices, True)
+    spos = alloc("spos", (tind.size,), np.int32) if one_sided else nopos
+    _union_rows(gptr, gind, tptr, tind, indptr, indices, True, spos)
     if indptr[-1] >= 2 ** 31:
         raise ModelError(f"neighbour search: {int(indptr[-1])} neighbour entries exceed the int32 positions "
                          "of the pattern (2^31); coarsen the particles or lower the dilation")
@@ -432,7 +444,7 @@ def neighbour_search(X: np.ndarray, a: np.ndarray, sphere: bool, row_hint: np.nd
     _transpose_positions(indptr, indices, tpos)
     out = (indptr, indices, tpos) + ((counts,) if return_counts else ())
     if one_sided:
-        out += ({"fptr": gptr, "find": gind, "sptr": tptr, "sind": tind, "cinv": cinv},)
+        out += ({"fptr": gptr, "find": gind, "sptr": tptr, "sind": tind, "cinv": cinv, "spos": spos},)
     return out
 
 
@@ -520,22 +532,28 @@ def _norm1(M):
 
 
 @njit(cache=True)
-def _build_row(i, X, a, sphere, indptr, indices, alive, S, Gx, Gy, Gz, cond, sptr, sind, cinv, SGr, SGc):
+def _build_row(i, X, a, sphere, ptr, ind, alive, apos, cond, R, cinv, C):
     """Row i: M = Σ_J φ_J H Hᵀ and ∂_k M over the alive entries, b = M⁻¹ e₀ and
-    ∂_k b = −M⁻¹ ∂_k M b, then S_iJ = bᵀH φ_J and G^k_iJ = ∂_k(bᵀH φ_J) (SPG.md §2). With
-    ``sptr.shape[0] > 0`` the values of the compact row i (module docstring) are also written to
-    its records SGr[r] and SGc[cinv[r]] (each record belongs to one row: one writer).
+    ∂_k b = −M⁻¹ ∂_k M b, then S_iJ = bᵀH φ_J and G^k_iJ = ∂_k(bᵀH φ_J) (SPG.md §2), as records
+    R[p] = (S, Gx, Gy, Gz) of the row's entries p = ptr[i] … ptr[i+1] − 1 (columns ind[p]). The row
+    is either the compact row (module docstring; ``apos`` its entries' positions in the symmetric
+    pattern, where ``alive`` is kept; ``cinv``: each record is also written to the column record
+    C[cinv[p]] — each record belongs to one row: one writer) or, with ``apos`` and ``cinv`` empty,
+    a row of the symmetric pattern itself (``alive`` per entry; the reference form, which also
+    evaluates the one-sided zero entries).
 
     ∂_k M = Σ_J ∂_kφ_J H Hᵀ + Σ_J φ_J (∂_k H Hᵀ + H ∂_k Hᵀ), and with ∂_k H = e_{k+1}/s_k the second
     sum is (e_{k+1} m₀ᵀ + m₀ e_{k+1}ᵀ)/s_k, m₀ = M e₀ = Σ_J φ_J H (H₀ = 1): it is added once per row,
     not per entry. M and the three Σ ∂_kφ H Hᵀ are symmetric: their 10 upper-triangle entries are
-    accumulated in scalars (registers) and mirrored. With the compact row, the entries outside it
-    (X_i outside J's support: φ_J(X_i) = 0 and ∇φ_J(X_i) = 0 exactly, so they would add exact
-    zeros) are skipped in both passes — 39 % of the site II default pattern; without it they are not
-    branched around. Each entry's φ, ∇φ and H are kept from the first pass for the second (0.59 s
-    against 0.75 s for evaluating them again, on the site II default pattern)."""
-    start = indptr[i]
-    end = indptr[i + 1]
+    accumulated in scalars (registers) and mirrored. The compact row leaves out the entries with X_i
+    outside J's support (φ_J(X_i) = 0 and ∇φ_J(X_i) = 0 exactly: they would add exact zeros), 39 %
+    of the site II default pattern. Each entry's φ, ∇φ and H are kept from the first pass for the
+    second (0.59 s against 0.75 s for evaluating them again, on the site II default pattern).
+    Walking the compact row itself instead of merging it into the symmetric row, and writing no
+    full S and G beside the records: 0.69 → 0.53 s (median of 7, same process, 2 threads, site II
+    default, 2026-12-24)."""
+    start = ptr[i]
+    end = ptr[i + 1]
     s0 = a[i, 0]
     s1 = a[i, 1]
     s2 = a[i, 2]
@@ -548,18 +566,12 @@ def _build_row(i, X, a, sphere, indptr, indices, alive, S, Gx, Gy, Gz, cond, spt
     y00 = 0.0; y01 = 0.0; y02 = 0.0; y03 = 0.0; y11 = 0.0; y12 = 0.0; y13 = 0.0; y22 = 0.0; y23 = 0.0; y33 = 0.0
     z00 = 0.0; z01 = 0.0; z02 = 0.0; z03 = 0.0; z11 = 0.0; z12 = 0.0; z13 = 0.0; z22 = 0.0; z23 = 0.0; z33 = 0.0
     row = np.empty((end - start, 7))   # φ, ∂φ/∂x, ∂φ/∂y, ∂φ/∂z, H1, H2, H3 of each entry, for the second pass
-    write_c = sptr.shape[0] > 0
-    rc = sptr[i] if write_c else 0          # the next record of the compact row
-    rc_end = sptr[i + 1] if write_c else 0
+    by_pos = apos.shape[0] > 0
+    write_c = cinv.shape[0] > 0
     for p in range(start, end):
-        j = indices[p]
-        if write_c:
-            if rc < rc_end and sind[rc] == j:   # the compact row is a subsequence of the row
-                rc += 1
-            else:
-                continue
-        if alive[p] == 0:
+        if alive[apos[p] if by_pos else p] == 0:
             continue
+        j = ind[p]
         w, gx, gy, gz = _weight(X, a, sphere, i, j)
         h1 = (xi0 - X[j, 0]) / s0
         h2 = (xi1 - X[j, 1]) / s1
@@ -605,14 +617,9 @@ def _build_row(i, X, a, sphere, indptr, indices, alive, S, Gx, Gy, Gz, cond, spt
         cond[i] = _norm1(M) * _norm1(Mi)
     if not ok or not (cond[i] <= COND_MAX):
         for p in range(start, end):
-            S[p] = 0.0
-            Gx[p] = 0.0
-            Gy[p] = 0.0
-            Gz[p] = 0.0
-        if write_c:
-            for rc in range(sptr[i], sptr[i + 1]):
-                _put_record(rc, SGr, 0.0, 0.0, 0.0, 0.0)
-                _put_record(cinv[rc], SGc, 0.0, 0.0, 0.0, 0.0)
+            _put_record(p, R, 0.0, 0.0, 0.0, 0.0)
+            if write_c:
+                _put_record(cinv[p], C, 0.0, 0.0, 0.0, 0.0)
         return
     b0 = Mi[0, 0]
     b1 = Mi[1, 0]
@@ -637,12 +644,8 @@ def _build_row(i, X, a, sphere, indptr, indices, alive, S, Gx, Gy, Gz, cond, spt
     c1 = b1 / s0
     c2 = b2 / s1
     c3 = b3 / s2
-    rc = sptr[i] if write_c else 0
     for p in range(start, end):
-        in_compact = False
-        if write_c and rc < rc_end and sind[rc] == indices[p]:
-            in_compact = True
-        if alive[p] == 0 or (write_c and not in_compact):
+        if alive[apos[p] if by_pos else p] == 0:
             sv = 0.0; g0 = 0.0; g1 = 0.0; g2 = 0.0
         else:
             q = p - start
@@ -653,14 +656,9 @@ def _build_row(i, X, a, sphere, indptr, indices, alive, S, Gx, Gy, Gz, cond, spt
             g0 = (e00 + e01 * h1 + e02 * h2 + e03 * h3) * w + c1 * w + bH * dx
             g1 = (e10 + e11 * h1 + e12 * h2 + e13 * h3) * w + c2 * w + bH * dy
             g2 = (e20 + e21 * h1 + e22 * h2 + e23 * h3) * w + c3 * w + bH * dz
-        S[p] = sv
-        Gx[p] = g0
-        Gy[p] = g1
-        Gz[p] = g2
-        if in_compact:
-            _put_record(rc, SGr, sv, g0, g1, g2)
-            _put_record(cinv[rc], SGc, sv, g0, g1, g2)
-            rc += 1
+        _put_record(p, R, sv, g0, g1, g2)
+        if write_c:
+            _put_record(cinv[p], C, sv, g0, g1, g2)
 
 
 @njit(cache=True, inline="always")
@@ -672,31 +670,37 @@ def _put_record(q, rec, sv, g0, g1, g2):
 
 
 @njit(parallel=True, cache=True)
-def build_rows(rows, X, a, sphere, indptr, indices, alive, S, Gx, Gy, Gz, cond, sptr, sind, cinv, SGr, SGc):
-    """(Re)build S and G (and the compact records, if ``sptr`` has entries) for the listed rows;
-    each iteration writes only its own row and its entries' records, so ``rows`` must hold each
-    row once."""
+def build_rows(rows, X, a, sphere, ptr, ind, alive, apos, cond, R, cinv, C):
+    """(Re)build the records of the listed rows (:func:`_build_row`); each iteration writes only its
+    own row and its entries' column records, so ``rows`` must hold each row once."""
     for r in prange(rows.shape[0]):
-        _build_row(rows[r], X, a, sphere, indptr, indices, alive, S, Gx, Gy, Gz, cond, sptr, sind, cinv, SGr, SGc)
+        _build_row(rows[r], X, a, sphere, ptr, ind, alive, apos, cond, R, cinv, C)
 
 
-def shape_functions(X, a, sphere, indptr, indices, alive=None, rows=None, out=None, compact=None):
-    """S, Gx, Gy, Gz (values on the CSR pattern) and κ₁ per row. ``rows`` limits the rebuild (each
-    row once); ``out`` = (S, Gx, Gy, Gz, cond) arrays updated in place; ``compact`` = (sptr, sind,
-    cinv, SGr, SGc) of the module docstring: the rows' compact records are written too."""
+def _all_rows(rows, n):
+    return np.arange(n, dtype=np.int64) if rows is None else np.asarray(rows, dtype=np.int64)
+
+
+def shape_functions(X, a, sphere, indptr, indices, alive=None, rows=None):
+    """S, Gx, Gy, Gz on every entry of a CSR pattern (new arrays; rows not in ``rows`` are zero)
+    and κ₁ per row: the reference form, which evaluates every entry, the one-sided zeros included
+    (the time step's operators are :func:`compact_shape_functions`)."""
     nnz = indices.shape[0]
     n = indptr.shape[0] - 1
     if alive is None:
         alive = np.ones(nnz, dtype=np.uint8)
-    if out is None:
-        out = (np.zeros(nnz), np.zeros(nnz), np.zeros(nnz), np.zeros(nnz), np.zeros(n))
-    if rows is None:
-        rows = np.arange(n, dtype=np.int64)
-    if compact is None:
-        norec = np.empty((0, 4))
-        compact = (np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int32), np.empty(0, dtype=np.int32), norec, norec)
-    elif compact[0].shape[0] != n + 1:
-        raise ValueError("shape_functions: the compact row pointer must have n + 1 entries")
-    build_rows(np.asarray(rows, dtype=np.int64), np.ascontiguousarray(X, dtype=np.float64),
-               np.ascontiguousarray(a, dtype=np.float64), bool(sphere), indptr, indices, alive, *out, *compact)
-    return out
+    R = np.zeros((nnz, 4))
+    cond = np.zeros(n)
+    none = np.empty(0, dtype=np.int32)
+    build_rows(_all_rows(rows, n), np.ascontiguousarray(X, dtype=np.float64), np.ascontiguousarray(a, dtype=np.float64),
+               bool(sphere), indptr, indices, alive, none, cond, R, none, np.empty((0, 4)))
+    return R[:, 0].copy(), R[:, 1].copy(), R[:, 2].copy(), R[:, 3].copy(), cond
+
+
+def compact_shape_functions(X, a, sphere, sptr, sind, spos, cinv, alive, SGr, SGc, cond, rows=None):
+    """The compact row and column records (module docstring) of ``rows`` (default all; each row
+    once), written in place into SGr, SGc and cond; ``alive`` is the symmetric pattern's mask,
+    read at ``spos``."""
+    n = sptr.shape[0] - 1
+    build_rows(_all_rows(rows, n), np.ascontiguousarray(X, dtype=np.float64), np.ascontiguousarray(a, dtype=np.float64),
+               bool(sphere), sptr, sind, alive, spos, cond, SGr, cinv, SGc)
