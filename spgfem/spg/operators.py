@@ -97,8 +97,8 @@ class SPGOperators:
         return int(self.indptr.nbytes + self.sptr.nbytes + self.fptr.nbytes + self.value_buffers.nbytes())
 
     def rebuild_rows(self, rows: np.ndarray) -> None:
-        """Rebuild S, G and the compact records of ``rows``; a row listed twice is built once (no two
-        parallel iterations may write the same entries)."""
+        """Rebuild the compact records (S, G) and κ₁ of ``rows``; a row listed twice is built once
+        (no two parallel iterations may write the same entries)."""
         rows = np.unique(np.asarray(rows, dtype=np.int64))
         rk.compact_shape_functions(self.X, self.a, self.sphere, self.sptr, self.sind, self.spos, self.cinv,
                                    self.alive, self.SGr, self.SGc, self.cond, rows=rows)
@@ -111,14 +111,18 @@ class SPGOperators:
         R[self.spos] = self.SGr
         return R
 
+    def matrix(self, k: int) -> sp.csr_matrix:
+        """Component k of (S, Gx, Gy, Gz) as a scipy CSR matrix (n × n) on the symmetric pattern (the
+        one-sided entries explicit zeros), on a copy of the pattern: its buffers are written over by
+        the next reference update (:class:`_BufferPool`), so a matrix kept across one must not share
+        them."""
+        v = np.zeros(self.nnz)
+        v[self.spos] = self.SGr[:, k]
+        return sp.csr_matrix((v, self.indices.copy(), self.indptr.copy()), shape=(self.n, self.n))
+
     def matrices(self):
-        """(S, Gx, Gy, Gz) as scipy CSR matrices (n × n) on the symmetric pattern (the one-sided
-        entries explicit zeros), on copies of the pattern: its buffers are written over by the next
-        reference update (:class:`_BufferPool`), so a matrix kept across one must not share them."""
-        shape = (self.n, self.n)
-        R = self.full_values()
-        mk = lambda v: sp.csr_matrix((v, self.indices.copy(), self.indptr.copy()), shape=shape)  # noqa: E731
-        return tuple(mk(R[:, k].copy()) for k in range(4))
+        """(S, Gx, Gy, Gz) as scipy CSR matrices (:meth:`matrix`)."""
+        return tuple(self.matrix(k) for k in range(4))
 
     def vci_xi(self, V: np.ndarray, A: np.ndarray) -> np.ndarray:
         """VCI vectors ξ_J (n,3), 1/m: Σ_N V_N (∇Ψ_J + ξ_J Ψ_J)(X_N) = Σ_b Ψ_J(X_b) A_b.
@@ -170,7 +174,7 @@ class SPGOperators:
         Bt = B.T if xi is None else self.strain_matrix(xi).T
         K = (Bt @ (DV @ B)).tocsr()
         if W is not None and np.any(W != 0.0):
-            S = self.matrices()[0]
+            S = self.matrix(0)
             IS = (sp.identity(self.n, format="csr") - S).tocsr()
             Ks = (IS.T @ sp.diags(np.asarray(W, dtype=np.float64)) @ IS).tocsr()
             K = (K + sp.kron(Ks, sp.identity(3), format="csr")).tocsr()

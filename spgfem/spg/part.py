@@ -385,7 +385,7 @@ class SPGPart(ForceProvider):
         :mod:`spgfem.lab.composite_box`) — and little in soil-only cutting (the energies above).
         """
         if self.options.carry_stabilization:
-            S = self.ops.matrices()[0]
+            S = self.ops.matrix(0)
             w = self.Pw[:, 9:12]
             self.fs_acc += w - S.T @ w
         self.V0 = self.V0 * self.Jdet
