@@ -641,14 +641,23 @@ def _mass_scaling(cfg, model, providers, spg_parts, region, imscl: int = 0, far_
     return MassScalingPlan(added, target, cfg.tssfac, report, selective, dyn)
 
 
+FAR_FIELD_MIN_PARTICLES = 100
+"""Fewest far-field particles :func:`_far_field` takes a median over; with fewer, all particles."""
+
+
 def _far_field(soil_dt: np.ndarray, model, spg_parts, far_from, far_distance: float) -> np.ndarray:
     """Critical steps of the inner-soil particles at least ``far_distance`` (m) from every node of
-    ``far_from``; all of them when ``far_from`` is None or fewer than 1 % of the particles are that far.
+    ``far_from``; all of them when ``far_from`` is None or fewer than
+    :data:`FAR_FIELD_MIN_PARTICLES` particles are that far.
 
     The composite's soil is graded down to the root size at the interface; the median over all
     particles is then a root-size step (site II, default mesh: 2.2e-5 s, 16 678 steps for the stroke),
     while the median of the far field is a soil-size step (9.42e-5 s; the soil-only mesh of the same
-    preset: 1.19e-4 s).
+    preset: 1.19e-4 s). Until 2026-12-24 the far field needed 1 % of the particles: the coarse preset
+    has 912 of its 131 406 (0.69 %) beyond its 15 mm, so it fell back to the all-particle median,
+    2.27e-5 s against the far field's 1.33e-4 s — the coarse site II run took about 16 000 steps,
+    more than the default's 3 912 (site II, measured 2026-12-24; tiny 1 128 of 24 013, default
+    2 382 of 108 419).
     """
     if far_from is None or np.size(far_from) == 0:
         return soil_dt
@@ -657,7 +666,7 @@ def _far_field(soil_dt: np.ndarray, model, spg_parts, far_from, far_distance: fl
     ids = spg_parts["inner_soil"].node_ids
     dist, _ = cKDTree(model.X[np.asarray(far_from)]).query(model.X[ids], k=1)
     far = dist >= far_distance
-    return soil_dt[far] if far.sum() >= max(1, 0.01 * ids.size) else soil_dt
+    return soil_dt[far] if far.sum() >= FAR_FIELD_MIN_PARTICLES else soil_dt
 
 
 def _confining_wall_sdf(radius: float, height: float, spacing: float = 2.0 * MM):

@@ -238,7 +238,7 @@ def test_composite_step_is_the_far_field_soil_step(mesh_cache):
     the stubble — larger than the median over the graded soil, and the soil-only rule unchanged."""
     from spgfem.quasistatic import provider_node_dt
     from spgfem.integrator import new_state
-    from spgfem.shear import _far_field, composite_params
+    from spgfem.shear import FAR_FIELD_MIN_PARTICLES, _far_field, composite_params
 
     b = build(tiny(mesh_cache, site="II", imscl=1))
     soil = next(p for p in b.providers if getattr(p, "name", "") == "inner_soil")
@@ -246,10 +246,18 @@ def test_composite_step_is_the_far_field_soil_step(mesh_cache):
     params = composite_params(b.cfg)
     reach = params.size("soil_size") / params.size("growth")
     far = _far_field(d, b.model, {"inner_soil": soil}, b.model.node_sets["interface"], reach)
-    assert 0.01 * d.size <= far.size < d.size
+    assert FAR_FIELD_MIN_PARTICLES <= far.size < d.size
     assert b.mass_scaling.dt_target == pytest.approx(np.median(far))
     assert np.median(far) > np.median(d)
     assert _far_field(d, b.model, {"inner_soil": soil}, None, reach) is d
+    # the rule is an absolute count, not a share: the coarse preset's far field is 0.69 % of its soil
+    ids = soil.node_ids
+    from scipy.spatial import cKDTree
+    dist, _ = cKDTree(b.model.X[b.model.node_sets["interface"]]).query(b.model.X[ids], k=1)
+    r_few = np.sort(dist)[-FAR_FIELD_MIN_PARTICLES]           # exactly FAR_FIELD_MIN_PARTICLES that far
+    assert _far_field(d, b.model, {"inner_soil": soil}, b.model.node_sets["interface"], r_few).size == FAR_FIELD_MIN_PARTICLES
+    r_fewer = np.sort(dist)[-(FAR_FIELD_MIN_PARTICLES - 1)] + 1e-12
+    assert _far_field(d, b.model, {"inner_soil": soil}, b.model.node_sets["interface"], r_fewer) is d
 
 
 def test_stem_erosion_strain_is_the_stem_cards_fs(mesh_cache):
