@@ -58,7 +58,7 @@ def measure(site: str, resolution: str, steps: int, checkpoint_path: str | None,
         for m in ("update_reference", "check_bonds", "break_entries"):
             _wrap(soil, m, f"inner_soil.{m}", totals)
         _wrap(rk, "neighbour_search", "spg.neighbour_search", totals)
-        _wrap(rk, "compact_shape_functions", "spg.shape_functions", totals)
+        _wrap(rk, "compact_shape_functions", "spg.compact_shape_functions", totals)
     if sim.selective_mass is not None:
         for m in ("solve", "factorize", "quadratic"):
             _wrap(sim.selective_mass, m, f"selective_mass.{m}", totals)

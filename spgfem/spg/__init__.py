@@ -1,6 +1,7 @@
 """Smoothed Particle Galerkin soil core (SPG.md): particles from a mesh, linked-cell neighbour
-search, RK shape functions (S, G as CSR records of the nonzero entries), direct nodal integration with the displacement-smoothing
-stabilisation, VCI, Lagrangian/updated reference, bond failure, and the SPG force provider.
+search, RK shape functions (S, G as CSR records of the nonzero entries), direct nodal integration
+with the displacement-smoothing stabilisation, VCI, Lagrangian/updated reference, bond failure, and
+the SPG force provider.
 
 Where each equation of SPG.md lives
 -----------------------------------

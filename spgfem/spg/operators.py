@@ -104,21 +104,24 @@ class SPGOperators:
                                    self.alive, self.SGr, self.SGc, self.cond, rows=rows)
 
     # ------------------------------------------------------------------------------------
+    def _spread(self, values: np.ndarray) -> np.ndarray:
+        """Values of the compact row records placed on the symmetric pattern (at ``spos``), exact
+        zeros elsewhere (a new array)."""
+        out = np.zeros((self.nnz,) + values.shape[1:])
+        out[self.spos] = values
+        return out
+
     def full_values(self) -> np.ndarray:
-        """(nnz, 4) records (S, Gx, Gy, Gz) on every entry of the symmetric pattern: the row records
-        at their positions ``spos``, exact zeros elsewhere (a new array; for verification)."""
-        R = np.zeros((self.nnz, 4))
-        R[self.spos] = self.SGr
-        return R
+        """(nnz, 4) records (S, Gx, Gy, Gz) on every entry of the symmetric pattern (for verification)."""
+        return self._spread(self.SGr)
 
     def matrix(self, k: int) -> sp.csr_matrix:
         """Component k of (S, Gx, Gy, Gz) as a scipy CSR matrix (n × n) on the symmetric pattern (the
         one-sided entries explicit zeros), on a copy of the pattern: its buffers are written over by
         the next reference update (:class:`_BufferPool`), so a matrix kept across one must not share
         them."""
-        v = np.zeros(self.nnz)
-        v[self.spos] = self.SGr[:, k]
-        return sp.csr_matrix((v, self.indices.copy(), self.indptr.copy()), shape=(self.n, self.n))
+        return sp.csr_matrix((self._spread(self.SGr[:, k]), self.indices.copy(), self.indptr.copy()),
+                             shape=(self.n, self.n))
 
     def matrices(self):
         """(S, Gx, Gy, Gz) as scipy CSR matrices (:meth:`matrix`)."""
@@ -192,8 +195,8 @@ class _BufferPool:
     over, one too small is freed before a new one (with :data:`VALUE_HEADROOM`) is allocated.
     Reusing them matters: 1.2 GB of fresh value pages per reference update of the site II default
     (18.8 M entries, when S and G were also kept on the full pattern) cost their page faults on the
-    first write every time, and the pattern's own arrays (0.37 GB) did so too until 2026-12-24. ``take(name, shape, dtype)`` returns a view of the
-    first ``shape[0]`` rows."""
+    first write every time, and the pattern's own arrays (0.37 GB) did so too until 2026-12-24.
+    ``take(name, shape, dtype)`` returns a view of the first ``shape[0]`` rows."""
 
     def __init__(self, recycled: "_BufferPool | None" = None):
         self.buffers = recycled.buffers if recycled is not None else {}

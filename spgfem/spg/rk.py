@@ -15,9 +15,10 @@ row — the same pattern each time.)
 The pattern is SYMMETRIC: (N, J) is an entry when X_N lies in J's support *or* X_J in N's support
 (cubic box: |ΔX_k| < a_k for all k; sphere: |ΔX| < a). The symmetric pattern is the bond set of
 SPG.md §5 (its ``alive`` mask, per entry, is kept by :class:`spgfem.spg.operators.SPGOperators`);
-``tpos`` is the position of the transposed entry. The pattern's entries whose kernel value is zero (one-sided pairs: X_J in N's support but X_N outside
-J's, 39 % of the 19.0 M entries of the site II default, where the graded supports differ most) hold
-no values: S and G live only in the compact records below.
+``tpos`` is the position of the transposed entry. The pattern's entries whose kernel value is zero
+(one-sided pairs: X_J in N's support but X_N outside J's, 39 % of the 19.0 M entries of the site II
+default, where the graded supports differ most) hold no values: S and G live only in the compact
+records below.
 Storage: ``indptr`` int64 (n+1), ``indices`` int32, ``tpos`` int32.
 
 Compact operators: the values, on the entries that can be nonzero, in two CSR structures that the
