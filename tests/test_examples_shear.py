@@ -41,3 +41,11 @@ def test_speed_study_example(tmp_path, cache):
 def test_resolution_study_example(tmp_path, cache):
     rows, change = load("shear_resolution_study").main(("tiny", "tiny"), tmp_path, mesh_cache=cache, **FAST)
     assert change == pytest.approx(0.0, abs=1e-12)  # same resolution twice: deterministic
+    assert [r[0] for r in rows] == ["tiny", "tiny"] and rows[0][1] > 0
+
+
+def test_resolution_study_example_composite(tmp_path, cache):
+    rows, change = load("shear_resolution_study").main(("tiny", "tiny"), tmp_path, site="II", mesh_cache=cache,
+                                                       **FAST)
+    assert change == pytest.approx(0.0, abs=1e-12)
+    assert rows[0][2] > 0 and (tmp_path / "II_tiny" / "summary.json").is_file()
