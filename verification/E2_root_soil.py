@@ -70,8 +70,8 @@ def run(ctx):
     import os
 
     if os.environ.get("SPGFEM_VERIFY_COMPOSITE") != "1":
-        reason = ("composite shear runs (sites I, II): about an hour each on one core at the default mesh "
-                  "(site II 63 min, site I longer: its blade starts above the 84 mm stem; see the docstring); "
+        reason = ("composite shear runs (sites I, II) at the default mesh, 2 cores: site II 14 min (make run), "
+                  "site I 54 min (its blade starts above the 84 mm stem; see the docstring); "
                   "set SPGFEM_VERIFY_COMPOSITE=1 to run them")
         return [harness.not_run("E2_root_soil", reason, q) for q in
                 ("peak shear stress site II − site I, stem cut included",

@@ -82,7 +82,7 @@ import os
 from verification import harness
 from verification._shear_runs import shear_run
 
-TITLE = "soil-only max force: change between resolutions < 10 %"
+TITLE = "max blade force: change between resolutions < 10 % (soil only; site II on request)"
 QUICK = False
 SOURCE = "VERIFICATION.md E4"
 
@@ -99,4 +99,28 @@ def run(ctx):
     else:
         rows.append(harness.not_run("E4_resolution", "fine resolution skipped (SPGFEM_VERIFY_FINE=0; about 10 min "
                                     "on one thread)", "max force default → fine"))
+    rows += _composite_rows(ctx)
+    return rows
+
+
+def _composite_rows(ctx):
+    """Site II, the composite: coarse → default with ``SPGFEM_VERIFY_COMPOSITE=1`` (the default run
+    is E2's), default → fine with ``SPGFEM_VERIFY_COMPOSITE_FINE=1`` as well (1.5 h on 2 cores)."""
+    if os.environ.get("SPGFEM_VERIFY_COMPOSITE") != "1":
+        reason = ("composite runs (site II coarse and default, about 15 min each on 2 cores); "
+                  "set SPGFEM_VERIFY_COMPOSITE=1 to run them")
+        return [harness.not_run("E4_resolution", reason, q) for q in
+                ("site II max force coarse → default", "site II max force default → fine")]
+    coarse = shear_run(ctx, "II", "coarse")["results"]["max_force_N"]
+    default = shear_run(ctx, "II", "default")["results"]["max_force_N"]
+    rows = [harness.compare("E4_resolution", "site II max force coarse → default (informative)", default, coarse,
+                            0.10, unit="N", source=SOURCE, note="the bar itself is default → fine")]
+    if os.environ.get("SPGFEM_VERIFY_COMPOSITE_FINE") == "1":
+        fine = shear_run(ctx, "II", "fine")["results"]["max_force_N"]
+        rows.append(harness.compare("E4_resolution", "site II max force default → fine", fine, default, 0.10,
+                                    unit="N", source=SOURCE))
+    else:
+        rows.append(harness.not_run("E4_resolution", "site II fine run (386 595 particles, 1.5 h on 2 cores); set "
+                                    "SPGFEM_VERIFY_COMPOSITE_FINE=1 as well to run it",
+                                    "site II max force default → fine"))
     return rows
