@@ -9,7 +9,7 @@ neighbour search and RK shape functions inside them, and of the selective-mass s
 refactorisation — seconds and share of the measured loop. The timers wrap the methods (a few µs
 per call); the numbers depend on the machine, its load and the numba thread count. Not a test.
 
-Example (the figures in the README's speed paragraph)::
+Example (the figures of docs/shear.md, "Where a site II step goes")::
 
     spgfem shear --site II --out runs/II               # a run with checkpoints
     spgfem bench shear_profile --site II --checkpoint runs/II/checkpoint.npz --steps 120

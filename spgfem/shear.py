@@ -119,9 +119,9 @@ class ShearConfig:
     tool_visibility : visibility criterion for the blade (:mod:`spgfem.spg.visibility`, our option,
         not LS-DYNA's): at each reference update the SPG neighbour entries whose segment passes
         through the blade are dead, so the soil on its two faces does not interact through the
-        steel. Default False: measured on soil only (README, resolution table) it raises the
-        force (default mesh 224.7 → 345.7 N) and does not remove the resolution dependence
-        (coarse / default / fine 339.5 / 345.7 / 269.4 N).
+        steel. Default False: measured on soil only (docs/shear.md, the soil-only resolution
+        table) it raises the force (default mesh 224.7 → 345.7 N) and does not remove the
+        resolution dependence (coarse / default / fine 339.5 / 345.7 / 269.4 N).
     imscl : mass scaling of the FEM stubble (stem and roots): 0 conventional (lumped added mass, the
         stubble is heavier in translation), 1 selective (LS-DYNA IMSCL; the added mass acts on the
         elements' deformation modes only, :class:`spgfem.mass_scaling.SelectiveMassScaling`).

@@ -17,7 +17,7 @@ the fine run gives 307.7 N, mean 205.6 N, KE/IE 0.013 (430 s on one thread, core
 default run is unchanged to the digit (no event): +36.9 %. (The 66 434 recorded for the runs below is the node count geometry/mesh.py
 lists for the fine soil-only mesh, outer soil included; today's inner soil has 37 390 particles.)
 
-Measured earlier (soil only, 2026-12-14/15, 2 cores; README "Status"): coarse 183.6 N → default
+Measured earlier (soil only, 2026-12-14/15, 2 cores; docs/shear.md): coarse 183.6 N → default
 224.7 N (+22 %); fine stopped at 86 mm with ≥ 269 N. Refining only the blade path
 (``--cut-band-mm``, ±10 mm around the cutting plane, on the default mesh): 4 mm band 223.9 N
 (18 808 particles), 2.5 mm band 161.8 N (47 090 particles, −28 %). The maximum force is not
@@ -60,7 +60,7 @@ break (FS = 0.3). Command: ``spgfem.shear.run(ShearConfig(site="soil-only", reso
 stabilization_eta=η, vtu=False))``.
 
 Two more candidates ruled out, measured 2026-12-23 (soil only, 0.5 m/s, one thread beside a site
-run; README "Status"):
+run; docs/shear.md):
 
 * the soil on the two faces of the blade, which each reference update reconnects through the 5 mm
   blade (support half-widths about 18 / 13 / 8 mm): with the blade visibility criterion
