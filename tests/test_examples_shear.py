@@ -49,3 +49,4 @@ def test_resolution_study_example_composite(tmp_path, cache):
                                                        **FAST)
     assert change == pytest.approx(0.0, abs=1e-12)
     assert rows[0][2] > 0 and (tmp_path / "II_tiny" / "summary.json").is_file()
+    assert (tmp_path / "force_displacement_II_resolutions.png").stat().st_size > 0
