@@ -74,6 +74,15 @@ F grows about as h^−1.1…−1.5 with the particle size h ≈ 12 / 8.5 / 5.5 m
 blade's 5 mm thickness: the wedge the blade drives into the soil is not resolved at any of these
 resolutions, so no default → fine change can be expected below 10 % until the particles along the
 blade path are well below 5 mm.
+
+Site II, the composite (measured 2026-12-24, 2 threads, whole stroke at 0.5 m/s; docs/shear.md,
+"Resolution of the composite"): coarse / default / fine (131 406 / 108 419 / 386 595 soil
+particles) give a maximum force of 482.5 / 468.0 / 471.9 N — coarse → default −3.0 %, **default →
+fine +0.8 %** — and a mean of 250.6 / 277.5 / 266.6 N (−4.0 % default → fine). The roots carry
+80 % of the fine maximum and are meshed by their radius at every preset; the soil's share grows
+with refinement as in the soil-only rows (fine 5–31 % above default from 125 mm of cut on). The
+fine run took 1:30:44 (5 449 steps, peak memory 6.53 GiB), so it is opt-in
+(``SPGFEM_VERIFY_COMPOSITE_FINE=1``).
 """
 from __future__ import annotations
 
