@@ -1,5 +1,5 @@
-"""E4 — resolution: the maximum soil-only blade force changes by < 10 % between the default and the
-next finer resolution (VERIFICATION.md E4).
+"""E4 — resolution: the maximum blade force changes by < 10 % between the default and the next finer
+resolution (VERIFICATION.md E4); soil only, and site II on request.
 
 Rows: coarse → default (informative) and default → fine (the bar). The soil-only fine mesh has
 37 390 particles (201 758 tetrahedra) and runs the whole stroke in about 10 min on one thread, so
@@ -78,9 +78,10 @@ blade path are well below 5 mm.
 Site II, the composite (measured 2026-12-24, 2 threads, whole stroke at 0.5 m/s; docs/shear.md,
 "Resolution of the composite"): coarse / default / fine (131 406 / 108 419 / 386 595 soil
 particles) give a maximum force of 482.5 / 468.0 / 471.9 N — coarse → default −3.0 %, **default →
-fine +0.8 %** — and a mean of 250.6 / 277.5 / 266.6 N (−4.0 % default → fine). The roots carry
-80 % of the fine maximum and are meshed by their radius at every preset; the soil's share grows
-with refinement as in the soil-only rows (fine 5–31 % above default from 125 mm of cut on). The
+fine +0.8 %** — and a mean of 250.6 / 277.5 / 266.6 N (−4.0 % default → fine). The split of the
+maximum does not converge (roots 337.3 → 378.9 N, soil 130.7 → 93.0 N, default → fine): the total
+agrees because the two changes cancel. From 125 mm of cut on, where the soil carries most of the
+force, the fine force lies 5–31 % above default, the growth of the soil-only rows. The
 fine run took 1:30:44 (5 449 steps, peak memory 6.53 GiB), so it is opt-in
 (``SPGFEM_VERIFY_COMPOSITE_FINE=1``).
 """
