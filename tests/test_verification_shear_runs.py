@@ -31,3 +31,44 @@ def test_a_finished_run_is_reused_with_its_results_recomputed(tmp_path):
     assert r["peak_shear_stress_without_stem_Pa"] == pytest.approx(291.0 / (0.1 * 0.03))
     assert r["peak_shear_stress_after_stem_Pa"] == pytest.approx(300.0 / (0.1 * 0.03))   # 9 N of 300 N: 3 %
     assert r["stem_cut_until_depth_m"] == 0.012
+
+
+def _finished_run(root, site, speed, peak, ke_ie):
+    """A finished run's directory as shear_run leaves it (config, record, summary)."""
+    kw = {} if speed == 0.5 else {"speed": speed}
+    cfg = ShearConfig(site=site, resolution="default", vtu=False, **kw)
+    out = root / "shear" / (f"{site}_default" + ("" if speed == 0.5 else f"_speed{speed:g}"))
+    out.mkdir(parents=True)
+    (out / "config.json").write_text(json.dumps(cfg.fingerprint_inputs(), default=str))
+    rec = ShearRecord()
+    for t, d, f in ((0.0, 0.0, 0.0), (0.1, 0.05, peak), (0.2, 0.1, 0.5 * peak)):
+        rec.add(t, d, f, d, 0.1, {"soil": f})
+    rec.write_csv(out / "force_displacement.csv")
+    (out / "summary.json").write_text(json.dumps({
+        "status": "completed", "inputs": {"config": {"speed": speed}}, "energies": {"balance_error": 1e-14},
+        "quasi_static": {"energy_ratio": {"ke_ie_max": ke_ie}}}))
+
+
+def test_E3_with_the_composite_checks_both_sites_at_two_speeds(tmp_path, monkeypatch):
+    """With SPGFEM_VERIFY_COMPOSITE=1, E3 reports the energy rows of soil only, site II and site I
+    and the two-speed rows of all three (site II is the main job; README, E3)."""
+    from verification import E3_quasi_static
+
+    monkeypatch.setenv("SPGFEM_VERIFY_COMPOSITE", "1")
+    monkeypatch.delenv("SPGFEM_VERIFY_SHEAR_RESOLUTION", raising=False)
+    peaks = {("soil-only", 0.5): 200.0, ("soil-only", 0.25): 190.0, ("II", 0.5): 468.0, ("II", 0.25): 400.0,
+             ("I", 0.5): 1800.0, ("I", 0.25): 1790.0}
+    for (site, v), p in peaks.items():
+        _finished_run(tmp_path, site, v, p, 0.04 if v == 0.25 else 0.06)
+    _MEMO.clear()
+    try:
+        rows = E3_quasi_static.run(types.SimpleNamespace(out_dir=tmp_path))
+    finally:
+        _MEMO.clear()
+    by = {r.quantity: r for r in rows}
+    peak_II = by["two-speed check, II: peak force 0.25 vs 0.5 m/s"]
+    assert peak_II.measured == pytest.approx(68.0 / 468.0) and not peak_II.passed      # 14.5 % > 10 %
+    assert by["two-speed check, II: mean force 0.25 vs 0.5 m/s"].measured == pytest.approx(68.0 / 468.0)
+    assert by["max KE/IE, II at 0.25 m/s"].passed and not by["max KE/IE, II"].passed
+    assert by["two-speed check, I: peak force 0.25 vs 0.5 m/s"].passed
+    assert by["two-speed check, soil-only: peak force 0.25 vs 0.5 m/s"].measured == pytest.approx(0.05)
