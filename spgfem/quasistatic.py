@@ -165,7 +165,7 @@ def mass_scaling(mass: np.ndarray, node_dt: np.ndarray, dt_target: float, tssfac
 
 def energy_ratio_check(kinetic, internal, limit: float = KE_IE_MAX) -> dict:
     """max E_kin/E_int over the loading phase (from where E_int first reaches IE_START_FRACTION of
-    its maximum), vs ``limit``."""
+    its maximum), vs ``limit``; ``index_of_max`` is the sample of the series where the maximum lies."""
     ke = np.asarray(kinetic, float)
     ie = np.abs(np.asarray(internal, float))
     if ke.shape != ie.shape or ke.size == 0:
@@ -175,7 +175,7 @@ def energy_ratio_check(kinetic, internal, limit: float = KE_IE_MAX) -> dict:
     start = int(np.argmax(ie >= IE_START_FRACTION * ie.max()))
     r = ke[start:] / ie[start:]
     return {"ke_ie_max": float(r.max()), "ke_ie_mean": float(r.mean()), "limit": float(limit),
-            "passed": bool(r.max() <= limit), "samples": int(r.size)}
+            "passed": bool(r.max() <= limit), "samples": int(r.size), "index_of_max": start + int(np.argmax(r))}
 
 
 def force_difference(disp_a, force_a, disp_b, force_b, limit: float = FORCE_DIFF_MAX) -> dict:

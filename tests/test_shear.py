@@ -47,6 +47,13 @@ def test_soil_only_tiny_run_writes_every_output(tmp_path, mesh_cache):
     assert s["mass_scaling"]["target_dt"] > 0 and s["mass_scaling"]["dt"] > 0
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["inputs"]["config"]["site"] == "soil-only"
+    # where KE/IE peaks, as a cut depth: the edge below the ground at that sample of energies.csv
+    from spgfem.output import read_history
+    qs, hist = s["quasi_static"]["energy_ratio"], read_history(tmp_path / "energies.csv")
+    i = qs["index_of_max"]
+    assert hist["kinetic_energy"][i] / abs(hist["internal_energy"][i]) == pytest.approx(qs["ke_ie_max"])
+    assert qs["cut_depth_at_max_m"] == pytest.approx(max(0.0, 2.0 * hist["time"][i] - s["inputs"]["blade_start_edge_z"]))
+    assert 0.0 <= qs["cut_depth_at_max_m"] <= 0.03 + 1e-9
 
 
 def test_resume_continues_to_identical_results(tmp_path, mesh_cache):
@@ -97,6 +104,22 @@ def test_cli_refuses_bad_speed_with_one_line():
                        text=True, cwd=ROOT, timeout=300)
     assert r.returncode == 2
     assert r.stderr.strip().splitlines() == ["spgfem shear: error: shear: speed = -2.0 is outside the allowed range (0, inf) m/s"]
+
+
+def test_cli_report_says_where_KE_IE_peaks_and_advises_a_slower_run():
+    from spgfem.commands.shear import report_lines
+
+    s = {"status": "completed", "counts": {"particles": 10, "elements": 0}, "steps": 5, "run_wall_time_s": 1.0,
+         "results": {"max_force_N": 400.0, "mean_force_N": 200.0, "peak_shear_stress_Pa": 2e5,
+                     "peak_shear_stress_depth_m": 0.02},
+         "quasi_static": {"verdict": False, "energy_ratio": {"ke_ie_max": 0.055, "cut_depth_at_max_m": 0.030}},
+         "energies": {"balance_error": 1e-14}}
+    cfg = ShearConfig(site="II", resolution="fine")
+    lines = report_lines(s, cfg, "out")
+    assert "KE/IE max 0.055 at 30 mm of cut -> NOT passed" in lines[2]
+    assert "rerun at --speed 0.25" in lines[3]
+    s["quasi_static"] = {"verdict": True, "energy_ratio": {"ke_ie_max": 0.04, "cut_depth_at_max_m": 0.030}}
+    assert len(report_lines(s, cfg, "out")) == 3
 
 
 def test_analyse_peak_shear_depth_ignores_the_first_millimetres():

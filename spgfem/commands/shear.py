@@ -103,15 +103,27 @@ def _run(args) -> int:
     cfg = config_from_args(args)
     out = args.out or Path("results") / "shear" / f"{cfg.site}_{cfg.resolution}"
     s = run(cfg, out if args.resume is None else args.resume, resume=args.resume, progress=not args.no_progress)
+    print("\n".join(report_lines(s, cfg, out if args.resume is None else args.resume)))
+    return 0
+
+
+def report_lines(s: dict, cfg, out) -> list[str]:
+    """What ``spgfem shear`` prints of a finished run's summary ``s``; a run that is not quasi-static
+    gets the advice to rerun it slower and compare (E3)."""
     r = s["results"]
     qs = s["quasi_static"]["energy_ratio"]
-    print(f"{s['status']}: site {cfg.site}, {s['counts']['particles']} particles, {s['counts']['elements']} elements, "
-          f"{s['steps']} steps, {s['run_wall_time_s']:.0f} s")
+    lines = [f"{s['status']}: site {cfg.site}, {s['counts']['particles']} particles, {s['counts']['elements']} "
+             f"elements, {s['steps']} steps, {s['run_wall_time_s']:.0f} s"]
     below = r.get("max_force_below_ground_N", float("nan"))
     extra = f" (below the ground {below:.1f} N)" if below == below and below < r["max_force_N"] else ""
-    print(f"  max force {r['max_force_N']:.1f} N{extra}, mean force {r['mean_force_N']:.1f} N, peak shear stress "
-          f"{r['peak_shear_stress_Pa'] / 1e3:.1f} kPa at {r['peak_shear_stress_depth_m'] * 1e3:.0f} mm")
-    print(f"  quasi-static: KE/IE max {qs.get('ke_ie_max', float('nan')):.3f} -> "
-          f"{'passed' if s['quasi_static']['verdict'] else 'NOT passed'}; energy balance error "
-          f"{s['energies']['balance_error']:.2e}; outputs in {out if args.resume is None else args.resume}")
-    return 0
+    lines.append(f"  max force {r['max_force_N']:.1f} N{extra}, mean force {r['mean_force_N']:.1f} N, peak shear "
+                 f"stress {r['peak_shear_stress_Pa'] / 1e3:.1f} kPa at {r['peak_shear_stress_depth_m'] * 1e3:.0f} mm")
+    where = f" at {qs['cut_depth_at_max_m'] * 1e3:.0f} mm of cut" if "cut_depth_at_max_m" in qs else ""
+    lines.append(f"  quasi-static: KE/IE max {qs.get('ke_ie_max', float('nan')):.3f}{where} -> "
+                 f"{'passed' if s['quasi_static']['verdict'] else 'NOT passed'}; energy balance error "
+                 f"{s['energies']['balance_error']:.2e}; outputs in {out}")
+    if not s["quasi_static"]["verdict"] and qs:
+        lines.append(f"  not quasi-static at {cfg.speed:g} m/s: rerun at --speed {0.5 * cfg.speed:g} (a slower "
+                     f"blade lowers KE/IE) and compare the two runs' forces (two-speed check, "
+                     f"examples/shear_speed_study.py)")
+    return lines
