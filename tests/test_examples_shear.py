@@ -36,6 +36,15 @@ def test_speed_study_example(tmp_path, cache):
     cmp = load("shear_speed_study").main("tiny", tmp_path, speeds=(1.0, 2.0), mesh_cache=cache,
                                          **{k: v for k, v in FAST.items() if k != "speed"})
     assert cmp["peak_a"] > 0 and cmp["peak_b"] > 0 and "passed" in cmp
+    assert (tmp_path / "force_displacement_soil-only_speeds.png").stat().st_size > 0
+
+
+def test_speed_study_example_composite(tmp_path, cache):
+    cmp = load("shear_speed_study").main("tiny", tmp_path, speeds=(2.0, 4.0), site="II", mesh_cache=cache,
+                                         **{k: v for k, v in FAST.items() if k != "speed"})
+    assert cmp["peak_a"] > 0 and cmp["peak_b"] > 0
+    assert (tmp_path / "II_v2" / "summary.json").is_file() and (tmp_path / "II_v4" / "summary.json").is_file()
+    assert (tmp_path / "force_displacement_II_speeds.png").stat().st_size > 0
 
 
 def test_resolution_study_example(tmp_path, cache):
