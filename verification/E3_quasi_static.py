@@ -19,7 +19,9 @@ particle 63900 (not free, 0.39 g after mass scaling) hit the blade at 28 m/s. Ca
 reference update, then crushed particles that inverted. Resumed with the volume rule: the whole cut,
 467.6 N max, 269.4 N mean, KE/IE 0.024; against the 0.5 m/s run with both rules (474.8 N, 274.2 N,
 KE/IE 0.044, 24.1 min) over the whole cut peak 1.5 %, mean 1.3 % (the slow run's first 7 548 steps
-ran without the rules).
+ran without the rules). One code on one machine (2026-12-24, the solver of ef39833, ``make run`` and
+``spgfem shear --site II --speed 0.25``; the rows with ``SPGFEM_VERIFY_COMPOSITE=1``): peak 470.3
+vs 470.1 N (0.04 %), mean 249.5 vs 250.1 N (0.24 %), KE/IE max 0.044 vs 0.023 — passes.
 
 Site I (default mesh, 2026-12-23; the rows with ``SPGFEM_VERIFY_COMPOSITE=1``): at 0.5 m/s KE/IE max
 0.087 (fails). ``spgfem shear --site I --speed 0.25`` over the whole stroke (11 269 steps, 1 h 45 min
