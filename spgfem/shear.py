@@ -1049,9 +1049,10 @@ def _finish(cfg, sm, sim, rec, out, out_dir, status, wall):
         if "kinetic_energy_detached" in hist:  # informative: the verdict keeps the total kinetic energy
             qs_bound = energy_ratio_check(hist["kinetic_energy"] - hist["kinetic_energy_detached"],
                                           hist["internal_energy"])
-        for q in (qs, qs_bound):   # where the maximum lies, as the user reads the force: the cut depth
+        for q in (qs, qs_bound):   # where the maximum lies, as the user reads the force: travel and cut depth
             if "index_of_max" in q and "time" in hist:
-                q["cut_depth_at_max_m"] = max(0.0, cfg.speed * float(hist["time"][q["index_of_max"]]) - sm.edge_z0)
+                q["travel_at_max_m"] = cfg.speed * float(hist["time"][q["index_of_max"]])
+                q["cut_depth_at_max_m"] = max(0.0, q["travel_at_max_m"] - sm.edge_z0)
     counts = {"particles": int(sum(p.node_ids.size for p in sm.model.parts.values() if p.kind == "spg")),
               "elements": int(sum(p.n_cells for p in sm.model.parts.values() if p.kind == "fem")),
               "nodes": sm.model.n_nodes}

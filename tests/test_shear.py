@@ -54,6 +54,7 @@ def test_soil_only_tiny_run_writes_every_output(tmp_path, mesh_cache):
     assert hist["kinetic_energy"][i] / abs(hist["internal_energy"][i]) == pytest.approx(qs["ke_ie_max"])
     assert qs["cut_depth_at_max_m"] == pytest.approx(max(0.0, 2.0 * hist["time"][i] - s["inputs"]["blade_start_edge_z"]))
     assert 0.0 <= qs["cut_depth_at_max_m"] <= 0.03 + 1e-9
+    assert qs["travel_at_max_m"] == pytest.approx(2.0 * hist["time"][i])
 
 
 def test_resume_continues_to_identical_results(tmp_path, mesh_cache):
@@ -120,6 +121,8 @@ def test_cli_report_says_where_KE_IE_peaks_and_advises_a_slower_run():
     assert "rerun at --speed 0.25" in lines[3]
     s["quasi_static"] = {"verdict": True, "energy_ratio": {"ke_ie_max": 0.04, "cut_depth_at_max_m": 0.030}}
     assert len(report_lines(s, cfg, "out")) == 3
+    s["quasi_static"]["energy_ratio"].update(cut_depth_at_max_m=0.0, travel_at_max_m=0.040)   # site I: the stem
+    assert "KE/IE max 0.040 at 40 mm of blade travel, the edge above the ground" in report_lines(s, cfg, "out")[2]
 
 
 def test_analyse_peak_shear_depth_ignores_the_first_millimetres():

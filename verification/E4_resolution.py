@@ -83,7 +83,10 @@ maximum does not converge (roots 337.3 → 378.9 N, soil 130.7 → 93.0 N, defau
 agrees because the two changes cancel. From 125 mm of cut on, where the soil carries most of the
 force, the fine force lies 5–31 % above default, the growth of the soil-only rows. The
 fine run took 1:30:44 (5 449 steps, peak memory 6.53 GiB), so it is opt-in
-(``SPGFEM_VERIFY_COMPOSITE_FINE=1``).
+(``SPGFEM_VERIFY_COMPOSITE_FINE=1``). The +0.8 % is at the noise floor of the composite: the same
+code and mesh on another machine gave the default run 470.3 N max, 273.4 N mean (round-off parts
+the runs once the roots fail; docs/shear.md, "The three cases"), so the rows here compare runs of
+one machine. The soil-only rows reproduce to the digit across the two machines.
 """
 from __future__ import annotations
 

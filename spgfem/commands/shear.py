@@ -118,7 +118,11 @@ def report_lines(s: dict, cfg, out) -> list[str]:
     extra = f" (below the ground {below:.1f} N)" if below == below and below < r["max_force_N"] else ""
     lines.append(f"  max force {r['max_force_N']:.1f} N{extra}, mean force {r['mean_force_N']:.1f} N, peak shear "
                  f"stress {r['peak_shear_stress_Pa'] / 1e3:.1f} kPa at {r['peak_shear_stress_depth_m'] * 1e3:.0f} mm")
-    where = f" at {qs['cut_depth_at_max_m'] * 1e3:.0f} mm of cut" if "cut_depth_at_max_m" in qs else ""
+    where = ""
+    if qs.get("cut_depth_at_max_m", 0.0) > 0.0:
+        where = f" at {qs['cut_depth_at_max_m'] * 1e3:.0f} mm of cut"
+    elif "travel_at_max_m" in qs:   # the edge still above the ground (site I: the stem above it)
+        where = f" at {qs['travel_at_max_m'] * 1e3:.0f} mm of blade travel, the edge above the ground"
     lines.append(f"  quasi-static: KE/IE max {qs.get('ke_ie_max', float('nan')):.3f}{where} -> "
                  f"{'passed' if s['quasi_static']['verdict'] else 'NOT passed'}; energy balance error "
                  f"{s['energies']['balance_error']:.2e}; outputs in {out}")
