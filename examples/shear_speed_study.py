@@ -28,8 +28,9 @@ def main(resolution="default", out="results/examples/speed", speeds=(0.25, 0.5),
     plot_cases(recs, Path(out) / f"force_displacement_{site}_speeds.png",
                title=f"in-situ shear, {site}, {resolution}: speed study", edge_z0=z0)
     a, b = arrays
-    if max(abs(a["force"]).max(), abs(b["force"]).max()) == 0.0:
-        raise SystemExit(f"site {site}: the blade met no material in either run (force 0 N); run a longer stroke")
+    if abs(a["force"]).max() == 0.0:   # the reference of the relative differences
+        raise SystemExit(f"site {site}, {speeds[0]:g} m/s: the blade met no material (maximum force 0 N); "
+                         "run a longer stroke")
     cmp = force_difference(a["displacement"], a["force"], b["displacement"], b["force"])
     print(f"site {site}: peak force {cmp['peak_a']:.1f} N vs {cmp['peak_b']:.1f} N ({100 * cmp['peak_diff']:.1f} %), "
           f"mean {cmp['mean_a']:.1f} vs {cmp['mean_b']:.1f} N ({100 * cmp['mean_diff']:.1f} %): "

@@ -686,6 +686,12 @@ def _confining_wall_sdf(radius: float, height: float, spacing: float = 2.0 * MM)
 
 
 # ---------------------------------------------------------------------------------------------
+def cut_depth(edge_z0: float, travel: float) -> float:
+    """Depth of the blade edge below the ground (z = 0), m: max(0, s − z₀) for the travel s and
+    the edge's start height z₀ (the edge moves straight down)."""
+    return max(0.0, travel - edge_z0)
+
+
 @dataclass
 class ShearRecord:
     """Blade measurements at the output steps. ``force`` is the vertical blade force averaged over
@@ -953,8 +959,7 @@ def run(cfg: ShearConfig, out_dir: Path | str | None, resume: Path | str | None 
     def measure(s):
         t = s.state.t
         disp = cfg.speed * t
-        z_edge = sm.edge_z0 - disp
-        depth = max(0.0, -z_edge)
+        depth = cut_depth(sm.edge_z0, disp)
         # the interval mean restarts only at scheduled samples: the extra sample of an interrupted
         # run leaves the average running, so that a resumed run continues it (identical results)
         on_schedule = t >= next_sample[0] * (1 - 1e-12)
@@ -992,8 +997,8 @@ def run(cfg: ShearConfig, out_dir: Path | str | None, resume: Path | str | None 
         if bar is not None:
             bar.update(1)
             if s.state.step % 50 == 0:
-                z = sm.edge_z0 - cfg.speed * s.state.t
-                bar.set_postfix_str(f"depth {max(0.0, -z) * 1e3:5.1f} mm  F {blade.reaction[2]:7.1f} N")
+                depth = cut_depth(sm.edge_z0, cfg.speed * s.state.t)
+                bar.set_postfix_str(f"depth {depth * 1e3:5.1f} mm  F {blade.reaction[2]:7.1f} N")
 
     status = "completed"
     t_wall = time.perf_counter()
@@ -1052,7 +1057,7 @@ def _finish(cfg, sm, sim, rec, out, out_dir, status, wall):
         for q in (qs, qs_bound):   # where the maximum lies, as the user reads the force: travel and cut depth
             if "index_of_max" in q and "time" in hist:
                 q["travel_at_max_m"] = cfg.speed * float(hist["time"][q["index_of_max"]])
-                q["cut_depth_at_max_m"] = max(0.0, q["travel_at_max_m"] - sm.edge_z0)
+                q["cut_depth_at_max_m"] = cut_depth(sm.edge_z0, q["travel_at_max_m"])
     counts = {"particles": int(sum(p.node_ids.size for p in sm.model.parts.values() if p.kind == "spg")),
               "elements": int(sum(p.n_cells for p in sm.model.parts.values() if p.kind == "fem")),
               "nodes": sm.model.n_nodes}

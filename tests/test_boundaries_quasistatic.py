@@ -77,7 +77,8 @@ def test_energy_ratio_and_force_difference_checks():
     assert r["ke_ie_max"] == pytest.approx(0.2) and r["passed"] is False  # from IE = 1.0 on
     assert energy_ratio_check(ke * 0.1, ie)["passed"]
     ke[60] = 1.5    # 1.5 J over 6 J: above the 0.2 at IE = 1 J
-    assert energy_ratio_check(ke, ie)["index_of_max"] == 60 and energy_ratio_check(ke, ie)["ke_ie_max"] == pytest.approx(0.25)
+    r = energy_ratio_check(ke, ie)
+    assert r["index_of_max"] == 60 and r["ke_ie_max"] == pytest.approx(0.25)
     d = np.linspace(0, 1, 50)
     fd = force_difference(d, 100 * d, d, 105 * d)
     assert fd["peak_diff"] == pytest.approx(0.05) and fd["mean_diff"] == pytest.approx(0.05) and fd["passed"]

@@ -83,10 +83,9 @@ def run(ctx):
         rows += _energy_rows(shear_run(ctx, site), site)
     two, _ = _two_speed_rows(ctx, "soil-only")
     rows += two
-    if composite:  # the main job's case: its 0.5 m/s run passes KE/IE, the two speeds must agree too
-        two, slow = _two_speed_rows(ctx, "II")
-        rows += _energy_rows(slow, f"II at {slow['inputs']['config']['speed']:g} m/s") + two
-    if composite:  # site I is not quasi-static at 0.5 m/s (docstring): its half-speed run is the one to use
-        two, slow = _two_speed_rows(ctx, "I")
-        rows += _energy_rows(slow, f"I at {slow['inputs']['config']['speed']:g} m/s") + two
+    # site II is the main job's case; site I is not quasi-static at 0.5 m/s (docstring): for both the
+    # half-speed run's energy rows are reported beside the two-speed rows
+    for site in ("II", "I") if composite else ():
+        two, slow = _two_speed_rows(ctx, site)
+        rows += _energy_rows(slow, f"{site} at {slow['inputs']['config']['speed']:g} m/s") + two
     return rows

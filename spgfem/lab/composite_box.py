@@ -577,7 +577,7 @@ def run(cfg: Config, out_dir, progress: bool = True) -> dict:
     """Run the composite box shear; writes composite_box.csv/.png, summary.json, history.csv, VTU/PVD."""
     from spgfem.integrator import Simulation, new_state
     from spgfem.output import RunOutput
-    from spgfem.shear import ShearRecord
+    from spgfem.shear import ShearRecord, cut_depth
 
     from .common import run_simulation
 
@@ -595,7 +595,7 @@ def run(cfg: Config, out_dir, progress: bool = True) -> dict:
 
     def measure(s):
         t = s.state.t
-        depth = max(0.0, -(b.edge_z0 - cfg.speed * t))
+        depth = cut_depth(b.edge_z0, cfg.speed * t)
         # the blade force averaged over the output interval (a load cell; as spgfem.shear)
         rec.add(t, cfg.speed * t, float(b.blade.mean_reaction(reset=True)[2]), depth, w)
         g = b.blade.group_reaction()
