@@ -900,6 +900,11 @@ def run(cfg: ShearConfig, out_dir: Path | str | None, resume: Path | str | None 
 
     Outputs in ``out_dir``: force_displacement.csv/.png, energies.csv (the integrator history),
     summary.json, fields_*.vtu + fields.pvd, checkpoint.npz (periodic; also on Ctrl-C and on failure).
+
+    ``resume``: the directory of an earlier run of the same case (``config.json`` names it), which
+    continues from its checkpoint. A ``cfg.stroke`` longer than that run's, and nothing else changed,
+    extends it (``inputs.stroke_extended_from`` in the summary): the same solution as one long run,
+    but not the same bytes, since the shorter run's last step landed on its end with a shortened Δt.
     """
     from . import checkpoint
     from .integrator import Simulation, new_state, next_scheduled_time
@@ -910,6 +915,8 @@ def run(cfg: ShearConfig, out_dir: Path | str | None, resume: Path | str | None 
         raise UserError("shear: give an output directory (or a directory to resume)")
     out_dir = Path(out_dir) if out_dir is not None else None
     resume_dir = Path(resume) if resume is not None else None
+    fp_resume = None       # the fingerprint of the checkpoint to resume, when it is not this run's
+    stroke_from = None     # the stroke of the run being extended (m), when the stroke changes
     if resume_dir is not None:
         ck = resume_dir / "checkpoint.npz"
         if not ck.is_file():
@@ -917,15 +924,25 @@ def run(cfg: ShearConfig, out_dir: Path | str | None, resume: Path | str | None 
         prev_cfg = resume_dir / "config.json"
         if prev_cfg.is_file():
             old = json.loads(prev_cfg.read_text())
+            new = cfg.fingerprint_inputs()
             fp_old = checkpoint.fingerprint(old)
-            if fp_old != checkpoint.fingerprint(cfg.fingerprint_inputs()):
-                diff = sorted(k for k in set(old) | set(cfg.fingerprint_inputs())
-                              if old.get(k) != cfg.fingerprint_inputs().get(k))
-                raise UserError(f"shear: resume directory {str(resume_dir)!r} is from another case "
-                                f"(differs in {', '.join(diff)})")
+            if fp_old != checkpoint.fingerprint(new):
+                diff = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
+                if diff != ["stroke"]:
+                    raise UserError(f"shear: resume directory {str(resume_dir)!r} is from another case "
+                                    f"(differs in {', '.join(diff)})")
+                # only the stroke differs: the run goes on to the new, longer end (a finished shorter
+                # stroke is extended); its checkpoint carries the old case's fingerprint
+                if cfg.stroke < float(old["stroke"]):
+                    raise UserError(f"shear: --resume {str(resume_dir)!r} ran a stroke of "
+                                    f"{float(old['stroke']) * 1e3:g} mm: a resume can extend the stroke, not "
+                                    f"shorten it (asked for {cfg.stroke * 1e3:g} mm)")
+                fp_resume = fp_old
+                stroke_from = float(old["stroke"])
         out_dir = resume_dir
     out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "config.json").write_text(json.dumps(cfg.fingerprint_inputs(), indent=2, default=str))
+    if fp_resume is None:
+        (out_dir / "config.json").write_text(json.dumps(cfg.fingerprint_inputs(), indent=2, default=str))
 
     sm = sm or build(cfg)
     model = sm.model
@@ -941,7 +958,10 @@ def run(cfg: ShearConfig, out_dir: Path | str | None, resume: Path | str | None 
     interval = cfg.output_every / cfg.speed
     keep_until = None
     if resume_dir is not None:
-        checkpoint.load(sim, out_dir / "checkpoint.npz", fp)
+        checkpoint.load(sim, out_dir / "checkpoint.npz", fp_resume or fp)
+        if fp_resume is not None:  # the directory becomes the extended case's, checkpoint and config together
+            checkpoint.save(sim, out_dir / "checkpoint.npz", fp)
+            (out_dir / "config.json").write_text(json.dumps(cfg.fingerprint_inputs(), indent=2, default=str))
         # keep the outputs on the schedule k·interval up to the checkpoint; the off-schedule row an
         # interrupted run wrote at its last step is dropped (the resumed run writes identical rows)
         if (out_dir / "force_displacement.csv").is_file():
@@ -951,7 +971,10 @@ def run(cfg: ShearConfig, out_dir: Path | str | None, resume: Path | str | None 
             rec = ShearRecord(*[[getattr(rec, f.name)[i] for i in keep] for f in dataclasses.fields(ShearRecord)])
         else:
             keep_until = state.t
-    out = RunOutput(out_dir, model, sm.providers, inputs={"config": cfg.echo(), "blade_start_edge_z": sm.edge_z0},
+    inputs = {"config": cfg.echo(), "blade_start_edge_z": sm.edge_z0}
+    if stroke_from is not None:
+        inputs["stroke_extended_from"] = stroke_from
+    out = RunOutput(out_dir, model, sm.providers, inputs=inputs,
                     vtu=cfg.vtu, history_name=hist_name, resume_until=keep_until)
 
     next_sample = [next_scheduled_time(state.t, interval)]

@@ -70,6 +70,37 @@ def test_resume_continues_to_identical_results(tmp_path, mesh_cache):
     assert np.allclose(a["force"], b["force"], rtol=1e-9, atol=1e-9)
 
 
+def test_resume_with_a_longer_stroke_extends_a_finished_run(tmp_path, mesh_cache):
+    full = run(tiny(mesh_cache, vtu=False), tmp_path / "full", progress=False)
+    short = run(tiny(mesh_cache, vtu=False, stroke=0.015), tmp_path / "ext", progress=False)
+    assert short["status"] == "completed" and short["steps"] < full["steps"]
+    with pytest.raises(UserError, match="can extend the stroke, not shorten it"):
+        run(tiny(mesh_cache, vtu=False, stroke=0.01), None, resume=tmp_path / "ext", progress=False)
+    ext = run(tiny(mesh_cache, vtu=False), None, resume=tmp_path / "ext", progress=False)
+    assert ext["status"] == "completed"
+    assert ext["inputs"]["stroke_extended_from"] == pytest.approx(0.015)
+    assert json.loads((tmp_path / "ext" / "config.json").read_text())["stroke"] == pytest.approx(0.03)
+    a = ShearRecord.read_csv(tmp_path / "full" / "force_displacement.csv").arrays()
+    b = ShearRecord.read_csv(tmp_path / "ext" / "force_displacement.csv").arrays()
+    assert b["depth"].max() == pytest.approx(0.03, abs=1e-9)
+    # up to the short stroke's end the same steps, so the same samples and forces
+    assert b["time"].size == a["time"].size
+    before = a["depth"] < 0.015 - 1e-9
+    np.testing.assert_allclose(b["time"][before], a["time"][before], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(b["force"][before], a["force"][before], rtol=1e-9, atol=1e-9)
+    # after it, the short run's last step (shortened to land on its end) shifts the steps: the
+    # samples fall within one step of the full run's, and the extended run is the same solution,
+    # not the same bytes
+    assert np.all(np.abs(b["time"] - a["time"]) < 1.01 * full["mass_scaling"]["dt"])
+    assert abs(ext["steps"] - full["steps"]) <= 1
+    after = ~before
+    after[-1] = False   # the row at the stroke's end is the mean over a part of an interval: a few steps
+    np.testing.assert_allclose(b["force"][after], a["force"][after], rtol=0.05, atol=1.0)
+    # the directory is the extended case's now: resuming it again with the long stroke is a no-op
+    again = run(tiny(mesh_cache, vtu=False), None, resume=tmp_path / "ext", progress=False)
+    assert again["steps"] == ext["steps"]
+
+
 def test_resume_from_another_case_is_refused(tmp_path, mesh_cache):
     run(tiny(mesh_cache, vtu=False, max_steps=5), tmp_path, progress=False)
     with pytest.raises(UserError, match="from another case"):

@@ -48,7 +48,7 @@ def register(sub) -> None:
                    help="override a field of the inner-soil card (fhwa_soil, SI units), e.g. --soil COH=1.2e5 "
                         "--soil PHIMAX=0.5; repeatable")
     p.add_argument("--out", type=Path, default=None, help="output directory (default results/shear/SITE_RESOLUTION)")
-    p.add_argument("--resume", type=Path, default=None, help="continue the run in this directory from its checkpoint")
+    p.add_argument("--resume", type=Path, default=None, help="continue the run in this directory from its checkpoint (give the same options; a larger --stroke-mm extends a finished run)")
     p.add_argument("--max-steps", type=int, default=None, help="stop after this many steps (partial run)")
     p.add_argument("--no-vtu", action="store_true", help="do not write the VTU/PVD series")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
