@@ -33,11 +33,11 @@ def test_a_finished_run_is_reused_with_its_results_recomputed(tmp_path):
     assert r["stem_cut_until_depth_m"] == 0.012
 
 
-def _finished_run(root, site, speed, peak, ke_ie):
+def _finished_run(root, site, speed, peak, ke_ie, res="default"):
     """A finished run's directory as shear_run leaves it (config, record, summary)."""
     kw = {} if speed == 0.5 else {"speed": speed}
-    cfg = ShearConfig(site=site, resolution="default", vtu=False, **kw)
-    out = root / "shear" / (f"{site}_default" + ("" if speed == 0.5 else f"_speed{speed:g}"))
+    cfg = ShearConfig(site=site, resolution=res, vtu=False, **kw)
+    out = root / "shear" / (f"{site}_{res}" + ("" if speed == 0.5 else f"_speed{speed:g}"))
     out.mkdir(parents=True)
     (out / "config.json").write_text(json.dumps(cfg.fingerprint_inputs(), default=str))
     rec = ShearRecord()
@@ -45,7 +45,8 @@ def _finished_run(root, site, speed, peak, ke_ie):
         rec.add(t, d, f, d, 0.1, {"soil": f})
     rec.write_csv(out / "force_displacement.csv")
     (out / "summary.json").write_text(json.dumps({
-        "status": "completed", "inputs": {"config": {"speed": speed}}, "energies": {"balance_error": 1e-14},
+        "status": "completed", "inputs": {"config": {"speed": speed, "resolution": res}},
+        "energies": {"balance_error": 1e-14},
         "quasi_static": {"energy_ratio": {"ke_ie_max": ke_ie}}}))
 
 
@@ -72,3 +73,29 @@ def test_E3_with_the_composite_checks_both_sites_at_two_speeds(tmp_path, monkeyp
     assert by["max KE/IE, II at 0.25 m/s"].passed and not by["max KE/IE, II"].passed
     assert by["two-speed check, I: peak force 0.25 vs 0.5 m/s"].passed
     assert by["two-speed check, soil-only: peak force 0.25 vs 0.5 m/s"].measured == pytest.approx(0.05)
+
+
+def test_E3_with_the_fine_composite_checks_site_II_fine_at_two_speeds(tmp_path, monkeypatch):
+    """With SPGFEM_VERIFY_COMPOSITE_FINE=1 as well, E3 adds site II's fine mesh: the energy rows of
+    both speeds and the two-speed rows (the fine run at 0.5 m/s is E4's)."""
+    from verification import E3_quasi_static
+
+    monkeypatch.setenv("SPGFEM_VERIFY_COMPOSITE", "1")
+    monkeypatch.setenv("SPGFEM_VERIFY_COMPOSITE_FINE", "1")
+    monkeypatch.delenv("SPGFEM_VERIFY_SHEAR_RESOLUTION", raising=False)
+    for site in ("soil-only", "II", "I"):
+        for v in (0.5, 0.25):
+            _finished_run(tmp_path, site, v, 100.0, 0.01)
+    _finished_run(tmp_path, "II", 0.5, 470.0, 0.055, res="fine")
+    _finished_run(tmp_path, "II", 0.25, 460.0, 0.04, res="fine")
+    _MEMO.clear()
+    try:
+        rows = E3_quasi_static.run(types.SimpleNamespace(out_dir=tmp_path))
+    finally:
+        _MEMO.clear()
+    by = {r.quantity: r for r in rows}
+    assert not by["max KE/IE, II fine"].passed and by["max KE/IE, II fine"].measured == pytest.approx(0.055)
+    assert by["max KE/IE, II fine at 0.25 m/s"].passed and "resolution fine" in by["max KE/IE, II fine at 0.25 m/s"].note
+    peak = by["two-speed check, II fine: peak force 0.25 vs 0.5 m/s"]
+    assert peak.measured == pytest.approx(10.0 / 470.0) and peak.passed and "resolution fine" in peak.note
+    assert by["two-speed check, II: peak force 0.25 vs 0.5 m/s"].measured == pytest.approx(0.0)

@@ -46,29 +46,32 @@ SOURCE = "VERIFICATION.md E3; CONTACT_AND_BOUNDARIES.md (quasi-static loading)"
 
 def _energy_rows(s, label: str) -> list:
     qs = s["quasi_static"]["energy_ratio"]
+    res = s["inputs"]["config"].get("resolution", resolution())
     return [harness.compare("E3_quasi_static", f"max KE/IE, {label}", qs.get("ke_ie_max", float("nan")), 0.05, 0.0,
                             source=SOURCE, mode="le",
-                            note=f"resolution {resolution()}, v_sim {s['inputs']['config']['speed']} m/s"),
+                            note=f"resolution {res}, v_sim {s['inputs']['config']['speed']} m/s"),
             harness.compare("E3_quasi_static", f"energy balance error, {label}", s["energies"]["balance_error"], 0.05,
-                            0.0, source=SOURCE, mode="le", note=f"resolution {resolution()}")]
+                            0.0, source=SOURCE, mode="le", note=f"resolution {res}")]
 
 
-def _two_speed_rows(ctx, site: str) -> tuple[list, dict]:
-    """Peak and mean force rows of the two-speed check (half the default speed against it); returns
-    the rows and the slow run's summary."""
+def _two_speed_rows(ctx, site: str, res: str | None = None) -> tuple[list, dict]:
+    """Peak and mean force rows of the two-speed check (half the default speed against it) at the
+    verification's resolution or ``res``; returns the rows and the slow run's summary."""
     from spgfem.quasistatic import force_difference
     from spgfem.shear import ShearRecord
 
-    base = shear_run(ctx, site)
+    res = res or resolution()
+    base = shear_run(ctx, site, res)
     v0 = float(base["inputs"]["config"]["speed"])
-    slow = shear_run(ctx, site, speed=0.5 * v0)
+    slow = shear_run(ctx, site, res, speed=0.5 * v0)
     a = ShearRecord.read_csv(Path(base["out_dir"]) / "force_displacement.csv").arrays()
     b = ShearRecord.read_csv(Path(slow["out_dir"]) / "force_displacement.csv").arrays()
     cmp = force_difference(a["displacement"], a["force"], b["displacement"], b["force"])
-    note = (f"resolution {resolution()}: {v0:g} m/s peak {cmp['peak_a']:.1f} N, mean {cmp['mean_a']:.1f} N; "
+    note = (f"resolution {res}: {v0:g} m/s peak {cmp['peak_a']:.1f} N, mean {cmp['mean_a']:.1f} N; "
             f"{0.5 * v0:g} m/s peak {cmp['peak_b']:.1f} N, mean {cmp['mean_b']:.1f} N (common displacement range); "
             f"KE/IE max {slow['quasi_static']['energy_ratio'].get('ke_ie_max', float('nan')):.3g} at {0.5 * v0:g} m/s")
-    rows = [harness.compare("E3_quasi_static", f"two-speed check, {site}: {q} force {0.5 * v0:g} vs {v0:g} m/s",
+    where = site if res == resolution() else f"{site} {res}"
+    rows = [harness.compare("E3_quasi_static", f"two-speed check, {where}: {q} force {0.5 * v0:g} vs {v0:g} m/s",
                             cmp[f"{q}_diff"], cmp["limit"], 0.0, source=SOURCE, mode="le", note=note)
             for q in ("peak", "mean")]
     return rows, slow
@@ -88,4 +91,9 @@ def run(ctx):
     for site in ("II", "I") if composite else ():
         two, slow = _two_speed_rows(ctx, site)
         rows += _energy_rows(slow, f"{site} at {slow['inputs']['config']['speed']:g} m/s") + two
+    # the fine mesh of site II (E4's default → fine run) at both speeds: about 1.5 h + 1.6 h on 2 cores
+    if composite and os.environ.get("SPGFEM_VERIFY_COMPOSITE_FINE") == "1" and resolution() != "fine":
+        rows += _energy_rows(shear_run(ctx, "II", "fine"), "II fine")
+        two, slow = _two_speed_rows(ctx, "II", "fine")
+        rows += _energy_rows(slow, f"II fine at {slow['inputs']['config']['speed']:g} m/s") + two
     return rows
