@@ -74,8 +74,11 @@ def _section(data, prefix: str) -> dict:
     return {k[len(prefix):]: data[k] for k in data.files if k.startswith(prefix)}
 
 
-def load(sim, path: Path | str, fp: str) -> dict:
-    """Restore ``sim`` from ``path``; returns the checkpoint's ``extra`` dict."""
+def load(sim, path: Path | str, fp: str | tuple[str, ...]) -> dict:
+    """Restore ``sim`` from ``path``; returns the checkpoint's ``extra`` dict.
+
+    ``fp``: the fingerprint of the case, or a tuple of those accepted (a run being extended
+    accepts its old case's and its new one's)."""
     path = Path(path)
     if not path.is_file():
         raise UserError(f"checkpoint {str(path)!r} not found")
@@ -83,7 +86,7 @@ def load(sim, path: Path | str, fp: str) -> dict:
         meta = json.loads(bytes(data["meta"]).decode())
         if meta.get("format") != FORMAT_VERSION:
             raise UserError(f"checkpoint {path} has format {meta.get('format')}, expected {FORMAT_VERSION}")
-        if meta["fingerprint"] != fp:
+        if meta["fingerprint"] not in ((fp,) if isinstance(fp, str) else tuple(fp)):
             raise UserError(f"checkpoint {path} belongs to another case (its inputs differ from this run's): "
                             "refusing to resume")
         names = [p.name for p in sim.providers]

@@ -36,6 +36,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -903,7 +904,8 @@ def run(cfg: ShearConfig, out_dir: Path | str | None, resume: Path | str | None 
 
     ``resume``: the directory of an earlier run of the same case (``config.json`` names it), which
     continues from its checkpoint. A ``cfg.stroke`` longer than that run's, and nothing else changed,
-    extends it (``inputs.stroke_extended_from`` in the summary): the same solution as one long run,
+    extends it (``inputs.stroke_extended_from`` in the summary lists the strokes it was extended from;
+    the checkpoints keep them): the same solution as one long run,
     but not the same bytes, since the shorter run's last step landed on its end with a shortened Δt.
     """
     from . import checkpoint
@@ -929,20 +931,23 @@ def run(cfg: ShearConfig, out_dir: Path | str | None, resume: Path | str | None 
             if fp_old != checkpoint.fingerprint(new):
                 diff = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
                 if diff != ["stroke"]:
-                    raise UserError(f"shear: resume directory {str(resume_dir)!r} is from another case "
-                                    f"(differs in {', '.join(diff)})")
+                    raise UserError(f"shear: resume directory {str(resume_dir)!r} is from another case (differs in "
+                                    + ", ".join(f"{k}: {old.get(k)!r} there, {new.get(k)!r} here" for k in diff)
+                                    + ")")
                 # only the stroke differs: the run goes on to the new, longer end (a finished shorter
-                # stroke is extended); its checkpoint carries the old case's fingerprint
-                if cfg.stroke < float(old["stroke"]):
-                    raise UserError(f"shear: --resume {str(resume_dir)!r} ran a stroke of "
-                                    f"{float(old['stroke']) * 1e3:g} mm: a resume can extend the stroke, not "
-                                    f"shorten it (asked for {cfg.stroke * 1e3:g} mm)")
+                # stroke is extended); its checkpoint carries the old case's fingerprint, or the new
+                # one's if an extension died between re-saving it and rewriting config.json
+                old_stroke = float(old["stroke"])
+                if cfg.stroke < old_stroke:
+                    raise UserError(f"shear: stroke = {cfg.stroke * 1e3:g} mm is outside the allowed range "
+                                    f"[{old_stroke * 1e3:g}, 200] mm for --resume {str(resume_dir)!r}: a resume "
+                                    f"can extend the stroke of its run ({old_stroke * 1e3:g} mm), not shorten it")
                 fp_resume = fp_old
-                stroke_from = float(old["stroke"])
+                stroke_from = old_stroke
         out_dir = resume_dir
     out_dir.mkdir(parents=True, exist_ok=True)
     if fp_resume is None:
-        (out_dir / "config.json").write_text(json.dumps(cfg.fingerprint_inputs(), indent=2, default=str))
+        _write_config(out_dir, cfg)
 
     sm = sm or build(cfg)
     model = sm.model
@@ -954,26 +959,32 @@ def run(cfg: ShearConfig, out_dir: Path | str | None, resume: Path | str | None 
     blade = sm.blade
     stroke_time = (sm.edge_z0 + cfg.stroke) / cfg.speed
     rec = ShearRecord()
+    ck_extra = {}          # kept in every checkpoint: the strokes a run was extended from
     hist_name = "energies.csv"
     interval = cfg.output_every / cfg.speed
     keep_until = None
     if resume_dir is not None:
-        checkpoint.load(sim, out_dir / "checkpoint.npz", fp_resume or fp)
-        if fp_resume is not None:  # the directory becomes the extended case's, checkpoint and config together
-            checkpoint.save(sim, out_dir / "checkpoint.npz", fp)
-            (out_dir / "config.json").write_text(json.dumps(cfg.fingerprint_inputs(), indent=2, default=str))
+        ck_extra.update(checkpoint.load(sim, out_dir / "checkpoint.npz", fp if fp_resume is None else (fp_resume, fp)))
+        if fp_resume is not None:  # the directory becomes the extended case's: checkpoint first, then config
+            strokes = ck_extra.get("stroke_extended_from", [])
+            if not strokes or strokes[-1] != stroke_from:  # not again after an extension that died here
+                ck_extra["stroke_extended_from"] = strokes + [stroke_from]
+            checkpoint.save(sim, out_dir / "checkpoint.npz", fp, ck_extra)
+            _write_config(out_dir, cfg)
         # keep the outputs on the schedule k·interval up to the checkpoint; the off-schedule row an
         # interrupted run wrote at its last step is dropped (the resumed run writes identical rows)
         if (out_dir / "force_displacement.csv").is_file():
             rec = ShearRecord.read_csv(out_dir / "force_displacement.csv")
             keep_until = _scheduled_until(rec.time, state.t, interval)
+            if state.t >= stroke_time * (1 - 1e-12):  # a finished run: its last row stays (no step follows)
+                keep_until = state.t * (1 + 1e-12)
             keep = [i for i, t in enumerate(rec.time) if t <= keep_until]
             rec = ShearRecord(*[[getattr(rec, f.name)[i] for i in keep] for f in dataclasses.fields(ShearRecord)])
         else:
             keep_until = state.t
     inputs = {"config": cfg.echo(), "blade_start_edge_z": sm.edge_z0}
-    if stroke_from is not None:
-        inputs["stroke_extended_from"] = stroke_from
+    if ck_extra.get("stroke_extended_from"):
+        inputs["stroke_extended_from"] = ck_extra["stroke_extended_from"]
     out = RunOutput(out_dir, model, sm.providers, inputs=inputs,
                     vtu=cfg.vtu, history_name=hist_name, resume_until=keep_until)
 
@@ -999,11 +1010,11 @@ def run(cfg: ShearConfig, out_dir: Path | str | None, resume: Path | str | None 
         out.write_step(s)
         rec.write_csv(out_dir / "force_displacement.csv")
         if s.state.t >= next_ck[0]:
-            checkpoint.save(s, out_dir / "checkpoint.npz", fp)
+            checkpoint.save(s, out_dir / "checkpoint.npz", fp, ck_extra)
             next_ck[0] = s.state.t + cfg.checkpoint_every / cfg.speed
 
     def on_failure(s):
-        checkpoint.save(s, out_dir / "checkpoint_last_good.npz", fp)
+        checkpoint.save(s, out_dir / "checkpoint_last_good.npz", fp, ck_extra)
         rec.write_csv(out_dir / "force_displacement.csv")
         return str(out_dir / "checkpoint_last_good.npz")
 
@@ -1032,14 +1043,21 @@ def run(cfg: ShearConfig, out_dir: Path | str | None, resume: Path | str | None 
             status = "stopped (max_steps)"
     except KeyboardInterrupt:
         status = "interrupted"
-        checkpoint.save(sim, out_dir / "checkpoint.npz", fp)
+        checkpoint.save(sim, out_dir / "checkpoint.npz", fp, ck_extra)
         _finish(cfg, sm, sim, rec, out, out_dir, status, time.perf_counter() - t_wall)
         raise
     finally:
         if bar is not None:
             bar.close()
-    checkpoint.save(sim, out_dir / "checkpoint.npz", fp)
+    checkpoint.save(sim, out_dir / "checkpoint.npz", fp, ck_extra)
     return _finish(cfg, sm, sim, rec, out, out_dir, status, time.perf_counter() - t_wall)
+
+
+def _write_config(out_dir: Path, cfg: ShearConfig) -> None:
+    """``config.json``: the inputs a resume must match, written atomically (a crash leaves the old one)."""
+    tmp = out_dir / "config.json.tmp"
+    tmp.write_text(json.dumps(cfg.fingerprint_inputs(), indent=2, default=str))
+    os.replace(tmp, out_dir / "config.json")
 
 
 def _scheduled_until(times, t_ck: float, interval: float) -> float:
@@ -1105,6 +1123,7 @@ def _finish(cfg, sm, sim, rec, out, out_dir, status, wall):
         "eroded_elements": eroded,
         "counts": counts,
         "build": sm.info,
+        "steps_this_run": sim.steps_done,   # steps and integrator_wall_time_s count every run of a resume
         "steps_per_second": sim.steps_done / wall if wall > 0 else math.nan,
         "particle_steps_per_second": counts["particles"] * sim.steps_done / wall if wall > 0 else math.nan,
         "run_wall_time_s": wall,

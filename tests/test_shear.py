@@ -74,11 +74,11 @@ def test_resume_with_a_longer_stroke_extends_a_finished_run(tmp_path, mesh_cache
     full = run(tiny(mesh_cache, vtu=False), tmp_path / "full", progress=False)
     short = run(tiny(mesh_cache, vtu=False, stroke=0.015), tmp_path / "ext", progress=False)
     assert short["status"] == "completed" and short["steps"] < full["steps"]
-    with pytest.raises(UserError, match="can extend the stroke, not shorten it"):
+    with pytest.raises(UserError, match=r"stroke = 10 mm is outside the allowed range \[15, 200\] mm for --resume"):
         run(tiny(mesh_cache, vtu=False, stroke=0.01), None, resume=tmp_path / "ext", progress=False)
     ext = run(tiny(mesh_cache, vtu=False), None, resume=tmp_path / "ext", progress=False)
-    assert ext["status"] == "completed"
-    assert ext["inputs"]["stroke_extended_from"] == pytest.approx(0.015)
+    assert ext["status"] == "completed" and ext["steps_this_run"] == ext["steps"] - short["steps"]
+    assert ext["inputs"]["stroke_extended_from"] == [pytest.approx(0.015)]
     assert json.loads((tmp_path / "ext" / "config.json").read_text())["stroke"] == pytest.approx(0.03)
     a = ShearRecord.read_csv(tmp_path / "full" / "force_displacement.csv").arrays()
     b = ShearRecord.read_csv(tmp_path / "ext" / "force_displacement.csv").arrays()
@@ -96,9 +96,35 @@ def test_resume_with_a_longer_stroke_extends_a_finished_run(tmp_path, mesh_cache
     after = ~before
     after[-1] = False   # the row at the stroke's end is the mean over a part of an interval: a few steps
     np.testing.assert_allclose(b["force"][after], a["force"][after], rtol=0.05, atol=1.0)
-    # the directory is the extended case's now: resuming it again with the long stroke is a no-op
+    # the directory is the extended case's now: resuming it again with the long stroke is a no-op that
+    # keeps every row, the last one (off the sample schedule, at the stroke's end) included
     again = run(tiny(mesh_cache, vtu=False), None, resume=tmp_path / "ext", progress=False)
-    assert again["steps"] == ext["steps"]
+    assert again["steps"] == ext["steps"] and again["steps_this_run"] == 0
+    assert again["inputs"]["stroke_extended_from"] == [pytest.approx(0.015)]
+    c = ShearRecord.read_csv(tmp_path / "ext" / "force_displacement.csv").arrays()
+    for k in ("time", "force", "depth"):
+        np.testing.assert_array_equal(c[k], b[k])
+    assert again["results"] == ext["results"]
+
+
+def test_an_extension_that_dies_before_its_config_is_written_resumes(tmp_path, mesh_cache, monkeypatch):
+    """The extension re-saves the checkpoint for the longer case, then rewrites config.json; a crash
+    between the two leaves a directory that still resumes (either fingerprint is accepted)."""
+    import spgfem.shear as shear
+
+    run(tiny(mesh_cache, vtu=False, stroke=0.015), tmp_path, progress=False)
+
+    def die(out_dir, cfg):
+        raise OSError("disk full")
+
+    with monkeypatch.context() as m:
+        m.setattr(shear, "_write_config", die)
+        with pytest.raises(OSError, match="disk full"):
+            run(tiny(mesh_cache, vtu=False), None, resume=tmp_path, progress=False)
+    assert json.loads((tmp_path / "config.json").read_text())["stroke"] == pytest.approx(0.015)
+    ext = run(tiny(mesh_cache, vtu=False), None, resume=tmp_path, progress=False)
+    assert ext["status"] == "completed" and ext["inputs"]["stroke_extended_from"] == [pytest.approx(0.015)]
+    assert ShearRecord.read_csv(tmp_path / "force_displacement.csv").arrays()["depth"].max() == pytest.approx(0.03)
 
 
 def test_resume_from_another_case_is_refused(tmp_path, mesh_cache):
