@@ -146,8 +146,14 @@ def test_rotating_tool_drags_node_by_friction():
     f = sim.f_k[1][0]
     fn = tool.k[0] * 2e-4
     np.testing.assert_allclose(f, [fn, 0.5 * fn, 0.0], rtol=1e-6, atol=1e-12)
-    assert tool.history()["moment_z"] == pytest.approx(-0.0998 * 0.5 * fn, rel=1e-6)
+    h = tool.history()
+    assert h["moment_z"] == pytest.approx(-0.0998 * 0.5 * fn, rel=1e-6)
     assert tool.energies()["friction_dissipation"] > 0
+    # the reaction's friction part (the rest is the normal force's) and the normal force's magnitude
+    np.testing.assert_allclose([h["friction_force_x"], h["friction_force_y"], h["friction_force_z"]],
+                               [0.0, -0.5 * fn, 0.0], rtol=1e-6, atol=1e-12)
+    assert h["force_x"] - h["friction_force_x"] == pytest.approx(-fn, rel=1e-6)
+    assert h["normal_force_sum"] == pytest.approx(fn, rel=1e-6)
 
 
 def test_motion_table_integrates_exactly():

@@ -487,10 +487,21 @@ class RigidTool(ForceProvider):
         return self.gap < 0.0
 
     def history(self) -> dict[str, float]:
+        """The reaction (force_*, moment_*), its friction part ``friction_force_*`` = −Σ_i f_t,i (N;
+        the rest, force − friction_force, is the normal pressure's), the sum of the normal contact
+        force magnitudes ``normal_force_sum`` = Σ_i |f_n,i| (N: what squeezes the tool, which opposite
+        faces cancel in the reaction), the displacement, contact nodes and deepest penetration; all
+        at the last step (the shear record's force is the interval mean, :meth:`mean_reaction`)."""
         d = self._c - self.p0
-        pen = self.gap[self.gap < 0]
+        inside = self.gap < 0
+        pen = self.gap[inside]
+        ft = self.ft[inside]
+        friction = -ft.sum(axis=0)
+        normal_sum = float(np.sqrt(((self.fc[inside] - ft) ** 2).sum(axis=1)).sum())
         out = {"force_x": self.reaction[0], "force_y": self.reaction[1], "force_z": self.reaction[2],
                "moment_x": self.reaction[3], "moment_y": self.reaction[4], "moment_z": self.reaction[5],
+               "friction_force_x": friction[0], "friction_force_y": friction[1], "friction_force_z": friction[2],
+               "normal_force_sum": normal_sum,
                "disp_x": d[0], "disp_y": d[1], "disp_z": d[2],
                "contact_nodes": float(pen.size),
                "max_penetration": float(-pen.min()) if pen.size else 0.0}
