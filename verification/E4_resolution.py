@@ -59,6 +59,18 @@ their friction) once the particles are smaller than the 5 mm blade, and the bond
 break (FS = 0.3). Command: ``spgfem.shear.run(ShearConfig(site="soil-only", resolution="fine",
 stabilization_eta=η, vtu=False))``.
 
+What decides the convergence, measured 2026-12-24 (docs/shear.md, "Stiffness, strength and the
+resolution"; ``spgfem shear --site soil-only --resolution R --soil K=… --soil G=…`` or ``--soil
+COH=…``): the strain at which the soil yields, about COH/G (0.051 for Table 3). Default → fine is
+−1.8 % at COH × 0.5 and −4.4 % at K, G × 2 (both halve it; the bar would pass), +36.9 % at the
+Table 3 card and +72 % at COH × 2. On the coarse and default meshes the force follows the
+stiffness (d ln F / d ln(K, G) = 0.79 / 0.46) more than the strength (0.32 / 0.26 for COH); on the
+fine mesh the reverse (−0.05 and 0.59): there the force is a plastic limit load, the others' are
+not. The two converged cases give the same limit load (2 × 141.1 = 282 N against 296.3 N), so the
+converged maximum of the Table 3 card is about 280–310 N, +40–55 % of the measured 200.1 N: the
+E1 pass at default is that of an under-resolved mesh. Open: K, G × 4 (default 391.1 N against fine
+283.5 N) and the 2.5 mm cut band (161.8 N) do not fit this reading.
+
 Two more candidates ruled out, measured 2026-12-23 (soil only, 0.5 m/s, one thread beside a site
 run; docs/shear.md):
 
