@@ -99,3 +99,42 @@ def test_E3_with_the_fine_composite_checks_site_II_fine_at_two_speeds(tmp_path, 
     peak = by["two-speed check, II fine: peak force 0.25 vs 0.5 m/s"]
     assert peak.measured == pytest.approx(10.0 / 470.0) and peak.passed and "resolution fine" in peak.note
     assert by["two-speed check, II: peak force 0.25 vs 0.5 m/s"].measured == pytest.approx(0.0)
+
+
+def test_E4_reports_the_soil_only_change_with_the_yield_strain_halved(tmp_path, monkeypatch):
+    """E4's informative rows: default → fine of soil only with COH × 0.5 and with K, G × 2, read
+    from runs in directories named by the card override (``_soil-COH34250``)."""
+    from verification import E4_resolution
+    from verification._shear_runs import _tag
+
+    monkeypatch.delenv("SPGFEM_VERIFY_COMPOSITE", raising=False)
+    monkeypatch.delenv("SPGFEM_VERIFY_FINE", raising=False)
+    card = ShearConfig().soil_card()
+    cases = {None: {"coarse": 180.0, "default": 220.0, "fine": 300.0},
+             "COH": {"default": 145.0, "fine": 142.0},
+             "KG": {"default": 310.0, "fine": 250.0}}
+    for which, peaks in cases.items():
+        soil = ({} if which is None else {"COH": 0.5 * card["COH"]} if which == "COH"
+                else {"K": 2.0 * card["K"], "G": 2.0 * card["G"]})
+        for res, peak in peaks.items():
+            cfg = ShearConfig(site="soil-only", resolution=res, vtu=False, soil=soil)
+            out = tmp_path / "shear" / (f"soil-only_{res}" + (_tag("soil", soil) if soil else ""))
+            out.mkdir(parents=True)
+            (out / "config.json").write_text(json.dumps(cfg.fingerprint_inputs(), default=str))
+            rec = ShearRecord()
+            for t, d, f in ((0.0, 0.0, 0.0), (0.1, 0.05, peak)):
+                rec.add(t, d, f, d, 0.1, {"soil": f})
+            rec.write_csv(out / "force_displacement.csv")
+            (out / "summary.json").write_text(json.dumps({"status": "completed"}))
+    assert _tag("soil", {"COH": 34250.0}) == "_soil-COH34250"
+    _MEMO.clear()
+    try:
+        rows = E4_resolution.run(types.SimpleNamespace(out_dir=tmp_path))
+    finally:
+        _MEMO.clear()
+    by = {r.quantity: r for r in rows}
+    assert by["max force default → fine"].measured == pytest.approx(300.0) and not by["max force default → fine"].passed
+    coh = by["max force default → fine, COH × 0.5 (informative)"]
+    assert coh.measured == pytest.approx(142.0) and coh.reference == pytest.approx(145.0) and coh.passed
+    kg = by["max force default → fine, K, G × 2 (informative)"]
+    assert kg.measured == pytest.approx(250.0) and not kg.passed

@@ -2,8 +2,11 @@
 resolution (VERIFICATION.md E4); soil only, and site II on request.
 
 Rows: coarse → default (informative) and default → fine (the bar). The soil-only fine mesh has
-37 390 particles (201 758 tetrahedra) and runs the whole stroke in about 10 min on one thread, so
-it is part of the case; ``SPGFEM_VERIFY_FINE=0`` skips it (reported as not run).
+37 390 particles (201 758 tetrahedra) and runs the whole stroke in about 4–10 min on one thread, so
+it is part of the case; ``SPGFEM_VERIFY_FINE=0`` skips it (reported as not run). With it come two
+informative rows, default → fine with the soil's yield strain COH/G halved (COH × 0.5; K, G × 2):
+about 10 min more on one thread (2026-12-24: −1.8 % and −4.4 %, both passing, against +36.9 % for
+the Table 3 card; below).
 
 Measured 2026-12-18, after the COND_FREE rule (``spgfem.spg.rk``) — the fine run no longer stops
 on the blade's penetration guard: ``spgfem shear --site soil-only --resolution fine`` completed,
@@ -85,7 +88,8 @@ run; docs/shear.md):
 F grows about as h^−1.1…−1.5 with the particle size h ≈ 12 / 8.5 / 5.5 mm, all at or above the
 blade's 5 mm thickness: the wedge the blade drives into the soil is not resolved at any of these
 resolutions, so no default → fine change can be expected below 10 % until the particles along the
-blade path are well below 5 mm.
+blade path are well below 5 mm. (That reading of 2026-12-23 is superseded by the yield-strain
+measurements above: with COH/G halved the same meshes converge within 5 %.)
 
 Site II, the composite (measured 2026-12-24, 2 threads, whole stroke at 0.5 m/s; docs/shear.md,
 "Resolution of the composite"): coarse / default / fine (131 406 / 108 419 / 386 595 soil
@@ -121,10 +125,29 @@ def run(ctx):
     if os.environ.get("SPGFEM_VERIFY_FINE") != "0":
         fine = shear_run(ctx, "soil-only", "fine")["results"]["max_force_N"]
         rows.append(harness.compare("E4_resolution", "max force default → fine", fine, default, 0.10, unit="N", source=SOURCE))
+        rows += _yield_strain_rows(ctx)
     else:
         rows.append(harness.not_run("E4_resolution", "fine resolution skipped (SPGFEM_VERIFY_FINE=0; about 10 min "
                                     "on one thread)", "max force default → fine"))
     rows += _composite_rows(ctx)
+    return rows
+
+
+def _yield_strain_rows(ctx):
+    """Informative: the soil-only default → fine change with the inner soil's yield strain COH/G
+    halved, once by COH × 0.5 and once by K, G × 2 (the module docstring: halving it makes the
+    change converge; about 4 + 5 min on one thread)."""
+    from spgfem.shear import ShearConfig
+
+    card = ShearConfig().soil_card()
+    rows = []
+    for label, override in (("COH × 0.5", {"COH": 0.5 * card["COH"]}),
+                            ("K, G × 2", {"K": 2.0 * card["K"], "G": 2.0 * card["G"]})):
+        default = shear_run(ctx, "soil-only", "default", soil=override)["results"]["max_force_N"]
+        fine = shear_run(ctx, "soil-only", "fine", soil=override)["results"]["max_force_N"]
+        rows.append(harness.compare("E4_resolution", f"max force default → fine, {label} (informative)", fine, default,
+                                    0.10, unit="N", source=SOURCE,
+                                    note="the yield strain COH/G halved: the Table 3 card's change is the bar"))
     return rows
 
 

@@ -30,7 +30,7 @@ def shear_run(ctx, site: str, res: str | None = None, **kw) -> dict:
     key = json.dumps(cfg.fingerprint_inputs(), sort_keys=True, default=str)
     if key in _MEMO:
         return _MEMO[key]
-    tag = "".join(f"_{k}{v:g}" if isinstance(v, float) else f"_{k}{v}" for k, v in sorted(kw.items()))
+    tag = "".join(_tag(k, v) for k, v in sorted(kw.items()))
     out = Path(ctx.out_dir) / "shear" / f"{site}_{res}{tag}"
     summ = out / "summary.json"
     if summ.is_file() and (out / "config.json").is_file():
@@ -49,3 +49,10 @@ def shear_run(ctx, site: str, res: str | None = None, **kw) -> dict:
     s["out_dir"] = str(out)
     _MEMO[key] = s
     return s
+
+
+def _tag(key: str, value) -> str:
+    """The directory suffix of one ShearConfig field: ``_speed0.25``, ``_soil-COH34250``."""
+    if isinstance(value, dict):
+        return "".join(f"_{key}-{k}{v:g}" if isinstance(v, float) else f"_{key}-{k}{v}" for k, v in sorted(value.items()))
+    return f"_{key}{value:g}" if isinstance(value, float) else f"_{key}{value}"
