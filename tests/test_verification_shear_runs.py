@@ -33,6 +33,15 @@ def test_a_finished_run_is_reused_with_its_results_recomputed(tmp_path):
     assert r["stem_cut_until_depth_m"] == 0.012
 
 
+def _rows_of(case, out_dir):
+    """The rows of a verification case run on the finished runs under ``out_dir``."""
+    _MEMO.clear()
+    try:
+        return case.run(types.SimpleNamespace(out_dir=out_dir))
+    finally:
+        _MEMO.clear()
+
+
 def _finished_run(root, site, speed, peak, ke_ie, res="default"):
     """A finished run's directory as shear_run leaves it (config, record, summary)."""
     kw = {} if speed == 0.5 else {"speed": speed}
@@ -61,11 +70,7 @@ def test_E3_with_the_composite_checks_both_sites_at_two_speeds(tmp_path, monkeyp
              ("I", 0.5): 1800.0, ("I", 0.25): 1790.0}
     for (site, v), p in peaks.items():
         _finished_run(tmp_path, site, v, p, 0.04 if v == 0.25 else 0.06)
-    _MEMO.clear()
-    try:
-        rows = E3_quasi_static.run(types.SimpleNamespace(out_dir=tmp_path))
-    finally:
-        _MEMO.clear()
+    rows = _rows_of(E3_quasi_static, tmp_path)
     by = {r.quantity: r for r in rows}
     peak_II = by["two-speed check, II: peak force 0.25 vs 0.5 m/s"]
     assert peak_II.measured == pytest.approx(68.0 / 468.0) and not peak_II.passed      # 14.5 % > 10 %
@@ -88,11 +93,7 @@ def test_E3_with_the_fine_composite_checks_site_II_fine_at_two_speeds(tmp_path, 
             _finished_run(tmp_path, site, v, 100.0, 0.01)
     _finished_run(tmp_path, "II", 0.5, 470.0, 0.055, res="fine")
     _finished_run(tmp_path, "II", 0.25, 460.0, 0.04, res="fine")
-    _MEMO.clear()
-    try:
-        rows = E3_quasi_static.run(types.SimpleNamespace(out_dir=tmp_path))
-    finally:
-        _MEMO.clear()
+    rows = _rows_of(E3_quasi_static, tmp_path)
     by = {r.quantity: r for r in rows}
     assert not by["max KE/IE, II fine"].passed and by["max KE/IE, II fine"].measured == pytest.approx(0.055)
     assert by["max KE/IE, II fine at 0.25 m/s"].passed and "resolution fine" in by["max KE/IE, II fine at 0.25 m/s"].note
@@ -127,11 +128,7 @@ def test_E4_reports_the_soil_only_change_with_the_yield_strain_halved(tmp_path, 
             rec.write_csv(out / "force_displacement.csv")
             (out / "summary.json").write_text(json.dumps({"status": "completed"}))
     assert _tag("soil", {"COH": 34250.0}) == "_soil-COH34250"
-    _MEMO.clear()
-    try:
-        rows = E4_resolution.run(types.SimpleNamespace(out_dir=tmp_path))
-    finally:
-        _MEMO.clear()
+    rows = _rows_of(E4_resolution, tmp_path)
     by = {r.quantity: r for r in rows}
     assert by["max force default → fine"].measured == pytest.approx(300.0) and not by["max force default → fine"].passed
     coh = by["max force default → fine, COH × 0.5 (informative)"]
