@@ -102,9 +102,10 @@ def test_E3_with_the_fine_composite_checks_site_II_fine_at_two_speeds(tmp_path, 
     assert by["two-speed check, II: peak force 0.25 vs 0.5 m/s"].measured == pytest.approx(0.0)
 
 
-def test_E4_reports_the_soil_only_change_with_the_yield_strain_halved(tmp_path, monkeypatch):
-    """E4's informative rows: default → fine of soil only with COH × 0.5 and with K, G × 2, read
-    from runs in directories named by the card override (``_soil-COH34250``)."""
+def test_E4_reports_whether_the_soil_only_force_is_a_limit_load(tmp_path, monkeypatch):
+    """E4's informative rows: the fine and default maxima with K, G × 2 and with COH × 0.5 relative
+    to the Table 3 card's (a plastic limit load gives 1 and 0.5), read from runs in directories
+    named by the card override (``_soil-COH34250``)."""
     from verification import E4_resolution
     from verification._shear_runs import _tag
 
@@ -112,8 +113,8 @@ def test_E4_reports_the_soil_only_change_with_the_yield_strain_halved(tmp_path, 
     monkeypatch.delenv("SPGFEM_VERIFY_FINE", raising=False)
     card = ShearConfig().soil_card()
     cases = {None: {"coarse": 180.0, "default": 220.0, "fine": 300.0},
-             "COH": {"default": 145.0, "fine": 142.0},
-             "KG": {"default": 310.0, "fine": 250.0}}
+             "COH": {"default": 145.0, "fine": 140.0},
+             "KG": {"default": 310.0, "fine": 297.0}}
     for which, peaks in cases.items():
         soil = ({} if which is None else {"COH": 0.5 * card["COH"]} if which == "COH"
                 else {"K": 2.0 * card["K"], "G": 2.0 * card["G"]})
@@ -131,7 +132,10 @@ def test_E4_reports_the_soil_only_change_with_the_yield_strain_halved(tmp_path, 
     rows = _rows_of(E4_resolution, tmp_path)
     by = {r.quantity: r for r in rows}
     assert by["max force default → fine"].measured == pytest.approx(300.0) and not by["max force default → fine"].passed
-    coh = by["max force default → fine, COH × 0.5 (informative)"]
-    assert coh.measured == pytest.approx(142.0) and coh.reference == pytest.approx(145.0) and coh.passed
-    kg = by["max force default → fine, K, G × 2 (informative)"]
-    assert kg.measured == pytest.approx(250.0) and not kg.passed
+    fine_kg = by["fine: max force at K, G × 2 / at Table 3 (informative)"]
+    assert fine_kg.measured == pytest.approx(297.0 / 300.0) and fine_kg.reference == 1.0 and fine_kg.passed
+    default_kg = by["default: max force at K, G × 2 / at Table 3 (informative)"]
+    assert default_kg.measured == pytest.approx(310.0 / 220.0) and not default_kg.passed
+    fine_coh = by["fine: max force at COH × 0.5 / at Table 3 (informative)"]
+    assert fine_coh.measured == pytest.approx(140.0 / 300.0) and fine_coh.reference == 0.5 and fine_coh.passed
+    assert not by["default: max force at COH × 0.5 / at Table 3 (informative)"].passed      # 0.66 against 0.5

@@ -3,10 +3,10 @@ resolution (VERIFICATION.md E4); soil only, and site II on request.
 
 Rows: coarse → default (informative) and default → fine (the bar). The soil-only fine mesh has
 37 390 particles (201 758 tetrahedra) and runs the whole stroke in about 4–10 min on one thread, so
-it is part of the case; ``SPGFEM_VERIFY_FINE=0`` skips it (reported as not run). With it come two
-informative rows, default → fine with the soil's yield strain COH/G halved (COH × 0.5; K, G × 2):
-about 10 min more on one thread (2026-12-24: −1.8 % and −4.4 %, both passing, against +36.9 % for
-the Table 3 card; below).
+it is part of the case; ``SPGFEM_VERIFY_FINE=0`` skips it (reported as not run). With it come four
+informative rows: whether the fine and the default force behave as a plastic limit load (K, G × 2
+gives 1, COH × 0.5 gives 0.5 of the Table 3 force): about 10 min more on one thread (2026-12-24:
+fine 0.963 and 0.459, default 1.379 and 0.639; below).
 
 Measured 2026-12-18, after the COND_FREE rule (``spgfem.spg.rk``) — the fine run no longer stops
 on the blade's penetration guard: ``spgfem shear --site soil-only --resolution fine`` completed,
@@ -62,17 +62,19 @@ their friction) once the particles are smaller than the 5 mm blade, and the bond
 break (FS = 0.3). Command: ``spgfem.shear.run(ShearConfig(site="soil-only", resolution="fine",
 stabilization_eta=η, vtu=False))``.
 
-What decides the convergence, measured 2026-12-24 (docs/shear.md, "Stiffness, strength and the
+Stiffness and strength, measured 2026-12-24 (docs/shear.md, "Stiffness, strength and the
 resolution"; ``spgfem shear --site soil-only --resolution R --soil K=… --soil G=…`` or ``--soil
-COH=…``): the strain at which the soil yields, about COH/G (0.051 for Table 3). Default → fine is
-−1.8 % at COH × 0.5 and −4.4 % at K, G × 2 (both halve it; the bar would pass), +36.9 % at the
-Table 3 card and +72 % at COH × 2. On the coarse and default meshes the force follows the
-stiffness (d ln F / d ln(K, G) = 0.79 / 0.46) more than the strength (0.32 / 0.26 for COH); on the
-fine mesh the reverse (−0.05 and 0.59): there the force is a plastic limit load, the others' are
-not. The two converged cases give the same limit load (2 × 141.1 = 282 N against 296.3 N), so the
-converged maximum of the Table 3 card is about 280–310 N, +40–55 % of the measured 200.1 N: the
-E1 pass at default is that of an under-resolved mesh. Open: K, G × 4 (default 391.1 N against fine
-283.5 N) and the 2.5 mm cut band (161.8 N) do not fit this reading.
+COH=…``). Default → fine is a function of the yield strain, about COH/G (0.051 for Table 3),
+whichever field sets it: −36 / −28 % at × 0.25 (COH × 0.25; K, G × 4), −2 / −4 % at × 0.5, +37 % at
+× 1 (Table 3, and COH, K, G × 2, which scales the force by 1.87–2.00 and keeps +37.2 %), +53 / +72 %
+at × 2. So no card converges at these meshes (the small changes at × 0.5 are a zero crossing). On
+the fine mesh the force behaves as a plastic limit load — nearly independent of K, G (307.7 /
+296.3 / 283.5 N at × 1 / 2 / 4) and nearly proportional to COH (0.22 / 0.46 / 1 / 1.50 of the
+Table 3 force at × 0.25 / 0.5 / 1 / 2) — with 1–3 % of the bonds broken; on the default mesh it
+follows the stiffness (+38 % at K, G × 2) and the cohesion weakly (0.48 / 0.64 / 1 / 1.19), with
+0.04 % broken. If the fine mesh is near the limit-load regime, the converged maximum of the Table 3
+card is near its fine values scaled by the cohesion, 231–310 N (+15–55 % of the measured 200.1 N),
+and the E1 pass at default is that of an under-resolved mesh — a hypothesis a finer mesh would test.
 
 Two more candidates ruled out, measured 2026-12-23 (soil only, 0.5 m/s, one thread beside a site
 run; docs/shear.md):
@@ -88,8 +90,9 @@ run; docs/shear.md):
 F grows about as h^−1.1…−1.5 with the particle size h ≈ 12 / 8.5 / 5.5 mm, all at or above the
 blade's 5 mm thickness: the wedge the blade drives into the soil is not resolved at any of these
 resolutions, so no default → fine change can be expected below 10 % until the particles along the
-blade path are well below 5 mm. (That reading of 2026-12-23 is superseded by the yield-strain
-measurements above: with COH/G halved the same meshes converge within 5 %.)
+blade path are well below 5 mm. (The yield-strain measurements above refine that reading of
+2026-12-23: the change is set by COH/G at these meshes, and it changes sign near half the Table 3
+value.)
 
 Site II, the composite (measured 2026-12-24, 2 threads, whole stroke at 0.5 m/s; docs/shear.md,
 "Resolution of the composite"): coarse / default / fine (131 406 / 108 419 / 386 595 soil
@@ -125,7 +128,7 @@ def run(ctx):
     if os.environ.get("SPGFEM_VERIFY_FINE") != "0":
         fine = shear_run(ctx, "soil-only", "fine")["results"]["max_force_N"]
         rows.append(harness.compare("E4_resolution", "max force default → fine", fine, default, 0.10, unit="N", source=SOURCE))
-        rows += _yield_strain_rows(ctx)
+        rows += _limit_load_rows(ctx)
     else:
         rows.append(harness.not_run("E4_resolution", "fine resolution skipped (SPGFEM_VERIFY_FINE=0; about 10 min "
                                     "on one thread)", "max force default → fine"))
@@ -133,21 +136,23 @@ def run(ctx):
     return rows
 
 
-def _yield_strain_rows(ctx):
-    """Informative: the soil-only default → fine change with the inner soil's yield strain COH/G
-    halved, once by COH × 0.5 and once by K, G × 2 (the module docstring: halving it makes the
-    change converge; about 4 + 5 min on one thread)."""
+def _limit_load_rows(ctx):
+    """Informative: does the soil-only force behave as a plastic limit load (proportional to the
+    strength, independent of the stiffness)? The fine and default maxima with K, G × 2 and with
+    COH × 0.5, relative to the Table 3 card's, against 1 and 0.5 (module docstring: the fine mesh
+    does, the default one does not; about 10 min more on one thread)."""
     from spgfem.shear import ShearConfig
 
     card = ShearConfig().soil_card()
     rows = []
-    for label, override in (("COH × 0.5", {"COH": 0.5 * card["COH"]}),
-                            ("K, G × 2", {"K": 2.0 * card["K"], "G": 2.0 * card["G"]})):
-        default = shear_run(ctx, "soil-only", "default", soil=override)["results"]["max_force_N"]
-        fine = shear_run(ctx, "soil-only", "fine", soil=override)["results"]["max_force_N"]
-        rows.append(harness.compare("E4_resolution", f"max force default → fine, {label} (informative)", fine, default,
-                                    0.10, unit="N", source=SOURCE,
-                                    note="the yield strain COH/G halved: the Table 3 card's change is the bar"))
+    for label, override, limit in (("K, G × 2", {"K": 2.0 * card["K"], "G": 2.0 * card["G"]}, 1.0),
+                                   ("COH × 0.5", {"COH": 0.5 * card["COH"]}, 0.5)):
+        for res in ("fine", "default"):
+            base = shear_run(ctx, "soil-only", res)["results"]["max_force_N"]
+            scaled = shear_run(ctx, "soil-only", res, soil=override)["results"]["max_force_N"]
+            rows.append(harness.compare("E4_resolution", f"{res}: max force at {label} / at Table 3 (informative)",
+                                        scaled / base, limit, 0.10, source=SOURCE,
+                                        note=f"a plastic limit load gives {limit:g}; {scaled:.1f} / {base:.1f} N"))
     return rows
 
 
