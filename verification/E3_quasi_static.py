@@ -31,6 +31,13 @@ the ground) passes, mean 472.6 vs 631.7 N (25 %) fails. The stem cut below the g
 dependent between the two speeds (max below the ground 506.8 vs 1196.8 N); from about 60 mm of cut
 on the two runs agree within the samples' scatter. A 0.125 m/s run (about 3.5 h) would tell
 whether 0.25 m/s is slow enough; not made.
+
+Site II, fine mesh (the rows with ``SPGFEM_VERIFY_COMPOSITE_FINE=1`` as well; 2026-12-24): at
+0.5 m/s KE/IE max 0.055 at 30 mm of cut (fails; 471.9 N max, 266.6 N mean, 5 449 steps, 1:30:44 on
+the first machine); at 0.25 m/s (10 899 steps, 2.2 h of integration on the second machine, the
+``--stroke-mm 45`` run extended by ``--resume``) KE/IE max 0.037 at 80 mm (0.023 without debris),
+472.4 N max, 267.4 N mean: peak 0.1 %, mean 0.3 % between the speeds (two machines; their noise
+floor is 0.5 % / 1.5 %) — the fine mesh passes at half the speed.
 """
 from __future__ import annotations
 
