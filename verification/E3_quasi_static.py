@@ -54,7 +54,7 @@ SOURCE = "VERIFICATION.md E3; CONTACT_AND_BOUNDARIES.md (quasi-static loading)"
 
 def _energy_rows(s, label: str) -> list:
     qs = s["quasi_static"]["energy_ratio"]
-    res = s["inputs"]["config"].get("resolution", resolution())
+    res = s["inputs"]["config"]["resolution"]
     return [harness.compare("E3_quasi_static", f"max KE/IE, {label}", qs.get("ke_ie_max", float("nan")), 0.05, 0.0,
                             source=SOURCE, mode="le",
                             note=f"resolution {res}, v_sim {s['inputs']['config']['speed']} m/s"),

@@ -54,5 +54,5 @@ def shear_run(ctx, site: str, res: str | None = None, **kw) -> dict:
 def _tag(key: str, value) -> str:
     """The directory suffix of one ShearConfig field: ``_speed0.25``, ``_soil-COH34250``."""
     if isinstance(value, dict):
-        return "".join(f"_{key}-{k}{v:g}" if isinstance(v, float) else f"_{key}-{k}{v}" for k, v in sorted(value.items()))
+        return "".join(_tag(f"{key}-{k}", v) for k, v in sorted(value.items()))
     return f"_{key}{value:g}" if isinstance(value, float) else f"_{key}{value}"
