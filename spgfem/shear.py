@@ -117,6 +117,12 @@ class ShearConfig:
         40–60 mm; with VDC = 20 KE/IE 0.137 and the internal energy stays positive (max force
         181.0 N vs 176.3 N). With the default bond_fs = 0.3 almost no bond breaks and VDC = 0.
     cut_band_size : soil mesh size in a ±10 mm band around the cutting plane, m (None: no band).
+    soil_size : the inner soil's mesh size, m, in place of the resolution preset's (12 / 8 / 5 mm at
+        coarse / default / fine; None: the preset's). The soil particles are the mesh nodes, so this
+        sets the particle size h and, through the far-field step, the time step (Δt ∝ h); the roots
+        and the stem keep the preset's sizes. Allowed [2, 20] mm (below 2 mm the soil alone would
+        have more than 10⁶ particles). For refining the soil beyond the fine preset — a resolution
+        study of the soil-only test (docs/shear.md, *A soil mesh finer than fine*).
     tool_visibility : visibility criterion for the blade (:mod:`spgfem.spg.visibility`, our option,
         not LS-DYNA's): at each reference update the SPG neighbour entries whose segment passes
         through the blade are dead, so the soil on its two faces does not interact through the
@@ -182,6 +188,7 @@ class ShearConfig:
     contact_sst: float | None = None
     contact_vdc: float = 0.0
     cut_band_size: float | None = None
+    soil_size: float | None = None
     tool_visibility: bool = False
     imscl: int = 1
     dynamic_mass_scaling: bool = True
@@ -245,6 +252,8 @@ class ShearConfig:
             bad("contact_sst_factor", self.contact_sst_factor, "[0, 2]")
         if self.contact_sst is not None and not (0 <= self.contact_sst <= 0.02):
             bad("contact_sst", self.contact_sst, "[0, 0.02] m")
+        if self.soil_size is not None and not (2.0 * MM <= self.soil_size <= 20.0 * MM):
+            bad("soil_size", self.soil_size, "[0.002, 0.02] m (None: the resolution preset's)")
         if not (self.root_erosion_strain > 0):
             bad("root_erosion_strain", self.root_erosion_strain, "(0, inf)")
         if not (self.stem_erosion_strain >= 0 and math.isfinite(self.stem_erosion_strain)):
@@ -306,6 +315,8 @@ class ShearConfig:
             d.pop(k)
         if d.get("contact_sst") is None:  # added later: unset, runs and checkpoints from before still match
             d.pop("contact_sst", None)
+        if d.get("soil_size") is None:    # added later, as contact_sst
+            d.pop("soil_size", None)
         if d.get("volume_fail") == 0.1:  # added later: runs and checkpoints from before resume under the rule
             d.pop("volume_fail")
         if not d.get("tool_visibility"):  # added later, as contact_sst
@@ -332,6 +343,8 @@ def composite_params(cfg: ShearConfig):
                   stem_size=9.0 * MM, root_size_max=5.0 * MM, growth=0.8)
     else:
         kw["resolution"] = cfg.resolution
+    if cfg.soil_size is not None:
+        kw["soil_size"] = cfg.soil_size
     return CompositeParams(**kw)
 
 

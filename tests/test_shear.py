@@ -147,6 +147,8 @@ def test_resume_from_another_case_is_refused(tmp_path, mesh_cache):
     (dict(contact_sst_factor=3.0), r"contact_sst_factor = 3.0 is outside the allowed range \[0, 2\]"),
     (dict(contact_vdc=150.0), r"contact_vdc = 150.0 is outside the allowed range \[0, 100\]"),
     (dict(contact_sst=-1e-3), r"contact_sst = -0.001 is outside the allowed range \[0, 0.02\] m"),
+    (dict(soil_size=1e-3), r"soil_size = 0.001 is outside the allowed range \[0.002, 0.02\] m"),
+    (dict(soil_size=0.05), r"soil_size = 0.05 is outside the allowed range"),
     (dict(imscl=2), r"imscl = 2 is outside the allowed range 0 \(conventional"),
     (dict(volume_fail=1.0), r"volume_fail = 1.0 is outside the allowed range \[0, 1\) \(0 = off\)"),
     (dict(stem_erosion_strain=-0.1), r"stem_erosion_strain = -0.1 is outside the allowed range \[0, inf\)"),
@@ -371,6 +373,29 @@ def test_blade_force_is_split_into_stem_roots_and_soil_at_site_I(mesh_cache):
     lab = dict(zip(blade.ids.tolist(), blade.part_of.tolist()))
     assert any(v == 0 for v in lab.values()) and any(v == 2 for v in lab.values())
     assert all((v == 0) == (i in stem_nodes) for i, v in lab.items())
+
+
+def test_soil_size_replaces_the_presets_soil_mesh_size(mesh_cache):
+    """soil_size sets the inner soil's mesh size (the particle spacing) in place of the preset's: a
+    finer soil has more particles and a smaller far-field step; unset, it is not in the fingerprint
+    (runs from before it resume), set, it is; the CLI's default directory names it."""
+    from spgfem.commands.shear import config_from_args, default_out_name
+    from spgfem.shear import composite_params
+
+    assert composite_params(tiny(mesh_cache)).size("soil_size") == pytest.approx(0.016)
+    assert composite_params(tiny(mesh_cache, soil_size=0.012)).size("soil_size") == pytest.approx(0.012)
+    a, b = build(tiny(mesh_cache)), build(tiny(mesh_cache, soil_size=0.012))
+    n_a, n_b = (x.model.parts["inner_soil"].node_ids.size for x in (a, b))
+    assert n_b > 1.5 * n_a                                   # (16/12)³ = 2.4 for a uniform mesh
+    assert b.mass_scaling.dt_target < a.mass_scaling.dt_target
+    assert "soil_size" not in ShearConfig().fingerprint_inputs()
+    assert ShearConfig(soil_size=0.004).fingerprint_inputs()["soil_size"] == 0.004
+    assert default_out_name(ShearConfig(site="soil-only", resolution="fine", soil_size=0.0035)) == "soil-only_fine_soil3.5mm"
+    assert default_out_name(ShearConfig(site="II")) == "II_default"
+    from spgfem.cli import build_parser
+
+    args = build_parser().parse_args(["shear", "--site", "soil-only", "--soil-size-mm", "3.5"])
+    assert config_from_args(args).soil_size == pytest.approx(0.0035)
 
 
 def test_fingerprint_lets_runs_from_before_the_spg_rules_resume_under_them():

@@ -41,6 +41,9 @@ def register(sub) -> None:
                         "default 0.1, our choice: the paper gives none)")
     p.add_argument("--cut-band-mm", type=float, default=None,
                    help="soil mesh size (mm) in a ±10 mm band around the cutting plane (default: none)")
+    p.add_argument("--soil-size-mm", type=float, default=None,
+                   help="inner-soil mesh size (= particle spacing), mm, in place of the resolution preset's "
+                        "(12 / 8 / 5 mm at coarse / default / fine); [2, 20]")
     p.add_argument("--visibility", action="store_true",
                    help="visibility criterion for the blade: SPG neighbours on its two faces do not interact "
                         "through it (our option, not LS-DYNA's; default off)")
@@ -81,6 +84,8 @@ def config_from_args(args):
         kw["stem_erosion_strain"] = args.stem_fs
     if args.cut_band_mm is not None:
         kw["cut_band_size"] = args.cut_band_mm * 1e-3
+    if args.soil_size_mm is not None:
+        kw["soil_size"] = args.soil_size_mm * 1e-3
     if args.visibility:
         kw["tool_visibility"] = True
     soil = {}
@@ -101,10 +106,18 @@ def _run(args) -> int:
     from spgfem.shear import run
 
     cfg = config_from_args(args)
-    out = args.out or Path("results") / "shear" / f"{cfg.site}_{cfg.resolution}"
+    out = args.out or Path("results") / "shear" / default_out_name(cfg)
     s = run(cfg, out if args.resume is None else args.resume, resume=args.resume, progress=not args.no_progress)
     print("\n".join(report_lines(s, cfg, out if args.resume is None else args.resume)))
     return 0
+
+
+def default_out_name(cfg) -> str:
+    """``SITE_RESOLUTION``, with ``_soilXmm`` when the soil mesh size is set in place of the preset's."""
+    name = f"{cfg.site}_{cfg.resolution}"
+    if cfg.soil_size is not None:
+        name += f"_soil{cfg.soil_size * 1e3:g}mm"
+    return name
 
 
 def report_lines(s: dict, cfg, out) -> list[str]:
