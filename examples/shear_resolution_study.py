@@ -1,11 +1,14 @@
 """Resolution study: the maximum blade force at two or more mesh resolutions (VERIFICATION.md E4).
 
     python examples/shear_resolution_study.py [--site soil-only|I|II] [--resolutions coarse default]
+                                              [--soil-sizes-mm 3.5 2.5]
 
 Writes OUT/force_displacement_<site>_resolutions.png with the force and the shear stress of every
 resolution. The soil-only study (the default) takes about 2 min for coarse and default and about
 10 min more with fine on one thread; the composite (``--site II --resolutions default fine``) takes about
-14 min for default and 1.5 h for fine on two cores.
+14 min for default and 1.5 h for fine on two cores. ``--soil-sizes-mm`` continues the study beyond
+the presets: the last preset again with the soil meshed at each given size (``ShearConfig.soil_size``;
+soil only at 3.5 / 2.5 mm: 103 014 / 282 536 particles, about 10 / 30 min on two cores).
 """
 import argparse
 from pathlib import Path
@@ -13,24 +16,28 @@ from pathlib import Path
 from spgfem.shear import ShearConfig, ShearRecord, plot_cases, run
 
 
-def main(resolutions=("coarse", "default"), out="results/examples/resolution", site="soil-only", **kw):
+def main(resolutions=("coarse", "default"), out="results/examples/resolution", site="soil-only", soil_sizes_mm=(),
+         **kw):
     rows, recs, z0 = [], {}, {}
-    for res in resolutions:
-        d = Path(out) / f"{site}_{res}"
-        s = run(ShearConfig(site=site, resolution=res, **kw), d)
+    last = resolutions[-1]
+    runs = [(res, res, res, {}) for res in resolutions]          # (label, preset, directory, soil size)
+    runs += [(f"{last}, soil {h:g} mm", last, f"{last}_soil{h:g}mm", {"soil_size": h * 1e-3}) for h in soil_sizes_mm]
+    for res, preset, name, size in runs:
+        d = Path(out) / f"{site}_{name}"
+        s = run(ShearConfig(site=site, resolution=preset, **size, **kw), d)
         label = f"{res} ({s['counts']['particles']} particles)"
         recs[label] = ShearRecord.read_csv(d / "force_displacement.csv")
         z0[label] = s["inputs"]["blade_start_edge_z"]
         rows.append((res, s["counts"]["particles"], s["results"]["max_force_N"], s["run_wall_time_s"]))
-        print(f"{res:8s} {s['counts']['particles']:7d} particles  max force {s['results']['max_force_N']:7.1f} N  "
+        print(f"{res:18s} {s['counts']['particles']:7d} particles  max force {s['results']['max_force_N']:7.1f} N  "
               f"{s['run_wall_time_s']:.0f} s")
     plot_cases(recs, Path(out) / f"force_displacement_{site}_resolutions.png",
                title=f"in-situ shear, {site}: resolution study", edge_z0=z0)
     if rows[-2][2] == 0.0:
-        raise SystemExit(f"site {site}, resolution {resolutions[-2]}: the blade met no material "
+        raise SystemExit(f"site {site}, resolution {rows[-2][0]}: the blade met no material "
                          "(maximum force 0 N); run a longer stroke")
     change = abs(rows[-1][2] - rows[-2][2]) / abs(rows[-2][2])
-    print(f"site {site}: change of the maximum force {resolutions[-2]} -> {resolutions[-1]}: "
+    print(f"site {site}: change of the maximum force {rows[-2][0]} -> {rows[-1][0]}: "
           f"{100 * change:.1f} % (bar < 10 %)")
     return rows, change
 
@@ -39,8 +46,10 @@ if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--site", choices=["soil-only", "I", "II"], default="soil-only")
     ap.add_argument("--resolutions", nargs="+", default=["coarse", "default"])
+    ap.add_argument("--soil-sizes-mm", nargs="*", type=float, default=[],
+                    help="then the last preset with the soil meshed at these sizes, mm (e.g. 3.5 2.5)")
     ap.add_argument("--out", default="results/examples/resolution")
     a = ap.parse_args()
-    if len(a.resolutions) < 2:
-        ap.error(f"--resolutions: give at least two presets (got {a.resolutions})")
-    main(tuple(a.resolutions), a.out, site=a.site)
+    if len(a.resolutions) + len(a.soil_sizes_mm) < 2:
+        ap.error(f"--resolutions / --soil-sizes-mm: give at least two runs (got {a.resolutions}, {a.soil_sizes_mm})")
+    main(tuple(a.resolutions), a.out, site=a.site, soil_sizes_mm=tuple(a.soil_sizes_mm))

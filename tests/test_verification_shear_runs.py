@@ -139,3 +139,34 @@ def test_E4_reports_whether_the_soil_only_force_is_a_limit_load(tmp_path, monkey
     fine_coh = by["fine: max force at COH × 0.5 / at Table 3 (informative)"]
     assert fine_coh.measured == pytest.approx(140.0 / 300.0) and fine_coh.reference == 0.5 and fine_coh.passed
     assert not by["default: max force at COH × 0.5 / at Table 3 (informative)"].passed      # 0.66 against 0.5
+
+
+def test_E4_with_a_finer_soil_reports_the_change_from_fine(tmp_path, monkeypatch):
+    """With SPGFEM_VERIFY_SOIL_FINER=1, E4 adds the soil-only run with 3.5 mm soil: its change from
+    the fine preset and its maximum against the measured 200.1 N (both informative); without it
+    they are reported as not run."""
+    from verification import E4_resolution
+
+    monkeypatch.delenv("SPGFEM_VERIFY_COMPOSITE", raising=False)
+    monkeypatch.delenv("SPGFEM_VERIFY_FINE", raising=False)
+    monkeypatch.setattr(E4_resolution, "_limit_load_rows", lambda ctx: [])
+    for res, peak, kw in (("coarse", 180.0, {}), ("default", 220.0, {}), ("fine", 300.0, {}),
+                          ("fine", 195.0, {"soil_size": E4_resolution.FINER_SOIL_SIZE})):
+        cfg = ShearConfig(site="soil-only", resolution=res, vtu=False, **kw)
+        out = tmp_path / "shear" / (f"soil-only_{res}" + ("_soil_size0.0035" if kw else ""))
+        out.mkdir(parents=True)
+        (out / "config.json").write_text(json.dumps(cfg.fingerprint_inputs(), default=str))
+        rec = ShearRecord()
+        for t, d, f in ((0.0, 0.0, 0.0), (0.1, 0.05, peak)):
+            rec.add(t, d, f, d, 0.1, {"soil": f})
+        rec.write_csv(out / "force_displacement.csv")
+        (out / "summary.json").write_text(json.dumps({"status": "completed", "counts": {"particles": 103014}}))
+    monkeypatch.delenv("SPGFEM_VERIFY_SOIL_FINER", raising=False)
+    by = {r.quantity: r for r in _rows_of(E4_resolution, tmp_path)}
+    assert by["max force fine → soil 3.5 mm (informative)"].status == "not run"
+    monkeypatch.setenv("SPGFEM_VERIFY_SOIL_FINER", "1")
+    by = {r.quantity: r for r in _rows_of(E4_resolution, tmp_path)}
+    change = by["max force fine → soil 3.5 mm (informative)"]
+    assert change.measured == pytest.approx(195.0) and change.reference == pytest.approx(300.0) and not change.passed
+    measured = by["soil 3.5 mm: max force vs measured 200.1 N (informative)"]
+    assert measured.reference == pytest.approx(200.1) and measured.passed and "103014 particles" in measured.note

@@ -129,6 +129,7 @@ def run(ctx):
         fine = shear_run(ctx, "soil-only", "fine")["results"]["max_force_N"]
         rows.append(harness.compare("E4_resolution", "max force default → fine", fine, default, 0.10, unit="N", source=SOURCE))
         rows += _limit_load_rows(ctx)
+        rows += _finer_rows(ctx, fine)
     else:
         rows.append(harness.not_run("E4_resolution", "fine resolution skipped (SPGFEM_VERIFY_FINE=0; about 10 min "
                                     "on one thread)", "max force default → fine"))
@@ -154,6 +155,28 @@ def _limit_load_rows(ctx):
                                         scaled / base, limit, 0.10, source=SOURCE,
                                         note=f"a plastic limit load gives {limit:g}; {scaled:.1f} / {base:.1f} N"))
     return rows
+
+
+#: the soil mesh size of the informative run finer than the fine preset (5 mm), m
+FINER_SOIL_SIZE = 3.5e-3
+
+
+def _finer_rows(ctx, fine: float):
+    """Informative, with ``SPGFEM_VERIFY_SOIL_FINER=1``: soil only with the soil meshed at 3.5 mm
+    (``spgfem shear --site soil-only --resolution fine --soil-size-mm 3.5``: 103 014 particles,
+    about 10 min on 2 cores): the change from the fine preset, and its maximum against the
+    measured 200.1 N (E1's reference; the bar stays E1's at the default mesh)."""
+    quantities = ("max force fine → soil 3.5 mm (informative)", "soil 3.5 mm: max force vs measured 200.1 N (informative)")
+    if os.environ.get("SPGFEM_VERIFY_SOIL_FINER") != "1":
+        reason = ("soil only with 3.5 mm soil (103 014 particles, about 10 min on 2 cores); "
+                  "set SPGFEM_VERIFY_SOIL_FINER=1 to run it")
+        return [harness.not_run("E4_resolution", reason, q) for q in quantities]
+    s = shear_run(ctx, "soil-only", "fine", soil_size=FINER_SOIL_SIZE)
+    finer, mean = s["results"]["max_force_N"], s["results"]["mean_force_N"]
+    note = f"{s['counts']['particles']} particles; mean force {mean:.1f} N"
+    return [harness.compare("E4_resolution", quantities[0], finer, fine, 0.10, unit="N", source=SOURCE, note=note),
+            harness.compare("E4_resolution", quantities[1], finer, 200.1, 0.15, unit="N",
+                            source="maize-root-soil-FEM-SPG paper, Section 3.2 (measured 200.1 N)", note=note)]
 
 
 def _composite_rows(ctx):
