@@ -13,7 +13,7 @@ soil only at 3.5 / 2.5 mm: 103 014 / 282 536 particles, about 10 / 30 min on two
 import argparse
 from pathlib import Path
 
-from spgfem.shear import ShearConfig, ShearRecord, plot_cases, run
+from spgfem.shear import ShearConfig, ShearRecord, blade_force_parts, plot_cases, run
 
 
 def main(resolutions=("coarse", "default"), out="results/examples/resolution", site="soil-only", soil_sizes_mm=(),
@@ -29,8 +29,10 @@ def main(resolutions=("coarse", "default"), out="results/examples/resolution", s
         recs[label] = ShearRecord.read_csv(d / "force_displacement.csv")
         z0[label] = s["inputs"]["blade_start_edge_z"]
         rows.append((res, s["counts"]["particles"], s["results"]["max_force_N"], s["run_wall_time_s"]))
+        parts = blade_force_parts(d)
         print(f"{res:18s} {s['counts']['particles']:7d} particles  max force {s['results']['max_force_N']:7.1f} N  "
-              f"{s['run_wall_time_s']:.0f} s")
+              f"mean {s['results']['mean_force_N']:6.1f} N  friction {100 * parts['friction_share']:4.1f} % "
+              f"(cut > 20 mm)  {s['run_wall_time_s']:.0f} s")
     plot_cases(recs, Path(out) / f"force_displacement_{site}_resolutions.png",
                title=f"in-situ shear, {site}: resolution study", edge_z0=z0)
     if rows[-2][2] == 0.0:

@@ -834,6 +834,33 @@ def analyse(rec: ShearRecord, tau_min_depth: float) -> dict:
     return out
 
 
+def blade_force_parts(out_dir: Path | str, min_depth: float = 20.0 * MM) -> dict:
+    """The blade's vertical force split into friction and the rest, from a run's ``energies.csv``.
+
+    F_z = F_fric,z + F_n,z: ``blade.friction_force_z`` is the reaction of the tangential (Coulomb)
+    contact forces, −Σ f_t,z; the rest, F − F_fric, is that of the normal (penalty) forces — the
+    edge's bearing, and the faces' pressure where they are not vertical. ``blade.normal_force_sum``
+    = Σ |f_n| also counts the faces' pressure, which the two faces cancel in the reaction; it is
+    the squeeze the friction acts on. Averaged over the history rows whose cut depth (edge below
+    the ground, from ``blade.disp_z`` and the summary's ``blade_start_edge_z``) is ≥ ``min_depth``
+    (default 20 mm: past the entry), N; ``friction_share`` = ΣF_fric / ΣF over those rows.
+    NaN for a run written before the friction columns (2026-12-24) or that never got that deep."""
+    from spgfem.output import read_history
+
+    out_dir = Path(out_dir)
+    h = read_history(out_dir / "energies.csv")
+    z0 = json.loads((out_dir / "summary.json").read_text())["inputs"]["blade_start_edge_z"]
+    keys = ("mean_force_N", "mean_friction_force_N", "mean_normal_force_N", "mean_normal_force_sum_N", "friction_share")
+    if "blade.friction_force_z" not in h:
+        return dict.fromkeys(keys, math.nan)
+    sel = (-h["blade.disp_z"] - z0 >= min_depth) & np.isfinite(h["blade.friction_force_z"])
+    if not sel.any():
+        return dict.fromkeys(keys, math.nan)
+    f, f_fric, n_sum = h["blade.force_z"][sel], h["blade.friction_force_z"][sel], h["blade.normal_force_sum"][sel]
+    return dict(zip(keys, (float(f.mean()), float(f_fric.mean()), float((f - f_fric).mean()), float(n_sum.mean()),
+                           float(f_fric.sum() / f.sum()))))
+
+
 def plot(rec: ShearRecord, path: Path, title: str = "", site: str = "soil-only", edge_z0: float | None = None,
          tau_min_depth: float = 10.0 * MM) -> Path:
     """The figure of one run (``force_displacement.png``): :func:`plot_cases` with the paper's value

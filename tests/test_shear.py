@@ -1,5 +1,6 @@
 """The in-situ blade shear driver at a tiny resolution: outputs, restart, bad input."""
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -446,3 +447,28 @@ def test_cli_visibility_flag_sets_the_config():
     cmd.register(ap.add_subparsers())
     assert cmd.config_from_args(ap.parse_args(["shear", "--visibility"])).tool_visibility is True
     assert cmd.config_from_args(ap.parse_args(["shear"])).tool_visibility is False
+
+
+def test_blade_force_parts_split_the_force_into_friction_and_normal(tmp_path, mesh_cache):
+    """blade_force_parts: F = F_fric + F_n over the rows past min_depth; friction pushes back on a
+    blade moving down (F_fric > 0); the faces' squeeze Σ|f_n| is at least the normal reaction; a
+    run from before the friction columns gives NaN."""
+    from spgfem.output import read_history
+    from spgfem.shear import blade_force_parts
+
+    run(tiny(mesh_cache, vtu=False), tmp_path, progress=False)
+    p = blade_force_parts(tmp_path, min_depth=0.005)
+    assert p["mean_force_N"] > 0 and p["mean_friction_force_N"] > 0
+    assert p["mean_friction_force_N"] + p["mean_normal_force_N"] == pytest.approx(p["mean_force_N"], rel=1e-12)
+    assert p["mean_normal_force_sum_N"] >= abs(p["mean_normal_force_N"])
+    assert 0 < p["friction_share"] < 1
+    h = read_history(tmp_path / "energies.csv")
+    assert np.nanmax(h["blade.force_z"]) >= p["mean_force_N"]
+    deeper = blade_force_parts(tmp_path, min_depth=0.02)
+    assert deeper["mean_force_N"] != p["mean_force_N"]                 # the depth selects the rows
+    assert math.isnan(blade_force_parts(tmp_path, min_depth=0.5)["mean_force_N"])
+    lines = (tmp_path / "energies.csv").read_text().splitlines()
+    cols = lines[0].split(",")
+    keep = [i for i, c in enumerate(cols) if not c.startswith("blade.friction") and c != "blade.normal_force_sum"]
+    (tmp_path / "energies.csv").write_text("\n".join(",".join(l.split(",")[i] for i in keep) for l in lines) + "\n")
+    assert all(math.isnan(v) for v in blade_force_parts(tmp_path).values())
