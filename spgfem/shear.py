@@ -88,6 +88,11 @@ class ShearConfig:
         against its speed dependence (spgfem.lab.composite_box).
     bond_fs : SPG bond failure FS (IDAM 1): mean effective plastic strain of a bond's two particles
         at which it breaks. Not given in the paper; 0.3 is our default (calibration parameter).
+        The criterion has no length scale, and it sets the soil-only force's resolution
+        dependence (measured 2026-12-24, docs/shear.md, *A soil mesh finer than fine*): with 0.3
+        the force rises under refinement until bonds begin to break (332.3 N at 5.5 mm soil), then
+        falls (195.1 N at 3.5 mm, 160.7 N at 2.5 mm); with 10 (no bond breaks) 4.5 / 3.5 mm give
+        510.6 / 598.4 N.
     volume_fail : SPG particles whose volume falls to ≤ volume_fail × their initial volume become
         free (:meth:`spgfem.spg.part.SPGPart.check_volumes`; ours, cf. LS-DYNA *CONTROL_SOLID
         PSFAIL), default 0.1, [0, 1), 0 = off. Without it the 0.25 m/s site II run stopped at

@@ -6,7 +6,9 @@ Rows: coarse → default (informative) and default → fine (the bar). The soil-
 it is part of the case; ``SPGFEM_VERIFY_FINE=0`` skips it (reported as not run). With it come four
 informative rows: whether the fine and the default force behave as a plastic limit load (K, G × 2
 gives 1, COH × 0.5 gives 0.5 of the Table 3 force): about 10 min more on one thread (2026-12-24:
-fine 0.963 and 0.459, default 1.379 and 0.639; below).
+fine 0.963 and 0.459, default 1.379 and 0.639; below). ``SPGFEM_VERIFY_SOIL_FINER=1`` adds the
+soil-only run with 3.5 mm soil (informative: the change from fine, −36.6 %, and the maximum
+against the measured 200.1 N, −2.5 %).
 
 Measured 2026-12-18, after the COND_FREE rule (``spgfem.spg.rk``) — the fine run no longer stops
 on the blade's penetration guard: ``spgfem shear --site soil-only --resolution fine`` completed,
@@ -75,6 +77,20 @@ follows the stiffness (+38 % at K, G × 2) and the cohesion weakly (0.48 / 0.64 
 0.04 % broken. If the fine mesh is near the limit-load regime, the converged maximum of the Table 3
 card is near its fine values scaled by the cohesion, 231–310 N (+15–55 % of the measured 200.1 N),
 and the E1 pass at default is that of an under-resolved mesh — a hypothesis a finer mesh would test.
+
+The finer meshes refute it (2026-12-24, evening; ``ShearConfig.soil_size``, ``spgfem shear --site
+soil-only --resolution fine --soil-size-mm H``, 2 threads; docs/shear.md, "A soil mesh finer than
+fine"). Maximum force at the soil sizes 12 / 8 / 6 / 5.5 / 5 / 4.5 / 4 / 3.5 / 2.5 mm: 183.6 / 224.7 /
+286.8 / 332.3 / 307.7 / 242.0 / 213.5 / 195.1 / 160.7 N (mean 111.9 / 132.5 / 186.4 / 228.7 / 205.6 /
+179.5 / 165.4 / 145.2 / 118.6 N; 3.5 mm: 103 014 particles, 10:18 wall; 2.5 mm: 270 968, 37:20,
+2.08 GiB, KE/IE 0.056). The force peaks at 5.5 mm and falls −18 to −19 % per step below it; the
+turn comes where bonds begin to break (0.46 % at 5.5 mm, 1.1–1.9 % below). With bond failure off
+(``bond_fs=10``) it keeps rising (4.5 → 3.5 mm: 510.6 → 598.4 N). At 3.5 mm the force is a limit
+load too (K, G × 2: 0.970; COH × 0.5: 0.558), and a fixed contact thickness (SST 1.45 mm: 187.8 N)
+changes it by −3.7 %. So the soil-only force is set by two discretisation effects of opposite
+sign, the intact soil's resistance growing and the strain-based bond failure (FS, no length
+scale) falling under refinement; no mesh we can run converges it. ``SPGFEM_VERIFY_SOIL_FINER=1``
+adds the 3.5 mm run as two informative rows (about 10 min on 2 cores).
 
 Two more candidates ruled out, measured 2026-12-23 (soil only, 0.5 m/s, one thread beside a site
 run; docs/shear.md):
