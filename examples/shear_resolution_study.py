@@ -8,7 +8,7 @@ resolution. The soil-only study (the default) takes about 2 min for coarse and d
 10 min more with fine on one thread; the composite (``--site II --resolutions default fine``) takes about
 14 min for default and 1.5 h for fine on two cores. ``--soil-sizes-mm`` continues the study beyond
 the presets: the last preset again with the soil meshed at each given size (``ShearConfig.soil_size``;
-soil only at 3.5 / 2.5 mm: 103 014 / 282 536 particles, about 10 / 30 min on two cores).
+soil only at 3.5 / 2.5 mm: 103 014 / 270 968 particles, about 10 / 37 min on two cores).
 """
 import argparse
 from pathlib import Path

@@ -88,11 +88,11 @@ class ShearConfig:
         against its speed dependence (spgfem.lab.composite_box).
     bond_fs : SPG bond failure FS (IDAM 1): mean effective plastic strain of a bond's two particles
         at which it breaks. Not given in the paper; 0.3 is our default (calibration parameter).
-        The criterion has no length scale, and it sets the soil-only force's resolution
-        dependence (measured 2026-12-24, docs/shear.md, *A soil mesh finer than fine*): with 0.3
-        the force rises under refinement until bonds begin to break (332.3 N at 5.5 mm soil), then
-        falls (195.1 N at 3.5 mm, 160.7 N at 2.5 mm); with 10 (no bond breaks) 4.5 / 3.5 mm give
-        510.6 / 598.4 N.
+        The criterion has no length scale; by our reading it sets much of the soil-only force's
+        resolution dependence (measured 2026-12-24, docs/shear.md, *A soil mesh finer than fine*):
+        with 0.3 the force rises under refinement until about 0.5 % of the bonds break (332.3 N at
+        5.5 mm soil), then falls (195.1 N at 3.5 mm, 160.7 N at 2.5 mm); with 10 (no bond breaks) 4.5 / 3.5 mm give
+        510.6 / 598.4 N (rising).
     volume_fail : SPG particles whose volume falls to ≤ volume_fail × their initial volume become
         free (:meth:`spgfem.spg.part.SPGPart.check_volumes`; ours, cf. LS-DYNA *CONTROL_SOLID
         PSFAIL), default 0.1, [0, 1), 0 = off. Without it the 0.25 m/s site II run stopped at
@@ -125,8 +125,8 @@ class ShearConfig:
     soil_size : the inner soil's mesh size, m, in place of the resolution preset's (12 / 8 / 5 mm at
         coarse / default / fine; None: the preset's). The soil particles are the mesh nodes, so this
         sets the particle size h and, through the far-field step, the time step (Δt ∝ h); the roots
-        and the stem keep the preset's sizes. Allowed [2, 20] mm (below 2 mm the soil alone would
-        have more than 10⁶ particles). For refining the soil beyond the fine preset — a resolution
+        and the stem keep the preset's sizes. Allowed [2, 20] mm (at 2 mm the soil alone has about
+        5·10⁵ particles: 270 968 at 2.5 mm). For refining the soil beyond the fine preset — a resolution
         study of the soil-only test (docs/shear.md, *A soil mesh finer than fine*).
     tool_visibility : visibility criterion for the blade (:mod:`spgfem.spg.visibility`, our option,
         not LS-DYNA's): at each reference update the SPG neighbour entries whose segment passes
@@ -1130,7 +1130,8 @@ def _finish(cfg, sm, sim, rec, out, out_dir, status, wall):
 
     rec.write_csv(out_dir / "force_displacement.csv")
     res = analyse(rec, cfg.tau_min_depth)
-    plot(rec, out_dir / "force_displacement.png", title=f"in-situ shear, site {cfg.site}, {cfg.resolution}",
+    mesh = cfg.resolution + ("" if cfg.soil_size is None else f", soil {cfg.soil_size * 1e3:g} mm")
+    plot(rec, out_dir / "force_displacement.png", title=f"in-situ shear, site {cfg.site}, {mesh}",
          site=cfg.site, edge_z0=sm.edge_z0, tau_min_depth=cfg.tau_min_depth)
     hist = read_history(out_dir / "energies.csv") if (out_dir / "energies.csv").is_file() else {}
     qs = {}

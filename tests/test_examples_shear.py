@@ -58,7 +58,8 @@ def test_resolution_study_example_beyond_the_presets(tmp_path, cache):
     rows, change = load("shear_resolution_study").main(("tiny",), tmp_path, mesh_cache=cache, soil_sizes_mm=(12.0,),
                                                        **FAST)
     assert [r[0] for r in rows] == ["tiny", "tiny, soil 12 mm"] and rows[1][1] > 1.5 * rows[0][1]
-    assert (tmp_path / "soil-only_tiny_soil12mm" / "summary.json").is_file() and change >= 0.0
+    assert (tmp_path / "soil-only_tiny_soil12mm" / "summary.json").is_file()
+    assert change == pytest.approx(abs(rows[1][2] - rows[0][2]) / rows[0][2]) and change > 0
 
 
 def test_resolution_study_example_composite(tmp_path, cache):

@@ -395,8 +395,23 @@ def test_soil_size_replaces_the_presets_soil_mesh_size(mesh_cache):
     assert default_out_name(ShearConfig(site="II")) == "II_default"
     from spgfem.cli import build_parser
 
-    args = build_parser().parse_args(["shear", "--site", "soil-only", "--soil-size-mm", "3.5"])
-    assert config_from_args(args).soil_size == pytest.approx(0.0035)
+    for mm, si in (("3.5", 3.5e-3), ("4.5", 4.5e-3), ("2.5", 2.5e-3)):   # the CLI's value is the Python literal's
+        args = build_parser().parse_args(["shear", "--site", "soil-only", "--soil-size-mm", mm])
+        assert config_from_args(args).fingerprint_inputs() == ShearConfig(site="soil-only", soil_size=si).fingerprint_inputs()
+
+
+def test_cli_writes_a_soil_size_run_into_its_own_directory(tmp_path, mesh_cache, monkeypatch):
+    """spgfem shear --soil-size-mm without --out: results/shear/SITE_RES_soilHmm, the size in the
+    summary and in the figure's title."""
+    from spgfem.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("SPGFEM_CACHE_DIR", mesh_cache)
+    assert main(["shear", "--site", "soil-only", "--resolution", "tiny", "--soil-size-mm", "14", "--max-steps", "3",
+                 "--no-vtu", "--no-progress"]) == 0
+    out = tmp_path / "results" / "shear" / "soil-only_tiny_soil14mm"
+    s = json.loads((out / "summary.json").read_text())
+    assert s["inputs"]["config"]["soil_size"] == 0.014 and (out / "force_displacement.png").is_file()
 
 
 def test_fingerprint_lets_runs_from_before_the_spg_rules_resume_under_them():
@@ -456,14 +471,21 @@ def test_blade_force_parts_split_the_force_into_friction_and_normal(tmp_path, me
     from spgfem.output import read_history
     from spgfem.shear import blade_force_parts
 
-    run(tiny(mesh_cache, vtu=False), tmp_path, progress=False)
+    from spgfem.shear import cut_depth
+
+    s = run(tiny(mesh_cache, vtu=False), tmp_path, progress=False)
     p = blade_force_parts(tmp_path, min_depth=0.005)
-    assert p["mean_force_N"] > 0 and p["mean_friction_force_N"] > 0
+    h = read_history(tmp_path / "energies.csv")
+    z0 = s["inputs"]["blade_start_edge_z"]
+    rows = np.array([cut_depth(z0, -dz) >= 0.005 for dz in h["blade.disp_z"]])   # selected independently
+    assert rows.any() and not rows.all()
+    assert p["mean_force_N"] == pytest.approx(h["blade.force_z"][rows].mean(), rel=1e-12)
+    assert p["mean_friction_force_N"] == pytest.approx(h["blade.friction_force_z"][rows].mean(), rel=1e-12)
+    assert p["mean_normal_force_sum_N"] == pytest.approx(h["blade.normal_force_sum"][rows].mean(), rel=1e-12)
+    assert p["mean_force_N"] > 0 and p["mean_friction_force_N"] > 0          # friction resists the blade moving down
     assert p["mean_friction_force_N"] + p["mean_normal_force_N"] == pytest.approx(p["mean_force_N"], rel=1e-12)
     assert p["mean_normal_force_sum_N"] >= abs(p["mean_normal_force_N"])
     assert 0 < p["friction_share"] < 1
-    h = read_history(tmp_path / "energies.csv")
-    assert np.nanmax(h["blade.force_z"]) >= p["mean_force_N"]
     deeper = blade_force_parts(tmp_path, min_depth=0.02)
     assert deeper["mean_force_N"] != p["mean_force_N"]                 # the depth selects the rows
     assert math.isnan(blade_force_parts(tmp_path, min_depth=0.5)["mean_force_N"])

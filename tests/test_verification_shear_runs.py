@@ -150,6 +150,11 @@ def test_E4_with_a_finer_soil_reports_the_change_from_fine(tmp_path, monkeypatch
     monkeypatch.delenv("SPGFEM_VERIFY_COMPOSITE", raising=False)
     monkeypatch.delenv("SPGFEM_VERIFY_FINE", raising=False)
     monkeypatch.setattr(E4_resolution, "_limit_load_rows", lambda ctx: [])
+
+    def no_new_run(*a, **k):
+        raise AssertionError("E4 started a run instead of reusing the fixture's")
+
+    monkeypatch.setattr("spgfem.shear.run", no_new_run)
     for res, peak, kw in (("coarse", 180.0, {}), ("default", 220.0, {}), ("fine", 300.0, {}),
                           ("fine", 195.0, {"soil_size": E4_resolution.FINER_SOIL_SIZE})):
         cfg = ShearConfig(site="soil-only", resolution=res, vtu=False, **kw)
@@ -170,3 +175,6 @@ def test_E4_with_a_finer_soil_reports_the_change_from_fine(tmp_path, monkeypatch
     assert change.measured == pytest.approx(195.0) and change.reference == pytest.approx(300.0) and not change.passed
     measured = by["soil 3.5 mm: max force vs measured 200.1 N (informative)"]
     assert measured.reference == pytest.approx(200.1) and measured.passed and "103014 particles" in measured.note
+    monkeypatch.setenv("SPGFEM_VERIFY_FINE", "0")
+    by = {r.quantity: r for r in _rows_of(E4_resolution, tmp_path)}
+    assert by["max force fine → soil 3.5 mm (informative)"].status == "not run"   # reported, not dropped

@@ -83,13 +83,14 @@ soil-only --resolution fine --soil-size-mm H``, 2 threads; docs/shear.md, "A soi
 fine"). Maximum force at the soil sizes 12 / 8 / 6 / 5.5 / 5 / 4.5 / 4 / 3.5 / 2.5 mm: 183.6 / 224.7 /
 286.8 / 332.3 / 307.7 / 242.0 / 213.5 / 195.1 / 160.7 N (mean 111.9 / 132.5 / 186.4 / 228.7 / 205.6 /
 179.5 / 165.4 / 145.2 / 118.6 N; 3.5 mm: 103 014 particles, 10:18 wall; 2.5 mm: 270 968, 37:20,
-2.08 GiB, KE/IE 0.056). The force peaks at 5.5 mm and falls −18 to −19 % per step below it; the
-turn comes where bonds begin to break (0.46 % at 5.5 mm, 1.1–1.9 % below). With bond failure off
-(``bond_fs=10``) it keeps rising (4.5 → 3.5 mm: 510.6 → 598.4 N). At 3.5 mm the force is a limit
+2.08 GiB, KE/IE 0.056, 0.037 without the debris). The force peaks at 5.5 mm and falls below it
+(4.5 → 3.5 mm −19 %, 3.5 → 2.5 mm −18 %); the turn comes where the broken-bond fraction passes about
+0.5 % (0.04 / 0.19 / 0.46 % at 8 / 6 / 5.5 mm, 1.1–1.9 % below). With bond failure off
+(``bond_fs=10``) it rises from 4.5 to 3.5 mm (510.6 → 598.4 N). At 3.5 mm the force is a limit
 load too (K, G × 2: 0.970; COH × 0.5: 0.558), and a fixed contact thickness (SST 1.45 mm: 187.8 N)
-changes it by −3.7 %. So the soil-only force is set by two discretisation effects of opposite
-sign, the intact soil's resistance growing and the strain-based bond failure (FS, no length
-scale) falling under refinement; no mesh we can run converges it. ``SPGFEM_VERIFY_SOIL_FINER=1``
+changes it by −3.7 %. Our reading (not proven): two discretisation effects of opposite sign set
+the soil-only force, the intact soil's resistance growing and the strain-based bond failure (FS,
+no length scale) falling under refinement; none of the meshes run (down to 2.5 mm) converges it. ``SPGFEM_VERIFY_SOIL_FINER=1``
 adds the 3.5 mm run as two informative rows (about 10 min on 2 cores).
 
 Two more candidates ruled out, measured 2026-12-23 (soil only, 0.5 m/s, one thread beside a site
@@ -149,6 +150,7 @@ def run(ctx):
     else:
         rows.append(harness.not_run("E4_resolution", "fine resolution skipped (SPGFEM_VERIFY_FINE=0; about 10 min "
                                     "on one thread)", "max force default → fine"))
+        rows += [harness.not_run("E4_resolution", "needs the fine run (SPGFEM_VERIFY_FINE=0)", q) for q in FINER_QUANTITIES]
     rows += _composite_rows(ctx)
     return rows
 
@@ -175,6 +177,8 @@ def _limit_load_rows(ctx):
 
 #: the soil mesh size of the informative run finer than the fine preset (5 mm), m
 FINER_SOIL_SIZE = 3.5e-3
+FINER_QUANTITIES = ("max force fine → soil 3.5 mm (informative)",
+                    "soil 3.5 mm: max force vs measured 200.1 N (informative)")
 
 
 def _finer_rows(ctx, fine: float):
@@ -182,7 +186,7 @@ def _finer_rows(ctx, fine: float):
     (``spgfem shear --site soil-only --resolution fine --soil-size-mm 3.5``: 103 014 particles,
     about 10 min on 2 cores): the change from the fine preset, and its maximum against the
     measured 200.1 N (E1's reference; the bar stays E1's at the default mesh)."""
-    quantities = ("max force fine → soil 3.5 mm (informative)", "soil 3.5 mm: max force vs measured 200.1 N (informative)")
+    quantities = FINER_QUANTITIES
     if os.environ.get("SPGFEM_VERIFY_SOIL_FINER") != "1":
         reason = ("soil only with 3.5 mm soil (103 014 particles, about 10 min on 2 cores); "
                   "set SPGFEM_VERIFY_SOIL_FINER=1 to run it")

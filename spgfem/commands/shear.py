@@ -85,7 +85,7 @@ def config_from_args(args):
     if args.cut_band_mm is not None:
         kw["cut_band_size"] = args.cut_band_mm * 1e-3
     if args.soil_size_mm is not None:
-        kw["soil_size"] = args.soil_size_mm * 1e-3
+        kw["soil_size"] = args.soil_size_mm / 1000.0   # not * 1e-3: 4.5 * 1e-3 != 4.5e-3 (resume compares)
     if args.visibility:
         kw["tool_visibility"] = True
     soil = {}
