@@ -83,7 +83,8 @@ soil-only --resolution fine --soil-size-mm H``, 2 threads; docs/shear.md, "A soi
 fine"). Maximum force at the soil sizes 12 / 8 / 6 / 5.5 / 5 / 4.5 / 4 / 3.5 / 2.5 mm: 183.6 / 224.7 /
 286.8 / 332.3 / 307.7 / 242.0 / 213.5 / 195.1 / 160.7 N (mean 111.9 / 132.5 / 186.4 / 228.7 / 205.6 /
 179.5 / 165.4 / 145.2 / 118.6 N; 3.5 mm: 103 014 particles, 10:18 wall; 2.5 mm: 270 968, 37:20,
-2.08 GiB, KE/IE 0.056, 0.037 without the debris). The force peaks at 5.5 mm and falls below it
+2.08 GiB, KE/IE 0.056, 0.037 without the debris; at 0.25 m/s over 0–60 mm KE/IE 0.027, the mean
+within 3.8 % of the 0.5 m/s run's, the peak 14.7 % lower: 137.0 N). The force peaks at 5.5 mm and falls below it
 (4.5 → 3.5 mm −19 %, 3.5 → 2.5 mm −18 %); the turn comes where the broken-bond fraction passes about
 0.5 % (0.04 / 0.19 / 0.46 % at 8 / 6 / 5.5 mm, 1.1–1.9 % below). With bond failure off
 (``bond_fs=10``) it rises from 4.5 to 3.5 mm (510.6 → 598.4 N). At 3.5 mm the force is a limit
