@@ -91,7 +91,9 @@ within 3.8 % of the 0.5 m/s run's, the peak 14.7 % lower: 137.0 N). The force pe
 load too (K, G × 2: 0.970; COH × 0.5: 0.558), and a fixed contact thickness (SST 1.45 mm: 187.8 N)
 changes it by −3.7 %. Our reading (not proven): two discretisation effects of opposite sign set
 the soil-only force, the intact soil's resistance growing and the strain-based bond failure (FS,
-no length scale) falling under refinement; none of the meshes run (down to 2.5 mm) converges it. ``SPGFEM_VERIFY_SOIL_FINER=1``
+no length scale) falling under refinement; none of the meshes run (down to 2.5 mm) converges it.
+A lead: with FS = 0.3 × 4.5 mm / H set by hand (``--bond-fs``), 4.5 / 4 / 3.5 mm give a mean force
+of 179.5 / 189.4 / 181.0 N (max 242.0 / 267.7 / 241.1 N) instead of 179.5 / 165.4 / 145.2 N. ``SPGFEM_VERIFY_SOIL_FINER=1``
 adds the 3.5 mm run as two informative rows (about 10 min on 2 cores).
 
 Two more candidates ruled out, measured 2026-12-23 (soil only, 0.5 m/s, one thread beside a site
