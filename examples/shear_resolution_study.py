@@ -13,18 +13,19 @@ soil only at 3.5 / 2.5 mm: 103 014 / 270 968 particles, about 10 / 37 min on two
 import argparse
 from pathlib import Path
 
+from spgfem.commands.shear import default_out_name
 from spgfem.shear import ShearConfig, ShearRecord, blade_force_parts, plot_cases, run
 
 
 def main(resolutions=("coarse", "default"), out="results/examples/resolution", site="soil-only", soil_sizes_mm=(),
          **kw):
     rows, recs, z0 = [], {}, {}
-    last = resolutions[-1]
-    runs = [(res, res, res, {}) for res in resolutions]          # (label, preset, directory, soil size)
-    runs += [(f"{last}, soil {h:g} mm", last, f"{last}_soil{h:g}mm", {"soil_size": h * 1e-3}) for h in soil_sizes_mm]
-    for res, preset, name, size in runs:
-        d = Path(out) / f"{site}_{name}"
-        s = run(ShearConfig(site=site, resolution=preset, **size, **kw), d)
+    cfgs = [ShearConfig(site=site, resolution=res, **kw) for res in resolutions]
+    cfgs += [ShearConfig(site=site, resolution=resolutions[-1], soil_size=h / 1000.0, **kw) for h in soil_sizes_mm]
+    for cfg in cfgs:
+        d = Path(out) / default_out_name(cfg)
+        s = run(cfg, d)
+        res = cfg.mesh_label
         label = f"{res} ({s['counts']['particles']} particles)"
         recs[label] = ShearRecord.read_csv(d / "force_displacement.csv")
         z0[label] = s["inputs"]["blade_start_edge_z"]

@@ -305,6 +305,11 @@ class ShearConfig:
         return SITES[self.site] if self.offset is None else float(self.offset)
 
     @property
+    def mesh_label(self) -> str:
+        """The mesh in words: the preset, and the soil size when set in place of the preset's."""
+        return self.resolution + ("" if self.soil_size is None else f", soil {self.soil_size * 1e3:g} mm")
+
+    @property
     def stubble(self) -> bool:
         return self.site != "soil-only"
 
@@ -1130,8 +1135,7 @@ def _finish(cfg, sm, sim, rec, out, out_dir, status, wall):
 
     rec.write_csv(out_dir / "force_displacement.csv")
     res = analyse(rec, cfg.tau_min_depth)
-    mesh = cfg.resolution + ("" if cfg.soil_size is None else f", soil {cfg.soil_size * 1e3:g} mm")
-    plot(rec, out_dir / "force_displacement.png", title=f"in-situ shear, site {cfg.site}, {mesh}",
+    plot(rec, out_dir / "force_displacement.png", title=f"in-situ shear, site {cfg.site}, {cfg.mesh_label}",
          site=cfg.site, edge_z0=sm.edge_z0, tau_min_depth=cfg.tau_min_depth)
     hist = read_history(out_dir / "energies.csv") if (out_dir / "energies.csv").is_file() else {}
     qs = {}

@@ -393,6 +393,8 @@ def test_soil_size_replaces_the_presets_soil_mesh_size(mesh_cache):
     assert ShearConfig(soil_size=0.004).fingerprint_inputs()["soil_size"] == 0.004
     assert default_out_name(ShearConfig(site="soil-only", resolution="fine", soil_size=0.0035)) == "soil-only_fine_soil3.5mm"
     assert default_out_name(ShearConfig(site="II")) == "II_default"
+    assert ShearConfig(resolution="fine", soil_size=0.0035).mesh_label == "fine, soil 3.5 mm"
+    assert ShearConfig(resolution="fine").mesh_label == "fine"
     from spgfem.cli import build_parser
 
     for mm, si in (("3.5", 3.5e-3), ("4.5", 4.5e-3), ("2.5", 2.5e-3)):   # the CLI's value is the Python literal's

@@ -102,6 +102,22 @@ def test_E3_with_the_fine_composite_checks_site_II_fine_at_two_speeds(tmp_path, 
     assert by["two-speed check, II: peak force 0.25 vs 0.5 m/s"].measured == pytest.approx(0.0)
 
 
+def _soil_only_run(root, res, peak, summary=None, **kw):
+    """A finished soil-only run of E4 whose force rises to ``peak``, in the directory shear_run gives
+    the ShearConfig fields ``kw`` (named with its ``_tag``)."""
+    from verification._shear_runs import _tag
+
+    cfg = ShearConfig(site="soil-only", resolution=res, vtu=False, **kw)
+    out = root / "shear" / (f"soil-only_{res}" + "".join(_tag(k, v) for k, v in sorted(kw.items())))
+    out.mkdir(parents=True)
+    (out / "config.json").write_text(json.dumps(cfg.fingerprint_inputs(), default=str))
+    rec = ShearRecord()
+    for t, d, f in ((0.0, 0.0, 0.0), (0.1, 0.05, peak)):
+        rec.add(t, d, f, d, 0.1, {"soil": f})
+    rec.write_csv(out / "force_displacement.csv")
+    (out / "summary.json").write_text(json.dumps({"status": "completed", **(summary or {})}))
+
+
 def test_E4_reports_whether_the_soil_only_force_is_a_limit_load(tmp_path, monkeypatch):
     """E4's informative rows: the fine and default maxima with K, G × 2 and with COH × 0.5 relative
     to the Table 3 card's (a plastic limit load gives 1 and 0.5), read from runs in directories
@@ -119,15 +135,7 @@ def test_E4_reports_whether_the_soil_only_force_is_a_limit_load(tmp_path, monkey
         soil = ({} if which is None else {"COH": 0.5 * card["COH"]} if which == "COH"
                 else {"K": 2.0 * card["K"], "G": 2.0 * card["G"]})
         for res, peak in peaks.items():
-            cfg = ShearConfig(site="soil-only", resolution=res, vtu=False, soil=soil)
-            out = tmp_path / "shear" / (f"soil-only_{res}" + (_tag("soil", soil) if soil else ""))
-            out.mkdir(parents=True)
-            (out / "config.json").write_text(json.dumps(cfg.fingerprint_inputs(), default=str))
-            rec = ShearRecord()
-            for t, d, f in ((0.0, 0.0, 0.0), (0.1, 0.05, peak)):
-                rec.add(t, d, f, d, 0.1, {"soil": f})
-            rec.write_csv(out / "force_displacement.csv")
-            (out / "summary.json").write_text(json.dumps({"status": "completed"}))
+            _soil_only_run(tmp_path, res, peak, **({"soil": soil} if soil else {}))
     assert _tag("soil", {"COH": 34250.0}) == "_soil-COH34250"
     rows = _rows_of(E4_resolution, tmp_path)
     by = {r.quantity: r for r in rows}
@@ -155,17 +163,11 @@ def test_E4_with_a_finer_soil_reports_the_change_from_fine(tmp_path, monkeypatch
         raise AssertionError("E4 started a run instead of reusing the fixture's")
 
     monkeypatch.setattr("spgfem.shear.run", no_new_run)
-    for res, peak, kw in (("coarse", 180.0, {}), ("default", 220.0, {}), ("fine", 300.0, {}),
-                          ("fine", 195.0, {"soil_size": E4_resolution.FINER_SOIL_SIZE})):
-        cfg = ShearConfig(site="soil-only", resolution=res, vtu=False, **kw)
-        out = tmp_path / "shear" / (f"soil-only_{res}" + ("_soil_size0.0035" if kw else ""))
-        out.mkdir(parents=True)
-        (out / "config.json").write_text(json.dumps(cfg.fingerprint_inputs(), default=str))
-        rec = ShearRecord()
-        for t, d, f in ((0.0, 0.0, 0.0), (0.1, 0.05, peak)):
-            rec.add(t, d, f, d, 0.1, {"soil": f})
-        rec.write_csv(out / "force_displacement.csv")
-        (out / "summary.json").write_text(json.dumps({"status": "completed", "counts": {"particles": 103014}}))
+    for res, peak in (("coarse", 180.0), ("default", 220.0), ("fine", 300.0)):
+        _soil_only_run(tmp_path, res, peak)
+    _soil_only_run(tmp_path, "fine", 195.0, summary={"counts": {"particles": 103014}},
+                   soil_size=E4_resolution.FINER_SOIL_SIZE)
+    assert (tmp_path / "shear" / "soil-only_fine_soil_size0.0035").is_dir()
     monkeypatch.delenv("SPGFEM_VERIFY_SOIL_FINER", raising=False)
     by = {r.quantity: r for r in _rows_of(E4_resolution, tmp_path)}
     assert by["max force fine → soil 3.5 mm (informative)"].status == "not run"

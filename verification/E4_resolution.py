@@ -189,16 +189,15 @@ def _finer_rows(ctx, fine: float):
     (``spgfem shear --site soil-only --resolution fine --soil-size-mm 3.5``: 103 014 particles,
     about 10 min on 2 cores): the change from the fine preset, and its maximum against the
     measured 200.1 N (E1's reference; the bar stays E1's at the default mesh)."""
-    quantities = FINER_QUANTITIES
     if os.environ.get("SPGFEM_VERIFY_SOIL_FINER") != "1":
         reason = ("soil only with 3.5 mm soil (103 014 particles, about 10 min on 2 cores); "
                   "set SPGFEM_VERIFY_SOIL_FINER=1 to run it")
-        return [harness.not_run("E4_resolution", reason, q) for q in quantities]
+        return [harness.not_run("E4_resolution", reason, q) for q in FINER_QUANTITIES]
     s = shear_run(ctx, "soil-only", "fine", soil_size=FINER_SOIL_SIZE)
     finer, mean = s["results"]["max_force_N"], s["results"]["mean_force_N"]
     note = f"{s['counts']['particles']} particles; mean force {mean:.1f} N"
-    return [harness.compare("E4_resolution", quantities[0], finer, fine, 0.10, unit="N", source=SOURCE, note=note),
-            harness.compare("E4_resolution", quantities[1], finer, 200.1, 0.15, unit="N",
+    return [harness.compare("E4_resolution", FINER_QUANTITIES[0], finer, fine, 0.10, unit="N", source=SOURCE, note=note),
+            harness.compare("E4_resolution", FINER_QUANTITIES[1], finer, 200.1, 0.15, unit="N",
                             source="maize-root-soil-FEM-SPG paper, Section 3.2 (measured 200.1 N)", note=note)]
 
 
