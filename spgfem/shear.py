@@ -55,6 +55,10 @@ PAPER = {  # the primary paper's published results (§3.2, §3.3.2; shared/data/
     "peak_shear_stress_depth_range_mm": (100.0, 150.0),
     "peak_shear_stress_depth_simulated_mm": 116.0,
 }
+# The paper's inner-soil particle spacing, m: (π r² h / N)^{1/3} with the 109 327 SPG particles of
+# its inner soil (§2.3.3) in the r = 100 mm, h = 200 mm cylinder — 3.859 mm, in the measure of
+# SPGOptions.fs_length (h = V^{1/3}); the spacing Table 3's bond failure belongs to, by our reading.
+PAPER_PARTICLE_SPACING = (math.pi * (100.0 * MM) ** 2 * (200.0 * MM) / 109_327) ** (1.0 / 3.0)
 RESOLUTIONS = ("tiny", "coarse", "default", "fine")
 BLADE_SURFACE_SIZE = 4.0 * MM   # flat faces; the arc edge's chord error at 4 mm is 0.015 mm (R = 130 mm)
 BLADE_SDF_SPACING = 1.0 * MM
@@ -178,6 +182,7 @@ class ShearConfig:
     outer_soil: str = "rigid"
     nonreflecting: bool = True
     bond_fs: float = 0.3
+    bond_fs_length: float | None = None
     volume_fail: float = 0.1
     dilation: float = 1.5
     stabilization_eta: float = 0.05
@@ -235,6 +240,8 @@ class ShearConfig:
             bad("tssfac", self.tssfac, "(0, 1]")
         if not (self.bond_fs > 0):
             bad("bond_fs", self.bond_fs, "(0, inf)")
+        if self.bond_fs_length is not None and not (0.5 * MM <= self.bond_fs_length <= 50.0 * MM):
+            bad("bond_fs_length", self.bond_fs_length, "[0.0005, 0.05] m (None: FS unscaled)")
         if not (0 <= self.volume_fail < 1):
             bad("volume_fail", self.volume_fail, "[0, 1) (0 = off)")
         for name in ("friction_soil", "friction_stubble", "friction_straw"):
@@ -327,6 +334,8 @@ class ShearConfig:
             d.pop("contact_sst", None)
         if d.get("soil_size") is None:    # added later, as contact_sst
             d.pop("soil_size", None)
+        if d.get("bond_fs_length") is None:   # added later, as contact_sst
+            d.pop("bond_fs_length", None)
         if d.get("volume_fail") == 0.1:  # added later: runs and checkpoints from before resume under the rule
             d.pop("volume_fail")
         if not d.get("tool_visibility"):  # added later, as contact_sst
@@ -425,7 +434,8 @@ def build(cfg: ShearConfig) -> ShearModel:
 
     spg_opts = SPGOptions(dilation=cfg.dilation, stabilization_eta=cfg.stabilization_eta,
                           kernel_update=cfg.kernel_update, update_interval=cfg.update_interval,
-                          bond_failure=1, fs=cfg.bond_fs, volume_fail=cfg.volume_fail)
+                          bond_failure=1, fs=cfg.bond_fs, volume_fail=cfg.volume_fail,
+                          fs_length=cfg.bond_fs_length or 0.0)
     providers = []
     spg_parts = {}
     for name, p in model.parts.items():
@@ -519,6 +529,10 @@ def build(cfg: ShearConfig) -> ShearModel:
     bottom = [model.node_sets[s] for s in ("soil_bottom", "outer_bottom") if s in model.node_sets]
     constraints.append(FixedComponents(np.unique(np.concatenate(bottom)), (0, 1, 2), name="fixed_bottom"))
     info = {"outer_soil": cfg.outer_soil}
+    if cfg.bond_fs_length is not None:   # the critical strains the length scaling gives, per SPG part
+        info["bond_fs"] = {name: {q: float(f(prov.bond_fs())) for q, f in
+                                  (("min", np.min), ("median", np.median), ("max", np.max))}
+                           for name, prov in spg_parts.items()}
     if cfg.outer_soil == "particles":
         from .boundaries import NonReflecting
         from .contact import ParticleContact, ParticleGroup

@@ -150,6 +150,7 @@ def test_resume_from_another_case_is_refused(tmp_path, mesh_cache):
     (dict(contact_sst=-1e-3), r"contact_sst = -0.001 is outside the allowed range \[0, 0.02\] m"),
     (dict(soil_size=1e-3), r"soil_size = 0.001 is outside the allowed range \[0.002, 0.02\] m"),
     (dict(soil_size=0.05), r"soil_size = 0.05 is outside the allowed range"),
+    (dict(bond_fs_length=0.0), r"bond_fs_length = 0.0 is outside the allowed range \[0.0005, 0.05\] m"),
     (dict(imscl=2), r"imscl = 2 is outside the allowed range 0 \(conventional"),
     (dict(volume_fail=1.0), r"volume_fail = 1.0 is outside the allowed range \[0, 1\) \(0 = off\)"),
     (dict(stem_erosion_strain=-0.1), r"stem_erosion_strain = -0.1 is outside the allowed range \[0, inf\)"),
@@ -400,6 +401,31 @@ def test_soil_size_replaces_the_presets_soil_mesh_size(mesh_cache):
     for mm, si in (("3.5", 3.5e-3), ("4.5", 4.5e-3), ("2.5", 2.5e-3)):   # the CLI's value is the Python literal's
         args = build_parser().parse_args(["shear", "--site", "soil-only", "--soil-size-mm", mm])
         assert config_from_args(args).fingerprint_inputs() == ShearConfig(site="soil-only", soil_size=si).fingerprint_inputs()
+
+
+def test_bond_fs_length_reaches_the_soil_and_is_named_in_fingerprint_summary_and_directory(mesh_cache):
+    """bond_fs_length = L sets every soil particle's critical strain to FS·L/V^{1/3} (the build
+    reports the range); unset it is left out of the fingerprint; the CLI's 'paper' is the paper's
+    spacing (π r² h / 109 327)^{1/3}, a number is mm; a bad word is refused."""
+    from spgfem.cli import build_parser
+    from spgfem.commands.shear import config_from_args, default_out_name
+    from spgfem.shear import PAPER_PARTICLE_SPACING
+
+    assert PAPER_PARTICLE_SPACING == pytest.approx(3.859e-3, abs=1e-6)
+    b = build(tiny(mesh_cache, bond_fs_length=4e-3, bond_fs=0.2))
+    soil = next(p for p in b.providers if getattr(p, "name", "") == "inner_soil")
+    np.testing.assert_allclose(soil.bond_fs(), 0.2 * 4e-3 / np.cbrt(soil.V_init), rtol=1e-12)
+    assert b.info["bond_fs"]["inner_soil"]["median"] == pytest.approx(np.median(soil.bond_fs()))
+    plain = next(p for p in build(tiny(mesh_cache)).providers if getattr(p, "name", "") == "inner_soil")
+    assert np.all(plain.bond_fs() == 0.3)
+    assert "bond_fs_length" not in ShearConfig().fingerprint_inputs()
+    assert ShearConfig(bond_fs_length=4e-3).fingerprint_inputs()["bond_fs_length"] == 4e-3
+    parse = lambda *a: config_from_args(build_parser().parse_args(["shear", "--site", "soil-only", *a]))
+    assert parse("--bond-fs-length", "paper").bond_fs_length == PAPER_PARTICLE_SPACING
+    assert parse("--bond-fs-length", "3.9").bond_fs_length == 3.9e-3
+    with pytest.raises(UserError, match="--bond-fs-length 'papr': expected a length in mm or 'paper'"):
+        parse("--bond-fs-length", "papr")
+    assert default_out_name(parse("--bond-fs-length", "paper")) == "soil-only_default_fsL3.859mm"
 
 
 def test_cli_writes_a_soil_size_run_into_its_own_directory(tmp_path, mesh_cache, monkeypatch):

@@ -47,6 +47,8 @@ def test_options_defaults_and_from_dict():
     ({"bond_failure": 2}, ["bond_failure", "2"]),
     ({"volume_fail": 1.0}, ["volume_fail", "1", "[0, 1)"]),
     ({"volume_fail": -0.1}, ["volume_fail", "-0.1", "[0, 1)"]),
+    ({"fs_length": -1e-3}, ["fs_length", "-0.001", "[0, 1]"]),
+    ({"fs_length": "3 mm"}, ["fs_length", "'3 mm'", "not a number"]),
 ])
 def test_options_errors_name_field_value_range(bad, words):
     with pytest.raises(UserError) as e:

@@ -127,6 +127,7 @@ def test_E4_reports_whether_the_soil_only_force_is_a_limit_load(tmp_path, monkey
 
     monkeypatch.delenv("SPGFEM_VERIFY_COMPOSITE", raising=False)
     monkeypatch.delenv("SPGFEM_VERIFY_FINE", raising=False)
+    monkeypatch.setattr(E4_resolution, "_length_scaled_rows", lambda ctx: [])
     card = ShearConfig().soil_card()
     cases = {None: {"coarse": 180.0, "default": 220.0, "fine": 300.0},
              "COH": {"default": 145.0, "fine": 140.0},
@@ -149,6 +150,37 @@ def test_E4_reports_whether_the_soil_only_force_is_a_limit_load(tmp_path, monkey
     assert not by["default: max force at COH × 0.5 / at Table 3 (informative)"].passed      # 0.66 against 0.5
 
 
+def _no_new_run(*a, **k):
+    raise AssertionError("E4 started a run instead of reusing the fixture's")
+
+
+def test_E4_reports_the_length_scaled_bond_failure_default_to_fine(tmp_path, monkeypatch):
+    """E4's informative rows for the length-scaled bond failure: the soil-only default and fine runs
+    with bond_fs_length = the paper's spacing (their own directories), the change default → fine
+    and the fine maximum against 200.1 N; not run when the fine run is skipped."""
+    from spgfem.shear import PAPER_PARTICLE_SPACING
+    from verification import E4_resolution
+
+    monkeypatch.delenv("SPGFEM_VERIFY_COMPOSITE", raising=False)
+    monkeypatch.delenv("SPGFEM_VERIFY_FINE", raising=False)
+    monkeypatch.delenv("SPGFEM_VERIFY_SOIL_FINER", raising=False)
+    monkeypatch.setattr(E4_resolution, "_limit_load_rows", lambda ctx: [])
+    monkeypatch.setattr("spgfem.shear.run", _no_new_run)
+    for res, peak in (("coarse", 180.0), ("default", 220.0), ("fine", 300.0)):
+        _soil_only_run(tmp_path, res, peak)
+    for res, peak in (("default", 190.0), ("fine", 205.0)):
+        _soil_only_run(tmp_path, res, peak, bond_fs_length=PAPER_PARTICLE_SPACING)
+    by = {r.quantity: r for r in _rows_of(E4_resolution, tmp_path)}
+    change = by["length-scaled FS: max force default → fine (informative)"]
+    assert change.measured == pytest.approx(205.0) and change.reference == pytest.approx(190.0) and change.passed
+    assert by["max force default → fine"].measured == pytest.approx(300.0)      # the plain runs, not these
+    vs = by["length-scaled FS: fine max force vs measured 200.1 N (informative)"]
+    assert vs.measured == pytest.approx(205.0) and vs.passed and "mean force default / fine" in vs.note
+    monkeypatch.setenv("SPGFEM_VERIFY_FINE", "0")
+    by = {r.quantity: r for r in _rows_of(E4_resolution, tmp_path)}
+    assert by["length-scaled FS: max force default → fine (informative)"].status == "not run"
+
+
 def test_E4_with_a_finer_soil_reports_the_change_from_fine(tmp_path, monkeypatch):
     """With SPGFEM_VERIFY_SOIL_FINER=1, E4 adds the soil-only run with 3.5 mm soil: its change from
     the fine preset and its maximum against the measured 200.1 N (both informative); without it
@@ -158,11 +190,8 @@ def test_E4_with_a_finer_soil_reports_the_change_from_fine(tmp_path, monkeypatch
     monkeypatch.delenv("SPGFEM_VERIFY_COMPOSITE", raising=False)
     monkeypatch.delenv("SPGFEM_VERIFY_FINE", raising=False)
     monkeypatch.setattr(E4_resolution, "_limit_load_rows", lambda ctx: [])
-
-    def no_new_run(*a, **k):
-        raise AssertionError("E4 started a run instead of reusing the fixture's")
-
-    monkeypatch.setattr("spgfem.shear.run", no_new_run)
+    monkeypatch.setattr(E4_resolution, "_length_scaled_rows", lambda ctx: [])
+    monkeypatch.setattr("spgfem.shear.run", _no_new_run)
     for res, peak in (("coarse", 180.0), ("default", 220.0), ("fine", 300.0)):
         _soil_only_run(tmp_path, res, peak)
     _soil_only_run(tmp_path, "fine", 195.0, summary={"counts": {"particles": 103014}},

@@ -150,10 +150,12 @@ def run(ctx):
         rows.append(harness.compare("E4_resolution", "max force default → fine", fine, default, 0.10, unit="N", source=SOURCE))
         rows += _limit_load_rows(ctx)
         rows += _finer_rows(ctx, fine)
+        rows += _length_scaled_rows(ctx)
     else:
         rows.append(harness.not_run("E4_resolution", "fine resolution skipped (SPGFEM_VERIFY_FINE=0; about 10 min "
                                     "on one thread)", "max force default → fine"))
-        rows += [harness.not_run("E4_resolution", "needs the fine run (SPGFEM_VERIFY_FINE=0)", q) for q in FINER_QUANTITIES]
+        rows += [harness.not_run("E4_resolution", "needs the fine run (SPGFEM_VERIFY_FINE=0)", q)
+                 for q in FINER_QUANTITIES + LENGTH_SCALED_QUANTITIES]
     rows += _composite_rows(ctx)
     return rows
 
@@ -198,6 +200,26 @@ def _finer_rows(ctx, fine: float):
     note = f"{s['counts']['particles']} particles; mean force {mean:.1f} N"
     return [harness.compare("E4_resolution", FINER_QUANTITIES[0], finer, fine, 0.10, unit="N", source=SOURCE, note=note),
             harness.compare("E4_resolution", FINER_QUANTITIES[1], finer, 200.1, 0.15, unit="N",
+                            source="maize-root-soil-FEM-SPG paper, Section 3.2 (measured 200.1 N)", note=note)]
+
+
+LENGTH_SCALED_QUANTITIES = ("length-scaled FS: max force default → fine (informative)",
+                            "length-scaled FS: fine max force vs measured 200.1 N (informative)")
+
+
+def _length_scaled_rows(ctx):
+    """Informative: the soil-only default and fine runs with the length-scaled bond failure
+    (``ShearConfig.bond_fs_length`` = the paper's particle spacing, 3.859 mm: FS = 0.3 there and
+    0.3·L/h elsewhere; about 2 min more on 2 cores): the change default → fine, and the fine
+    maximum against the measured 200.1 N."""
+    from spgfem.shear import PAPER_PARTICLE_SPACING
+
+    runs = {res: shear_run(ctx, "soil-only", res, bond_fs_length=PAPER_PARTICLE_SPACING) for res in ("default", "fine")}
+    force = {res: s["results"]["max_force_N"] for res, s in runs.items()}
+    note = "mean force default / fine {:.1f} / {:.1f} N".format(*(runs[r]["results"]["mean_force_N"] for r in ("default", "fine")))
+    return [harness.compare("E4_resolution", LENGTH_SCALED_QUANTITIES[0], force["fine"], force["default"], 0.10,
+                            unit="N", source=SOURCE, note=note),
+            harness.compare("E4_resolution", LENGTH_SCALED_QUANTITIES[1], force["fine"], 200.1, 0.15, unit="N",
                             source="maize-root-soil-FEM-SPG paper, Section 3.2 (measured 200.1 N)", note=note)]
 
 

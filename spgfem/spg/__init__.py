@@ -22,6 +22,7 @@ SPG.md                                                 code
 §4 F = I + G d, L = ΔH F_mid⁻¹ (Jaumann), P = JσF⁻ᵀ     :func:`kernels.strain_kernel`, :func:`kernels.pk1_kernel`
 §4 updated reference every ``update_interval`` steps   :meth:`SPGPart.update_reference`
 §5 IDAM 1 (mean ε̄p ≥ FS), STRETCH, free particles      :mod:`bonds`, :meth:`SPGPart.break_entries`
+(ours) length-scaled FS: ½(ε̄p_N h_N + ε̄p_J h_J) ≥ FS·L  :meth:`SPGPart.check_bonds`, ``SPGOptions.fs_length``
 §5 a damaged particle with κ₁ > 1e4 becomes free        :data:`rk.COND_FREE`, :meth:`SPGPart._free_cascade`
 (ours) visibility: no entry through a rigid tool        :mod:`visibility`, :meth:`SPGPart.set_occluders`
 §6 Δt = β ℓ/(c√(1+η)) (measured factor, see A6)         :meth:`SPGPart.stable_dt`

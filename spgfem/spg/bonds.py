@@ -5,6 +5,11 @@ configuration (N in J's support or J in N's). Criteria, checked after every step
 
 * IDAM = 1: the bond breaks when ½ (ε̄p_N + ε̄p_J) ≥ FS  (mean of the pair; SPG.md marks mean vs
   max as open — we use the mean, documented here and tested);
+* length-scaled IDAM 1 (ours, ``SPGOptions.fs_length`` = L > 0): the caller passes ε̄p_N·h_N/L
+  (h_N = V⁰_N^{1/3}) in place of ε̄p_N, so the bond breaks when ½(ε̄p_N h_N + ε̄p_J h_J) ≥ FS·L: a
+  plastic displacement across the pair, which a refined mesh reaches at a larger strain. Without
+  it the criterion has no length and the soil-only blade force depends on the particle size
+  through it (docs/shear.md, *Bond failure with a length scale*);
 * STRETCH: the bond breaks when λ = |x_N − x_J| / |X_N − X_J| ≥ STRETCH or λ ≤ 1/STRETCH, X the
   configuration the operators were built on.
 

@@ -21,6 +21,12 @@ carry_stabilization (ours)                 keep the stabilisation force of each 
                                            SPGPart.update_reference for the measured reason
 bond_failure        IDAM                   ``0`` off, ``1`` effective plastic strain (mean of the pair ≥ FS)
 fs                  FS                     critical effective plastic strain; 1e10 (off); > 0
+fs_length           (ours)                 L_ref, m: length-scaled FS. 0 (off, default): IDAM 1 as LS-DYNA.
+                                           > 0: particle N's strain counts as ε̄p_N·h_N/L_ref, h_N =
+                                           V⁰_N^{1/3}, so the bond breaks at ½(ε̄p_N h_N + ε̄p_J h_J) ≥
+                                           FS·L_ref — a plastic displacement across a particle, not a
+                                           strain; FS is then the strain at spacing L_ref (SPGPart.
+                                           check_bonds; measured reason: docs/shear.md); [0, 1] m
 stretch             STRETCH                critical stretch λ ≥ STRETCH or ≤ 1/STRETCH; 1e10 (off); > 1
 volume_fail         (ours; cf. PSFAIL)     a particle whose volume det F·V⁰ falls to ≤ volume_fail ×
                                            its initial volume becomes free (mass kept, no internal
@@ -60,6 +66,7 @@ class SPGOptions:
     carry_stabilization: bool = False
     bond_failure: int = 1
     fs: float = 1e10
+    fs_length: float = 0.0
     stretch: float = 1e10
     volume_fail: float = 0.0
 
@@ -72,6 +79,7 @@ class SPGOptions:
         self.dilation = _num("dilation", self.dilation, 1.0, 2.0, True, True)
         self.stabilization_eta = _num("stabilization_eta", self.stabilization_eta, 0.0, 10.0, True, True)
         self.fs = _num("fs", self.fs, 0.0, math.inf, False, True)
+        self.fs_length = _num("fs_length", self.fs_length, 0.0, 1.0, True, True)
         self.stretch = _num("stretch", self.stretch, 1.0, math.inf, False, True)
         self.volume_fail = _num("volume_fail", self.volume_fail, 0.0, 1.0, True, False)
         for key, allowed in _CHOICES.items():

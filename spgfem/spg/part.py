@@ -104,6 +104,10 @@ class SPGPart(ForceProvider):
         self.V0, self.h = particles.nodal_volumes_and_spacing(self.X0, self.cells, cell_type)
         self.V_init = self.V0.copy()
         self.h0 = self.h.copy()
+        # length-scaled FS (SPGOptions.fs_length): the bond criterion sees ε̄p_N · h_N / L_ref
+        self._fs_strain_scale = (np.cbrt(self.V_init) / opt.fs_length
+                                 if self.use_fs and opt.fs_length > 0.0 else None)
+        self._eps_bond = np.empty(self.n)   # the strains the bond check compares (no per-step copy)
         self.sphere = opt.kernel_shape == "cubic_sphere"
         self.X_ref = self.X0.copy()
         self.free = np.zeros(self.n, dtype=np.uint8)
@@ -529,12 +533,25 @@ class SPGPart(ForceProvider):
     def check_bonds(self, state: State) -> int:
         """Apply the bond criteria to the configuration of the last force evaluation; returns the
         number of marked (directed) entries — a pair found from one side only counts once, both
-        directions break."""
+        directions break.
+
+        With ``fs_length`` = L the IDAM 1 kernel is given ε̄p_N·h_N/L (h_N = V⁰_N^{1/3}, the initial
+        nodal volume's), so a pair breaks when ½(ε̄p_N h_N + ε̄p_J h_J) ≥ FS·L: FS is the critical
+        strain at spacing L and FS·L/h elsewhere — the same plastic displacement across a particle
+        at every resolution (an energy per area of the failed band when the stress is at yield).
+        Boundary particles, with a fraction of an interior volume, get up to 2^{1/3}× (faces) a
+        larger threshold; this ratio does not change with refinement."""
         ops = self.ops
         np.add(self.X_ref, self.d, out=self._xcur)
-        eps = self.hist[:, self.eps_col] if self.eps_col >= 0 else self._ell
+        eps = self._eps_bond
+        if self.eps_col < 0:
+            eps.fill(0.0)              # STRETCH only: the IDAM branch is off (use_fs False)
+        elif self._fs_strain_scale is None:
+            np.copyto(eps, self.hist[:, self.eps_col])
+        else:
+            np.multiply(self.hist[:, self.eps_col], self._fs_strain_scale, out=eps)
         n_new = bonds.mark_broken_kernel(ops.indptr, ops.indices, ops.alive, self.X_ref, self._xcur,
-                                         np.ascontiguousarray(eps), self.use_fs, float(self.options.fs),
+                                         eps, self.use_fs, float(self.options.fs),
                                          self.use_stretch, float(self.options.stretch), self._newly,
                                          self._eps_seen, self._row_marks)
         if n_new == 0:  # the usual step: no pass over the entries to find none
@@ -585,6 +602,17 @@ class SPGPart(ForceProvider):
         if self._occluded_rows is not None:
             cnt = cnt + self._occluded_rows
         return np.clip(1.0 - cnt / np.maximum(tot, 1), 0.0, 1.0)
+
+    def bond_fs(self) -> np.ndarray:
+        """The critical effective plastic strain of each particle (n,): FS, or with
+        ``fs_length`` = L_ref the length-scaled FS·L_ref/h_N, h_N = V⁰_N^{1/3} (a uniform pair
+        breaks at this strain; a mixed pair at ½(ε̄p_N h_N + ε̄p_J h_J) ≥ FS·L_ref). inf when
+        IDAM 1 is off."""
+        if not self.use_fs:
+            return np.full(self.n, np.inf)
+        if self._fs_strain_scale is None:
+            return np.full(self.n, float(self.options.fs))
+        return float(self.options.fs) / self._fs_strain_scale
 
     def eps_p(self) -> np.ndarray:
         return self.hist[:, self.eps_col].copy() if self.eps_col >= 0 else np.zeros(self.n)
