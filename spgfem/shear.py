@@ -91,23 +91,12 @@ class ShearConfig:
         does not converge the force (verification/E4_resolution.py); the composite box uses 0.01
         against its speed dependence (spgfem.lab.composite_box).
     bond_fs : SPG bond failure FS (IDAM 1): mean effective plastic strain of a bond's two particles
-        at which it breaks — for particles of size bond_fs_length when that is set (the default).
-        Not given in the paper; 0.3 is our default (calibration parameter). Unscaled
-        (bond_fs_length = None) the criterion has no length scale and sets much of the soil-only
-        force's resolution dependence (measured 2026-12-24, docs/shear.md, *A soil mesh finer than
-        fine*): with 0.3 the force rises under refinement until about 0.5 % of the bonds break
-        (332.3 N at 5.5 mm soil), then falls (195.1 N at 3.5 mm, 160.7 N at 2.5 mm); with 10 (no
-        bond breaks) 4.5 / 3.5 mm give 510.6 / 598.4 N (rising).
-    bond_fs_length : length-scaled bond failure (``SPGOptions.fs_length``, ours, not LS-DYNA's), m:
-        bond_fs is the critical strain of particles of size L = bond_fs_length and each soil
-        particle's is bond_fs·L/h (h = V⁰^{1/3}); a pair breaks at ½(ε̄p_N h_N + ε̄p_J h_J) ≥
-        bond_fs·L, a plastic displacement that does not change with the mesh. Default
-        :data:`PAPER_PARTICLE_SPACING` (3.859 mm, ``--bond-fs-length paper``): FS = 0.3 holds at the
-        paper's resolution, as its calibration did. None (``--bond-fs-length off``): FS unscaled,
-        LS-DYNA's IDAM 1 (the default before 2026-12-24, evening). Allowed [0.5, 50] mm. Measured
-        (soil only, 0.5 m/s; docs/shear.md, *Bond failure with a length scale*): max force 188.8 /
-        182.7 / 177.3 N at the default / fine / 3.5 mm soil (default → fine −3.2 %; unscaled 224.7 /
-        307.7 / 195.1 N, +36.9 %), mean 118.5 / 133.9 / 136.8 N (5 → 3.5 mm within 2.2 %).
+        at which it breaks. Not given in the paper; 0.3 is our default (calibration parameter).
+        The criterion has no length scale; by our reading it sets much of the soil-only force's
+        resolution dependence (measured 2026-12-24, docs/shear.md, *A soil mesh finer than fine*):
+        with 0.3 the force rises under refinement until about 0.5 % of the bonds break (332.3 N at
+        5.5 mm soil), then falls (195.1 N at 3.5 mm, 160.7 N at 2.5 mm); with 10 (no bond breaks) 4.5 / 3.5 mm give
+        510.6 / 598.4 N (rising).
     volume_fail : SPG particles whose volume falls to ≤ volume_fail × their initial volume become
         free (:meth:`spgfem.spg.part.SPGPart.check_volumes`; ours, cf. LS-DYNA *CONTROL_SOLID
         PSFAIL), default 0.1, [0, 1), 0 = off. Without it the 0.25 m/s site II run stopped at
@@ -193,7 +182,7 @@ class ShearConfig:
     outer_soil: str = "rigid"
     nonreflecting: bool = True
     bond_fs: float = 0.3
-    bond_fs_length: float | None = PAPER_PARTICLE_SPACING
+    bond_fs_length: float | None = None
     volume_fail: float = 0.1
     dilation: float = 1.5
     stabilization_eta: float = 0.05

@@ -405,9 +405,8 @@ def test_soil_size_replaces_the_presets_soil_mesh_size(mesh_cache):
 
 def test_bond_fs_length_reaches_the_soil_and_is_named_in_fingerprint_summary_and_directory(mesh_cache):
     """bond_fs_length = L sets every soil particle's critical strain to FS·L/V^{1/3} (the build
-    reports the range); the default is the paper's spacing (π r² h / 109 327)^{1/3}; None (FS
-    unscaled) is left out of the fingerprint, so runs from before the length resume with it; the
-    CLI's 'paper' and 'off' name the two, a number is mm; a bad word is refused."""
+    reports the range); unset it is left out of the fingerprint; the CLI's 'paper' is the paper's
+    spacing (π r² h / 109 327)^{1/3}, a number is mm; a bad word is refused."""
     from spgfem.cli import build_parser
     from spgfem.commands.shear import config_from_args, default_out_name
     from spgfem.shear import PAPER_PARTICLE_SPACING
@@ -417,22 +416,16 @@ def test_bond_fs_length_reaches_the_soil_and_is_named_in_fingerprint_summary_and
     soil = next(p for p in b.providers if getattr(p, "name", "") == "inner_soil")
     np.testing.assert_allclose(soil.bond_fs(), 0.2 * 4e-3 / np.cbrt(soil.V_init), rtol=1e-12)
     assert b.info["bond_fs"]["inner_soil"]["median"] == pytest.approx(np.median(soil.bond_fs()))
-    plain = next(p for p in build(tiny(mesh_cache, bond_fs_length=None)).providers if getattr(p, "name", "") == "inner_soil")
-    assert np.all(plain.bond_fs() == 0.3) and "bond_fs" not in build(tiny(mesh_cache, bond_fs_length=None)).info
-    assert ShearConfig().bond_fs_length == PAPER_PARTICLE_SPACING
-    assert "bond_fs_length" not in ShearConfig(bond_fs_length=None).fingerprint_inputs()
+    plain = next(p for p in build(tiny(mesh_cache)).providers if getattr(p, "name", "") == "inner_soil")
+    assert np.all(plain.bond_fs() == 0.3)
+    assert "bond_fs_length" not in ShearConfig().fingerprint_inputs()
     assert ShearConfig(bond_fs_length=4e-3).fingerprint_inputs()["bond_fs_length"] == 4e-3
-    assert ShearConfig().fingerprint_inputs()["bond_fs_length"] == PAPER_PARTICLE_SPACING
     parse = lambda *a: config_from_args(build_parser().parse_args(["shear", "--site", "soil-only", *a]))
-    assert parse().bond_fs_length == PAPER_PARTICLE_SPACING
     assert parse("--bond-fs-length", "paper").bond_fs_length == PAPER_PARTICLE_SPACING
-    assert parse("--bond-fs-length", "off").bond_fs_length is None
     assert parse("--bond-fs-length", "3.9").bond_fs_length == 3.9e-3
-    with pytest.raises(UserError, match="--bond-fs-length 'papr': expected a length in mm, 'paper' or 'off'"):
+    with pytest.raises(UserError, match="--bond-fs-length 'papr': expected a length in mm or 'paper'"):
         parse("--bond-fs-length", "papr")
-    assert default_out_name(parse("--bond-fs-length", "paper")) == "soil-only_default"
-    assert default_out_name(parse("--bond-fs-length", "off")) == "soil-only_default_fsLoff"
-    assert default_out_name(parse("--bond-fs-length", "3.9")) == "soil-only_default_fsL3.9mm"
+    assert default_out_name(parse("--bond-fs-length", "paper")) == "soil-only_default_fsL3.859mm"
 
 
 def test_cli_writes_a_soil_size_run_into_its_own_directory(tmp_path, mesh_cache, monkeypatch):

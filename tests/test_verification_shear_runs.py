@@ -127,10 +127,8 @@ def test_E4_reports_whether_the_soil_only_force_is_a_limit_load(tmp_path, monkey
 
     monkeypatch.delenv("SPGFEM_VERIFY_COMPOSITE", raising=False)
     monkeypatch.delenv("SPGFEM_VERIFY_FINE", raising=False)
-    monkeypatch.setattr(E4_resolution, "_unscaled_rows", lambda ctx: [])
+    monkeypatch.setattr(E4_resolution, "_length_scaled_rows", lambda ctx: [])
     card = ShearConfig().soil_card()
-    for res, peak in (("coarse", 170.0), ("default", 190.0), ("fine", 185.0)):   # the default settings' runs
-        _soil_only_run(tmp_path, res, peak)
     cases = {None: {"coarse": 180.0, "default": 220.0, "fine": 300.0},
              "COH": {"default": 145.0, "fine": 140.0},
              "KG": {"default": 310.0, "fine": 297.0}}
@@ -138,29 +136,29 @@ def test_E4_reports_whether_the_soil_only_force_is_a_limit_load(tmp_path, monkey
         soil = ({} if which is None else {"COH": 0.5 * card["COH"]} if which == "COH"
                 else {"K": 2.0 * card["K"], "G": 2.0 * card["G"]})
         for res, peak in peaks.items():
-            _soil_only_run(tmp_path, res, peak, bond_fs_length=None, **({"soil": soil} if soil else {}))
+            _soil_only_run(tmp_path, res, peak, **({"soil": soil} if soil else {}))
     assert _tag("soil", {"COH": 34250.0}) == "_soil-COH34250"
     rows = _rows_of(E4_resolution, tmp_path)
     by = {r.quantity: r for r in rows}
-    assert by["max force default → fine"].measured == pytest.approx(185.0) and by["max force default → fine"].passed
-    fine_kg = by["FS unscaled, fine: max force at K, G × 2 / at Table 3 (informative)"]
+    assert by["max force default → fine"].measured == pytest.approx(300.0) and not by["max force default → fine"].passed
+    fine_kg = by["fine: max force at K, G × 2 / at Table 3 (informative)"]
     assert fine_kg.measured == pytest.approx(297.0 / 300.0) and fine_kg.reference == 1.0 and fine_kg.passed
-    default_kg = by["FS unscaled, default: max force at K, G × 2 / at Table 3 (informative)"]
+    default_kg = by["default: max force at K, G × 2 / at Table 3 (informative)"]
     assert default_kg.measured == pytest.approx(310.0 / 220.0) and not default_kg.passed
-    fine_coh = by["FS unscaled, fine: max force at COH × 0.5 / at Table 3 (informative)"]
+    fine_coh = by["fine: max force at COH × 0.5 / at Table 3 (informative)"]
     assert fine_coh.measured == pytest.approx(140.0 / 300.0) and fine_coh.reference == 0.5 and fine_coh.passed
-    assert not by["FS unscaled, default: max force at COH × 0.5 / at Table 3 (informative)"].passed   # 0.66 against 0.5
+    assert not by["default: max force at COH × 0.5 / at Table 3 (informative)"].passed      # 0.66 against 0.5
 
 
 def _no_new_run(*a, **k):
     raise AssertionError("E4 started a run instead of reusing the fixture's")
 
 
-def test_E4_reports_the_unscaled_bond_failure_default_to_fine(tmp_path, monkeypatch):
-    """E4's informative rows for the bond failure unscaled (bond_fs_length=None, the default before
-    the length scale): its own soil-only default and fine runs, the change default → fine and the
-    default maximum against 200.1 N; the bar row reads the default settings' runs; not run when the
-    fine run is skipped."""
+def test_E4_reports_the_length_scaled_bond_failure_default_to_fine(tmp_path, monkeypatch):
+    """E4's informative rows for the length-scaled bond failure: the soil-only default and fine runs
+    with bond_fs_length = the paper's spacing (their own directories), the change default → fine
+    and the fine maximum against 200.1 N; not run when the fine run is skipped."""
+    from spgfem.shear import PAPER_PARTICLE_SPACING
     from verification import E4_resolution
 
     monkeypatch.delenv("SPGFEM_VERIFY_COMPOSITE", raising=False)
@@ -168,21 +166,19 @@ def test_E4_reports_the_unscaled_bond_failure_default_to_fine(tmp_path, monkeypa
     monkeypatch.delenv("SPGFEM_VERIFY_SOIL_FINER", raising=False)
     monkeypatch.setattr(E4_resolution, "_limit_load_rows", lambda ctx: [])
     monkeypatch.setattr("spgfem.shear.run", _no_new_run)
-    for res, peak in (("coarse", 170.0), ("default", 190.0), ("fine", 185.0)):
+    for res, peak in (("coarse", 180.0), ("default", 220.0), ("fine", 300.0)):
         _soil_only_run(tmp_path, res, peak)
-    for res, peak in (("default", 220.0), ("fine", 300.0)):
-        _soil_only_run(tmp_path, res, peak, bond_fs_length=None)
-    assert (tmp_path / "shear" / "soil-only_fine_bond_fs_lengthNone").is_dir()
+    for res, peak in (("default", 190.0), ("fine", 205.0)):
+        _soil_only_run(tmp_path, res, peak, bond_fs_length=PAPER_PARTICLE_SPACING)
     by = {r.quantity: r for r in _rows_of(E4_resolution, tmp_path)}
-    change = by["FS unscaled: max force default → fine (informative)"]
-    assert change.measured == pytest.approx(300.0) and change.reference == pytest.approx(220.0) and not change.passed
-    assert by["max force default → fine"].measured == pytest.approx(185.0)      # the default runs, not these
-    assert by["max force default → fine"].reference == pytest.approx(190.0) and by["max force default → fine"].passed
-    vs = by["FS unscaled: default max force vs measured 200.1 N (informative)"]
-    assert vs.measured == pytest.approx(220.0) and vs.passed and "mean force default / fine" in vs.note
+    change = by["length-scaled FS: max force default → fine (informative)"]
+    assert change.measured == pytest.approx(205.0) and change.reference == pytest.approx(190.0) and change.passed
+    assert by["max force default → fine"].measured == pytest.approx(300.0)      # the plain runs, not these
+    vs = by["length-scaled FS: fine max force vs measured 200.1 N (informative)"]
+    assert vs.measured == pytest.approx(205.0) and vs.passed and "mean force default / fine" in vs.note
     monkeypatch.setenv("SPGFEM_VERIFY_FINE", "0")
     by = {r.quantity: r for r in _rows_of(E4_resolution, tmp_path)}
-    assert by["FS unscaled: max force default → fine (informative)"].status == "not run"
+    assert by["length-scaled FS: max force default → fine (informative)"].status == "not run"
 
 
 def test_E4_with_a_finer_soil_reports_the_change_from_fine(tmp_path, monkeypatch):
@@ -194,7 +190,7 @@ def test_E4_with_a_finer_soil_reports_the_change_from_fine(tmp_path, monkeypatch
     monkeypatch.delenv("SPGFEM_VERIFY_COMPOSITE", raising=False)
     monkeypatch.delenv("SPGFEM_VERIFY_FINE", raising=False)
     monkeypatch.setattr(E4_resolution, "_limit_load_rows", lambda ctx: [])
-    monkeypatch.setattr(E4_resolution, "_unscaled_rows", lambda ctx: [])
+    monkeypatch.setattr(E4_resolution, "_length_scaled_rows", lambda ctx: [])
     monkeypatch.setattr("spgfem.shear.run", _no_new_run)
     for res, peak in (("coarse", 180.0), ("default", 220.0), ("fine", 300.0)):
         _soil_only_run(tmp_path, res, peak)

@@ -3,12 +3,6 @@
 Reference: measured maximum vertical blade force 200.1 N (six repeats, soil only); LS-DYNA FEM–SPG
 221.61 N (10.75 % error). Pass: within ±15 % of 200.1 N (VERIFICATION.md E1). The mean force is
 reported (the paper gives only its 8.74 % error, not the measured mean).
-
-Measured (2 threads, 0.5 m/s, default mesh): 188.8 N (−5.6 %), mean 118.5 N, with the
-length-scaled bond failure that is the default since 2026-12-24 (``ShearConfig.bond_fs_length``;
-the fine mesh gives 182.7 N, −8.7 %, and 3.5 mm soil 177.3 N, −11.4 %: the maximum is converged to
-a few per cent, E4). With FS unscaled (``bond_fs_length=None``) 224.7 N (+12.3 %), a pass of a mesh
-that did not converge (fine 307.7 N).
 """
 from __future__ import annotations
 

@@ -1,25 +1,14 @@
 """E4 — resolution: the maximum blade force changes by < 10 % between the default and the next finer
 resolution (VERIFICATION.md E4); soil only, and site II on request.
 
-Since 2026-12-24 (evening) the shear test's bond failure is length-scaled by default
-(``ShearConfig.bond_fs_length`` = the paper's 3.859 mm spacing: FS = 0.3 there, 0.3·L/h elsewhere;
-docs/shear.md, *Bond failure with a length scale*). Measured then (soil only, 0.5 m/s, 2 threads):
-max force coarse / default / fine 172.1 / 188.8 / 182.7 N — **default → fine −3.2 %** (coarse
-KE/IE 0.110, not quasi-static) — and at 6 / 4.5 / 4 / 3.5 mm soil 182.2 / 174.0 / 183.2 / 177.3 N;
-mean 118.5 / 133.9 N default / fine and 132.7 / 137.1 / 136.1 / 136.8 N at 6 / 4.5 / 4 / 3.5 mm.
-Everything below this paragraph was measured with FS unscaled (LS-DYNA's IDAM 1), which the rows
-marked *FS unscaled* still run (``bond_fs_length=None``).
-
 Rows: coarse → default (informative) and default → fine (the bar). The soil-only fine mesh has
 37 390 particles (201 758 tetrahedra) and runs the whole stroke in about 4–10 min on one thread, so
-it is part of the case; ``SPGFEM_VERIFY_FINE=0`` skips it (reported as not run). With it come, FS
-unscaled, four informative rows: whether the fine and the default force behave as a plastic limit
-load (K, G × 2 gives 1, COH × 0.5 gives 0.5 of the Table 3 force): about 10 min more on one thread
-(2026-12-24: fine 0.963 and 0.459, default 1.379 and 0.639; below), and two more: the unscaled
-default → fine (+36.9 %) and the unscaled default against 200.1 N (+12.3 %).
-``SPGFEM_VERIFY_SOIL_FINER=1`` adds the soil-only run with 3.5 mm soil at the default settings
-(informative: the change from fine, −3.0 % with the length-scaled FS, −36.6 % unscaled, and the
-maximum against the measured 200.1 N, −11.4 %; unscaled −2.5 %).
+it is part of the case; ``SPGFEM_VERIFY_FINE=0`` skips it (reported as not run). With it come four
+informative rows: whether the fine and the default force behave as a plastic limit load (K, G × 2
+gives 1, COH × 0.5 gives 0.5 of the Table 3 force): about 10 min more on one thread (2026-12-24:
+fine 0.963 and 0.459, default 1.379 and 0.639; below). ``SPGFEM_VERIFY_SOIL_FINER=1`` adds the
+soil-only run with 3.5 mm soil (informative: the change from fine, −36.6 %, and the maximum
+against the measured 200.1 N, −2.5 %).
 
 Measured 2026-12-18, after the COND_FREE rule (``spgfem.spg.rk``) — the fine run no longer stops
 on the blade's penetration guard: ``spgfem shear --site soil-only --resolution fine`` completed,
@@ -161,22 +150,21 @@ def run(ctx):
         rows.append(harness.compare("E4_resolution", "max force default → fine", fine, default, 0.10, unit="N", source=SOURCE))
         rows += _limit_load_rows(ctx)
         rows += _finer_rows(ctx, fine)
-        rows += _unscaled_rows(ctx)
+        rows += _length_scaled_rows(ctx)
     else:
         rows.append(harness.not_run("E4_resolution", "fine resolution skipped (SPGFEM_VERIFY_FINE=0; about 10 min "
                                     "on one thread)", "max force default → fine"))
         rows += [harness.not_run("E4_resolution", "needs the fine run (SPGFEM_VERIFY_FINE=0)", q)
-                 for q in FINER_QUANTITIES + UNSCALED_QUANTITIES]
+                 for q in FINER_QUANTITIES + LENGTH_SCALED_QUANTITIES]
     rows += _composite_rows(ctx)
     return rows
 
 
 def _limit_load_rows(ctx):
-    """Informative, FS unscaled (the runs of the module docstring): does the soil-only force behave
-    as a plastic limit load (proportional to the strength, independent of the stiffness)? The fine
-    and default maxima with K, G × 2 and with COH × 0.5, relative to the Table 3 card's, against 1
-    and 0.5 (module docstring: the fine mesh does, the default one does not; about 10 min more on
-    one thread)."""
+    """Informative: does the soil-only force behave as a plastic limit load (proportional to the
+    strength, independent of the stiffness)? The fine and default maxima with K, G × 2 and with
+    COH × 0.5, relative to the Table 3 card's, against 1 and 0.5 (module docstring: the fine mesh
+    does, the default one does not; about 10 min more on one thread)."""
     from spgfem.shear import ShearConfig
 
     card = ShearConfig().soil_card()
@@ -184,9 +172,9 @@ def _limit_load_rows(ctx):
     for label, override, limit in (("K, G × 2", {"K": 2.0 * card["K"], "G": 2.0 * card["G"]}, 1.0),
                                    ("COH × 0.5", {"COH": 0.5 * card["COH"]}, 0.5)):
         for res in ("fine", "default"):
-            base = shear_run(ctx, "soil-only", res, bond_fs_length=None)["results"]["max_force_N"]
-            scaled = shear_run(ctx, "soil-only", res, soil=override, bond_fs_length=None)["results"]["max_force_N"]
-            rows.append(harness.compare("E4_resolution", f"FS unscaled, {res}: max force at {label} / at Table 3 (informative)",
+            base = shear_run(ctx, "soil-only", res)["results"]["max_force_N"]
+            scaled = shear_run(ctx, "soil-only", res, soil=override)["results"]["max_force_N"]
+            rows.append(harness.compare("E4_resolution", f"{res}: max force at {label} / at Table 3 (informative)",
                                         scaled / base, limit, 0.10, source=SOURCE,
                                         note=f"a plastic limit load gives {limit:g}; {scaled:.1f} / {base:.1f} N"))
     return rows
@@ -201,8 +189,8 @@ FINER_QUANTITIES = ("max force fine → soil 3.5 mm (informative)",
 def _finer_rows(ctx, fine: float):
     """Informative, with ``SPGFEM_VERIFY_SOIL_FINER=1``: soil only with the soil meshed at 3.5 mm
     (``spgfem shear --site soil-only --resolution fine --soil-size-mm 3.5``: 103 014 particles,
-    about 10 min on 2 cores), default settings: the change from the fine preset, and its maximum
-    against the measured 200.1 N (E1's reference; the bar stays E1's at the default mesh)."""
+    about 10 min on 2 cores): the change from the fine preset, and its maximum against the
+    measured 200.1 N (E1's reference; the bar stays E1's at the default mesh)."""
     if os.environ.get("SPGFEM_VERIFY_SOIL_FINER") != "1":
         reason = ("soil only with 3.5 mm soil (103 014 particles, about 10 min on 2 cores); "
                   "set SPGFEM_VERIFY_SOIL_FINER=1 to run it")
@@ -215,21 +203,23 @@ def _finer_rows(ctx, fine: float):
                             source="maize-root-soil-FEM-SPG paper, Section 3.2 (measured 200.1 N)", note=note)]
 
 
-UNSCALED_QUANTITIES = ("FS unscaled: max force default → fine (informative)",
-                       "FS unscaled: default max force vs measured 200.1 N (informative)")
+LENGTH_SCALED_QUANTITIES = ("length-scaled FS: max force default → fine (informative)",
+                            "length-scaled FS: fine max force vs measured 200.1 N (informative)")
 
 
-def _unscaled_rows(ctx):
-    """Informative: the soil-only default and fine runs with the bond failure unscaled
-    (``bond_fs_length=None``, LS-DYNA's IDAM 1 and our default before 2026-12-24: FS = 0.3 at every
-    particle size; about 2 min more on 2 cores): the change default → fine (+36.9 % measured), and
-    the default maximum against the measured 200.1 N (+12.3 %, E1's pass before the change)."""
-    runs = {res: shear_run(ctx, "soil-only", res, bond_fs_length=None) for res in ("default", "fine")}
+def _length_scaled_rows(ctx):
+    """Informative: the soil-only default and fine runs with the length-scaled bond failure
+    (``ShearConfig.bond_fs_length`` = the paper's particle spacing, 3.859 mm: FS = 0.3 there and
+    0.3·L/h elsewhere; about 2 min more on 2 cores): the change default → fine, and the fine
+    maximum against the measured 200.1 N."""
+    from spgfem.shear import PAPER_PARTICLE_SPACING
+
+    runs = {res: shear_run(ctx, "soil-only", res, bond_fs_length=PAPER_PARTICLE_SPACING) for res in ("default", "fine")}
     force = {res: s["results"]["max_force_N"] for res, s in runs.items()}
     note = "mean force default / fine {:.1f} / {:.1f} N".format(*(runs[r]["results"]["mean_force_N"] for r in ("default", "fine")))
-    return [harness.compare("E4_resolution", UNSCALED_QUANTITIES[0], force["fine"], force["default"], 0.10,
+    return [harness.compare("E4_resolution", LENGTH_SCALED_QUANTITIES[0], force["fine"], force["default"], 0.10,
                             unit="N", source=SOURCE, note=note),
-            harness.compare("E4_resolution", UNSCALED_QUANTITIES[1], force["default"], 200.1, 0.15, unit="N",
+            harness.compare("E4_resolution", LENGTH_SCALED_QUANTITIES[1], force["fine"], 200.1, 0.15, unit="N",
                             source="maize-root-soil-FEM-SPG paper, Section 3.2 (measured 200.1 N)", note=note)]
 
 

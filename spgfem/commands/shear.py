@@ -21,10 +21,10 @@ def register(sub) -> None:
     p.add_argument("--outer-soil", default="rigid", choices=["rigid", "particles", "none"],
                    help="outer soil across the 2 mm gap: rigid confining wall (default), SPG particles, none")
     p.add_argument("--bond-fs", type=float, default=None, help="SPG bond failure FS (effective plastic strain)")
-    p.add_argument("--bond-fs-length", default=None, metavar="MM|paper|off",
+    p.add_argument("--bond-fs-length", default=None, metavar="MM|paper",
                    help="length-scaled bond failure: FS holds at this particle spacing (mm) and scales as "
-                        "FS*L/h elsewhere (ours, not LS-DYNA's); 'paper' (default) = the paper's inner-soil "
-                        "spacing, 3.859 mm; 'off' = FS unscaled (LS-DYNA IDAM 1)")
+                        "FS*L/h elsewhere (ours, not LS-DYNA's); 'paper' = the paper's inner-soil spacing, "
+                        "3.859 mm; default: FS unscaled")
     p.add_argument("--volume-fail", type=float, default=None,
                    help="SPG particles compressed to this fraction of their initial volume become free "
                         "(default 0.1; 0 = off)")
@@ -108,20 +108,17 @@ def config_from_args(args):
     return ShearConfig(**kw).validate()
 
 
-def _bond_fs_length(text: str) -> float | None:
-    """``--bond-fs-length``: 'paper', 'off' (None: FS unscaled) or a length in mm, returned in m."""
+def _bond_fs_length(text: str) -> float:
+    """``--bond-fs-length``: 'paper' or a length in mm, returned in m."""
     from spgfem.errors import UserError
     from spgfem.shear import PAPER_PARTICLE_SPACING
 
-    word = text.strip().lower()
-    if word == "paper":
+    if text.strip().lower() == "paper":
         return PAPER_PARTICLE_SPACING
-    if word == "off":
-        return None
     try:
         return float(text) / 1000.0   # as --soil-size-mm: 3.9 / 1000 == 3.9e-3
     except ValueError:
-        raise UserError(f"--bond-fs-length {text!r}: expected a length in mm, 'paper' or 'off'") from None
+        raise UserError(f"--bond-fs-length {text!r}: expected a length in mm or 'paper'") from None
 
 
 def _run(args) -> int:
@@ -135,16 +132,12 @@ def _run(args) -> int:
 
 
 def default_out_name(cfg) -> str:
-    """``SITE_RESOLUTION``, with ``_soilXmm`` when the soil mesh size is set in place of the preset's,
-    ``_fsLoff`` with the bond failure unscaled and ``_fsLXmm`` with another length than the paper's."""
-    from spgfem.shear import PAPER_PARTICLE_SPACING
-
+    """``SITE_RESOLUTION``, with ``_soilXmm`` when the soil mesh size is set in place of the preset's and
+    ``_fsLXmm`` with a length-scaled bond failure."""
     name = f"{cfg.site}_{cfg.resolution}"
     if cfg.soil_size is not None:
         name += f"_soil{cfg.soil_size * 1e3:g}mm"
-    if cfg.bond_fs_length is None:
-        name += "_fsLoff"
-    elif cfg.bond_fs_length != PAPER_PARTICLE_SPACING:
+    if cfg.bond_fs_length is not None:
         name += f"_fsL{cfg.bond_fs_length * 1e3:.4g}mm"
     return name
 
