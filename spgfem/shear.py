@@ -97,6 +97,17 @@ class ShearConfig:
         with 0.3 the force rises under refinement until about 0.5 % of the bonds break (332.3 N at
         5.5 mm soil), then falls (195.1 N at 3.5 mm, 160.7 N at 2.5 mm); with 10 (no bond breaks) 4.5 / 3.5 mm give
         510.6 / 598.4 N (rising).
+    bond_fs_length : length-scaled bond failure (``SPGOptions.fs_length``, ours, not LS-DYNA's), m:
+        bond_fs is the critical strain of particles of size L = bond_fs_length and each soil
+        particle's is bond_fs·L/h (h = V⁰^{1/3}); a pair breaks at ½(ε̄p_N h_N + ε̄p_J h_J) ≥
+        bond_fs·L, a plastic displacement that does not change with the mesh. None (default): FS
+        unscaled, as LS-DYNA's IDAM 1. :data:`PAPER_PARTICLE_SPACING` (3.859 mm, ``--bond-fs-length
+        paper``) makes FS = 0.3 hold at the paper's resolution. Allowed [0.5, 50] mm. Measured (soil
+        only; docs/shear.md, *Bond failure with a length scale*): with ``paper`` at 0.5 m/s the max
+        force is 188.8 / 182.7 / 177.3 N at the default / fine / 3.5 mm soil (default → fine −3.2 %;
+        unscaled +36.9 %) and the mean 132.7–137.1 N from 6 to 3.5 mm — converged there — but the
+        default mesh (FS 0.13 there) is rate dependent: 165.0 N at 0.25 m/s (two-speed peak 11.9 %,
+        site II 13.0 %; fine 7.5 %, 195.7 N at 0.25 m/s), so it is not the default.
     volume_fail : SPG particles whose volume falls to ≤ volume_fail × their initial volume become
         free (:meth:`spgfem.spg.part.SPGPart.check_volumes`; ours, cf. LS-DYNA *CONTROL_SOLID
         PSFAIL), default 0.1, [0, 1), 0 = off. Without it the 0.25 m/s site II run stopped at

@@ -170,12 +170,16 @@ def test_E4_reports_the_length_scaled_bond_failure_default_to_fine(tmp_path, mon
         _soil_only_run(tmp_path, res, peak)
     for res, peak in (("default", 190.0), ("fine", 205.0)):
         _soil_only_run(tmp_path, res, peak, bond_fs_length=PAPER_PARTICLE_SPACING)
+    for res, peak in (("default", 165.0), ("fine", 196.0)):
+        _soil_only_run(tmp_path, res, peak, bond_fs_length=PAPER_PARTICLE_SPACING, speed=0.25)
     by = {r.quantity: r for r in _rows_of(E4_resolution, tmp_path)}
     change = by["length-scaled FS: max force default → fine (informative)"]
     assert change.measured == pytest.approx(205.0) and change.reference == pytest.approx(190.0) and change.passed
     assert by["max force default → fine"].measured == pytest.approx(300.0)      # the plain runs, not these
     vs = by["length-scaled FS: fine max force vs measured 200.1 N (informative)"]
     assert vs.measured == pytest.approx(205.0) and vs.passed and "mean force default / fine" in vs.note
+    slow = by["length-scaled FS at 0.25 m/s: max force default → fine (informative)"]
+    assert slow.measured == pytest.approx(196.0) and slow.reference == pytest.approx(165.0) and not slow.passed
     monkeypatch.setenv("SPGFEM_VERIFY_FINE", "0")
     by = {r.quantity: r for r in _rows_of(E4_resolution, tmp_path)}
     assert by["length-scaled FS: max force default → fine (informative)"].status == "not run"

@@ -204,23 +204,33 @@ def _finer_rows(ctx, fine: float):
 
 
 LENGTH_SCALED_QUANTITIES = ("length-scaled FS: max force default → fine (informative)",
-                            "length-scaled FS: fine max force vs measured 200.1 N (informative)")
+                            "length-scaled FS: fine max force vs measured 200.1 N (informative)",
+                            "length-scaled FS at 0.25 m/s: max force default → fine (informative)")
 
 
 def _length_scaled_rows(ctx):
     """Informative: the soil-only default and fine runs with the length-scaled bond failure
     (``ShearConfig.bond_fs_length`` = the paper's particle spacing, 3.859 mm: FS = 0.3 there and
-    0.3·L/h elsewhere; about 2 min more on 2 cores): the change default → fine, and the fine
-    maximum against the measured 200.1 N."""
+    0.3·L/h elsewhere): the change default → fine and the fine maximum against the measured
+    200.1 N at 0.5 m/s (about 3 min more on 2 cores), and the change default → fine at 0.25 m/s,
+    where the default mesh is quasi-static in the force (about 7 min more). Measured 2026-12-24:
+    188.8 → 182.7 N (−3.2 %), 182.7 N against 200.1 N (−8.7 %), at 0.25 m/s 165.0 → 195.7 N
+    (+18.6 %): the default mesh's 0.5 m/s maximum is partly dynamic (docs/shear.md)."""
     from spgfem.shear import PAPER_PARTICLE_SPACING
 
-    runs = {res: shear_run(ctx, "soil-only", res, bond_fs_length=PAPER_PARTICLE_SPACING) for res in ("default", "fine")}
-    force = {res: s["results"]["max_force_N"] for res, s in runs.items()}
-    note = "mean force default / fine {:.1f} / {:.1f} N".format(*(runs[r]["results"]["mean_force_N"] for r in ("default", "fine")))
-    return [harness.compare("E4_resolution", LENGTH_SCALED_QUANTITIES[0], force["fine"], force["default"], 0.10,
-                            unit="N", source=SOURCE, note=note),
-            harness.compare("E4_resolution", LENGTH_SCALED_QUANTITIES[1], force["fine"], 200.1, 0.15, unit="N",
-                            source="maize-root-soil-FEM-SPG paper, Section 3.2 (measured 200.1 N)", note=note)]
+    rows = []
+    for speed, quantities in ((None, LENGTH_SCALED_QUANTITIES[:2]), (0.25, LENGTH_SCALED_QUANTITIES[2:])):
+        kw = {"bond_fs_length": PAPER_PARTICLE_SPACING} | ({} if speed is None else {"speed": speed})
+        runs = {res: shear_run(ctx, "soil-only", res, **kw) for res in ("default", "fine")}
+        force = {res: s["results"]["max_force_N"] for res, s in runs.items()}
+        note = "mean force default / fine {:.1f} / {:.1f} N".format(*(runs[r]["results"]["mean_force_N"] for r in ("default", "fine")))
+        rows.append(harness.compare("E4_resolution", quantities[0], force["fine"], force["default"], 0.10,
+                                    unit="N", source=SOURCE, note=note))
+        if len(quantities) > 1:
+            rows.append(harness.compare("E4_resolution", quantities[1], force["fine"], 200.1, 0.15, unit="N",
+                                        source="maize-root-soil-FEM-SPG paper, Section 3.2 (measured 200.1 N)",
+                                        note=note))
+    return rows
 
 
 def _composite_rows(ctx):
