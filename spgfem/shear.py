@@ -57,7 +57,8 @@ PAPER = {  # the primary paper's published results (§3.2, §3.3.2; shared/data/
 }
 # The paper's inner-soil particle spacing, m: (π r² h / N)^{1/3} with the 109 327 SPG particles of
 # its inner soil (§2.3.3) in the r = 100 mm, h = 200 mm cylinder — 3.859 mm, in the measure of
-# SPGOptions.fs_length (h = V^{1/3}); the spacing Table 3's bond failure belongs to, by our reading.
+# SPGOptions.fs_length (h = V^{1/3}); with it FS = 0.3 (ours: the paper gives no FS) holds at the
+# paper's resolution, for a particle of the mean volume.
 PAPER_PARTICLE_SPACING = (math.pi * (100.0 * MM) ** 2 * (200.0 * MM) / 109_327) ** (1.0 / 3.0)
 RESOLUTIONS = ("tiny", "coarse", "default", "fine")
 BLADE_SURFACE_SIZE = 4.0 * MM   # flat faces; the arc edge's chord error at 4 mm is 0.015 mm (R = 130 mm)

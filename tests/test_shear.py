@@ -423,9 +423,10 @@ def test_bond_fs_length_reaches_the_soil_and_is_named_in_fingerprint_summary_and
     parse = lambda *a: config_from_args(build_parser().parse_args(["shear", "--site", "soil-only", *a]))
     assert parse("--bond-fs-length", "paper").bond_fs_length == PAPER_PARTICLE_SPACING
     assert parse("--bond-fs-length", "3.9").bond_fs_length == 3.9e-3
-    with pytest.raises(UserError, match="--bond-fs-length 'papr': expected a length in mm or 'paper'"):
+    with pytest.raises(UserError, match=r"--bond-fs-length 'papr': expected a length in mm, \[0.5, 50\], or 'paper'"):
         parse("--bond-fs-length", "papr")
-    assert default_out_name(parse("--bond-fs-length", "paper")) == "soil-only_default_fsL3.859mm"
+    assert default_out_name(parse("--bond-fs-length", "paper")) == "soil-only_default_fsLpaper"
+    assert default_out_name(parse("--bond-fs-length", "3.859")) == "soil-only_default_fsL3.859mm"
 
 
 def test_cli_writes_a_soil_size_run_into_its_own_directory(tmp_path, mesh_cache, monkeypatch):

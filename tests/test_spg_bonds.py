@@ -113,9 +113,9 @@ def test_idam1_mean_plastic_strain_criterion():
     assert part.point_fields()["eps_p"][1].max() == 0.7
 
 
-def _uniform_strain_breaks(opts, n, length, eps):
-    """The alive mask after one bond check of an n³ lattice of side ``length`` with ε̄p = eps
-    everywhere, and the part."""
+def _strain_breaks(opts, n, length, eps):
+    """The part after one bond check of a jittered n³ lattice of side ``length`` with the particles'
+    ε̄p = eps (a number or an array)."""
     card = dict(CARD, model="test_elastic_with_eps_p")
     X, cells = lattice_hex_mesh(n, n, n, length, length, length, jitter=0.25, seed=3)
     part = SPGPart(X, np.arange(X.shape[0]), cells, "hexahedron", card, opts)
@@ -130,26 +130,31 @@ def _uniform_strain_breaks(opts, n, length, eps):
 
 def test_length_scaled_fs_breaks_a_pair_at_its_plastic_displacement():
     """fs_length = L: a pair (N, J) breaks when ½(ε̄p_N h_N + ε̄p_J h_J) ≥ FS·L, h = V⁰^{1/3}, on a
-    jittered lattice (every particle its own h); the particles' bond_fs() is FS·L/h; a lattice
-    twice the size with L doubled breaks the same bonds (only h/L matters)."""
+    jittered lattice (every particle its own h) with a strain that differs per particle (so the
+    per-particle products are tested, not a mean strain times a mean size); the particles'
+    bond_fs() is FS·L/h; a lattice twice the size with L doubled breaks the same bonds (only h/L
+    matters); unscaled, the same strains break nothing."""
     _eps_model()
     fs, L = 0.3, 0.15
-    h_big = np.percentile(np.cbrt(_uniform_strain_breaks(SPGOptions(fs=fs), 6, 1.0, 0.0).V_init), 85)
-    eps = fs * L / h_big            # the pairs of the larger particles break, too few to free many
-    part = _uniform_strain_breaks(SPGOptions(fs=fs, fs_length=L), 6, 1.0, eps)
+    h_big = np.percentile(np.cbrt(_strain_breaks(SPGOptions(fs=fs), 6, 1.0, 0.0).V_init), 85)
+    rng = np.random.default_rng(7)
+    eps = fs * L / h_big * rng.uniform(0.8, 1.3, 216)   # the larger, more strained pairs break
+    part = _strain_breaks(SPGOptions(fs=fs, fs_length=L), 6, 1.0, eps)
     h = np.cbrt(part.V_init)
     np.testing.assert_allclose(part.bond_fs(), fs * L / h, rtol=1e-13)
     ops = part.ops
     rows, cols = ops.row_of(), ops.indices
     off = (rows != cols) & (part.free[rows] == 0) & (part.free[cols] == 0)
-    disp = 0.5 * eps * (h[rows] + h[cols])
+    disp = 0.5 * (eps[rows] * h[rows] + eps[cols] * h[cols])
+    mean_times_mean = 0.25 * (eps[rows] + eps[cols]) * (h[rows] + h[cols])
+    assert np.any(off & ((disp >= fs * L) != (mean_times_mean >= fs * L)))   # the two readings differ here
     # a small band around the threshold is left out: the kernel compares the rounded products
     broken, kept = off & (disp >= fs * L * (1 + 1e-12)), off & (disp < fs * L * (1 - 1e-12))
     assert broken.sum() > 0.05 * off.sum() and kept.sum() > 0.5 * off.sum()
     assert np.all(ops.alive[broken] == 0) and np.all(ops.alive[kept] == 1)
-    plain = _uniform_strain_breaks(SPGOptions(fs=fs), 6, 1.0, eps)   # unscaled: eps < FS, nothing breaks
-    assert eps < fs and np.all(plain.ops.alive == 1)
-    big = _uniform_strain_breaks(SPGOptions(fs=fs, fs_length=2 * L), 6, 2.0, eps)
+    plain = _strain_breaks(SPGOptions(fs=fs), 6, 1.0, eps)   # unscaled: eps < FS, nothing breaks
+    assert eps.max() < fs and np.all(plain.ops.alive == 1)
+    big = _strain_breaks(SPGOptions(fs=fs, fs_length=2 * L), 6, 2.0, eps)
     np.testing.assert_array_equal(big.ops.alive, ops.alive)
 
 

@@ -118,7 +118,7 @@ def _bond_fs_length(text: str) -> float:
     try:
         return float(text) / 1000.0   # as --soil-size-mm: 3.9 / 1000 == 3.9e-3
     except ValueError:
-        raise UserError(f"--bond-fs-length {text!r}: expected a length in mm or 'paper'") from None
+        raise UserError(f"--bond-fs-length {text!r}: expected a length in mm, [0.5, 50], or 'paper'") from None
 
 
 def _run(args) -> int:
@@ -133,12 +133,15 @@ def _run(args) -> int:
 
 def default_out_name(cfg) -> str:
     """``SITE_RESOLUTION``, with ``_soilXmm`` when the soil mesh size is set in place of the preset's and
-    ``_fsLXmm`` with a length-scaled bond failure."""
+    ``_fsLpaper`` or ``_fsLXmm`` with a length-scaled bond failure (X to 6 digits: two lengths that
+    share a directory would refuse each other's resume)."""
+    from spgfem.shear import PAPER_PARTICLE_SPACING
+
     name = f"{cfg.site}_{cfg.resolution}"
     if cfg.soil_size is not None:
         name += f"_soil{cfg.soil_size * 1e3:g}mm"
     if cfg.bond_fs_length is not None:
-        name += f"_fsL{cfg.bond_fs_length * 1e3:.4g}mm"
+        name += "_fsLpaper" if cfg.bond_fs_length == PAPER_PARTICLE_SPACING else f"_fsL{cfg.bond_fs_length * 1e3:g}mm"
     return name
 
 

@@ -107,7 +107,7 @@ class SPGPart(ForceProvider):
         # length-scaled FS (SPGOptions.fs_length): the bond criterion sees ε̄p_N · h_N / L_ref
         self._fs_strain_scale = (np.cbrt(self.V_init) / opt.fs_length
                                  if self.use_fs and opt.fs_length > 0.0 else None)
-        self._eps_bond = np.empty(self.n)   # the strains the bond check compares (no per-step copy)
+        self._eps_bond = np.empty(self.n)   # the strains the bond check compares (no per-step allocation)
         self.sphere = opt.kernel_shape == "cubic_sphere"
         self.X_ref = self.X0.copy()
         self.free = np.zeros(self.n, dtype=np.uint8)
@@ -539,8 +539,9 @@ class SPGPart(ForceProvider):
         nodal volume's), so a pair breaks when ½(ε̄p_N h_N + ε̄p_J h_J) ≥ FS·L: FS is the critical
         strain at spacing L and FS·L/h elsewhere — the same plastic displacement across a particle
         at every resolution (an energy per area of the failed band when the stress is at yield).
-        Boundary particles, with a fraction of an interior volume, get up to 2^{1/3}× (faces) a
-        larger threshold; this ratio does not change with refinement."""
+        Boundary particles have a fraction of an interior volume and so a larger threshold: about
+        2^{1/3} = 1.26 × on a face, 4^{1/3} = 1.59 × on an edge, 2 × at a corner of a hexahedral
+        block; these ratios do not change with refinement."""
         ops = self.ops
         np.add(self.X_ref, self.d, out=self._xcur)
         eps = self._eps_bond
