@@ -5,7 +5,7 @@ import types
 
 import pytest
 
-from spgfem.shear import ShearConfig, ShearRecord, analyse
+from spgfem.shear import PAPER_PARTICLE_SPACING, ShearConfig, ShearRecord, analyse
 from verification._shear_runs import _MEMO, shear_run
 
 
@@ -42,11 +42,14 @@ def _rows_of(case, out_dir):
         _MEMO.clear()
 
 
-def _finished_run(root, site, speed, peak, ke_ie, res="default"):
-    """A finished run's directory as shear_run leaves it (config, record, summary)."""
-    kw = {} if speed == 0.5 else {"speed": speed}
+def _finished_run(root, site, speed, peak, ke_ie, res="default", **extra):
+    """A finished run's directory as shear_run leaves it (config, record, summary), with the
+    ShearConfig fields ``extra``."""
+    from verification._shear_runs import _tag
+
+    kw = dict(extra, **({} if speed == 0.5 else {"speed": speed}))
     cfg = ShearConfig(site=site, resolution=res, vtu=False, **kw)
-    out = root / "shear" / (f"{site}_{res}" + ("" if speed == 0.5 else f"_speed{speed:g}"))
+    out = root / "shear" / (f"{site}_{res}" + "".join(_tag(k, v) for k, v in sorted(kw.items())))
     out.mkdir(parents=True)
     (out / "config.json").write_text(json.dumps(cfg.fingerprint_inputs(), default=str))
     rec = ShearRecord()
@@ -70,6 +73,9 @@ def test_E3_with_the_composite_checks_both_sites_at_two_speeds(tmp_path, monkeyp
              ("I", 0.5): 1800.0, ("I", 0.25): 1790.0}
     for (site, v), p in peaks.items():
         _finished_run(tmp_path, site, v, p, 0.04 if v == 0.25 else 0.06)
+    for v, p in ((0.5, 188.0), (0.25, 165.0)):
+        _finished_run(tmp_path, "soil-only", v, p, 0.02, bond_fs_length=PAPER_PARTICLE_SPACING)
+    assert (tmp_path / "shear" / "soil-only_default_bond_fs_length0.00385908_speed0.25").is_dir()
     rows = _rows_of(E3_quasi_static, tmp_path)
     by = {r.quantity: r for r in rows}
     peak_II = by["two-speed check, II: peak force 0.25 vs 0.5 m/s"]
@@ -78,6 +84,8 @@ def test_E3_with_the_composite_checks_both_sites_at_two_speeds(tmp_path, monkeyp
     assert by["max KE/IE, II at 0.25 m/s"].passed and not by["max KE/IE, II"].passed
     assert by["two-speed check, I: peak force 0.25 vs 0.5 m/s"].passed
     assert by["two-speed check, soil-only: peak force 0.25 vs 0.5 m/s"].measured == pytest.approx(0.05)
+    scaled = by["two-speed check, soil-only: peak force 0.25 vs 0.5 m/s, length-scaled FS (informative)"]
+    assert scaled.measured == pytest.approx(23.0 / 188.0) and not scaled.passed
 
 
 def test_E3_with_the_fine_composite_checks_site_II_fine_at_two_speeds(tmp_path, monkeypatch):
@@ -91,6 +99,8 @@ def test_E3_with_the_fine_composite_checks_site_II_fine_at_two_speeds(tmp_path, 
     for site in ("soil-only", "II", "I"):
         for v in (0.5, 0.25):
             _finished_run(tmp_path, site, v, 100.0, 0.01)
+    for v in (0.5, 0.25):
+        _finished_run(tmp_path, "soil-only", v, 100.0, 0.01, bond_fs_length=PAPER_PARTICLE_SPACING)
     _finished_run(tmp_path, "II", 0.5, 470.0, 0.055, res="fine")
     _finished_run(tmp_path, "II", 0.25, 460.0, 0.04, res="fine")
     rows = _rows_of(E3_quasi_static, tmp_path)

@@ -39,6 +39,12 @@ the first machine); at 0.25 m/s (10 899 steps, 2.2 h of integration on the secon
 472.4 N max, 267.4 N mean; against the 0.5 m/s fine run on the same machine (472.3 N, 267.9 N,
 KE/IE 0.055) the two-speed check gives peak 0.31 %, mean 0.26 % — the fine mesh passes at half the
 speed.
+
+With the length-scaled bond failure (``ShearConfig.bond_fs_length`` = the paper's spacing, an
+option; docs/shear.md, *Bond failure with a length scale*), two informative rows: measured
+2026-12-24 on the default mesh, peak 165.0 vs 188.8 N (11.9 %, failed), mean 5.7 % — the default
+mesh is then rate dependent (0.125 m/s agrees with 0.25 m/s within 1.6 %), which is why the option
+is not the default; the 6 mm and 4 mm soil pass with 0.9 % and 0.6 %.
 """
 from __future__ import annotations
 
@@ -62,16 +68,17 @@ def _energy_rows(s, label: str) -> list:
                             0.0, source=SOURCE, mode="le", note=f"resolution {res}")]
 
 
-def _two_speed_rows(ctx, site: str, res: str | None = None) -> tuple[list, dict]:
+def _two_speed_rows(ctx, site: str, res: str | None = None, label: str = "", **kw) -> tuple[list, dict]:
     """Peak and mean force rows of the two-speed check (half the default speed against it) at the
-    verification's resolution or ``res``; returns the rows and the slow run's summary."""
+    verification's resolution or ``res``, with the ShearConfig fields ``kw`` (``label`` ends the
+    row's name); returns the rows and the slow run's summary."""
     from spgfem.quasistatic import force_difference
     from spgfem.shear import ShearRecord
 
     res = res or resolution()
-    base = shear_run(ctx, site, res)
+    base = shear_run(ctx, site, res, **kw)
     v0 = float(base["inputs"]["config"]["speed"])
-    slow = shear_run(ctx, site, res, speed=0.5 * v0)
+    slow = shear_run(ctx, site, res, speed=0.5 * v0, **kw)
     a = ShearRecord.read_csv(Path(base["out_dir"]) / "force_displacement.csv").arrays()
     b = ShearRecord.read_csv(Path(slow["out_dir"]) / "force_displacement.csv").arrays()
     cmp = force_difference(a["displacement"], a["force"], b["displacement"], b["force"])
@@ -79,7 +86,7 @@ def _two_speed_rows(ctx, site: str, res: str | None = None) -> tuple[list, dict]
             f"{0.5 * v0:g} m/s peak {cmp['peak_b']:.1f} N, mean {cmp['mean_b']:.1f} N (common displacement range); "
             f"KE/IE max {slow['quasi_static']['energy_ratio'].get('ke_ie_max', float('nan')):.3g} at {0.5 * v0:g} m/s")
     where = site if res == resolution() else f"{site} {res}"
-    rows = [harness.compare("E3_quasi_static", f"two-speed check, {where}: {q} force {0.5 * v0:g} vs {v0:g} m/s",
+    rows = [harness.compare("E3_quasi_static", f"two-speed check, {where}: {q} force {0.5 * v0:g} vs {v0:g} m/s{label}",
                             cmp[f"{q}_diff"], cmp["limit"], 0.0, source=SOURCE, mode="le", note=note)
             for q in ("peak", "mean")]
     return rows, slow
@@ -94,6 +101,10 @@ def run(ctx):
         rows += _energy_rows(shear_run(ctx, site), site)
     two, _ = _two_speed_rows(ctx, "soil-only")
     rows += two
+    # the length-scaled bond failure (an option): why it is not the default (docstring)
+    from spgfem.shear import PAPER_PARTICLE_SPACING
+    rows += _two_speed_rows(ctx, "soil-only", label=", length-scaled FS (informative)",
+                            bond_fs_length=PAPER_PARTICLE_SPACING)[0]
     # site II is the main job's case; site I is not quasi-static at 0.5 m/s (docstring): for both the
     # half-speed run's energy rows are reported beside the two-speed rows
     for site in ("II", "I") if composite else ():
