@@ -106,7 +106,7 @@ class ShearConfig:
         paper``) makes FS = 0.3 hold at the paper's resolution. Allowed [0.5, 50] mm. Measured (soil
         only; docs/shear.md, *Bond failure with a length scale*): with ``paper`` at 0.5 m/s the max
         force is 188.8 / 182.7 / 177.3 N at the default / fine / 3.5 mm soil (default → fine −3.2 %;
-        unscaled +36.9 %) and the mean 132.7–137.1 N from 6 to 3.5 mm — converged there — but the
+        unscaled +36.9 %) and the mean 132.7–137.1 N from 6 to 3.5 mm (2.5 mm: 149.9 N, +9.6 %), but the
         default mesh (FS 0.13 there) is rate dependent: 165.0 N at 0.25 m/s (two-speed peak 11.9 %,
         site II 13.0 %; fine 7.5 %, 195.7 N at 0.25 m/s), so it is not the default.
     volume_fail : SPG particles whose volume falls to ≤ volume_fail × their initial volume become

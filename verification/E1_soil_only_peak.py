@@ -7,7 +7,7 @@ reported (the paper gives only its 8.74 % error, not the measured mean).
 Measured (2 threads, default mesh, 0.5 m/s): 224.7 N (+12.3 %), a pass of a mesh that is not
 converged (fine 307.7 N, E4). With the length-scaled bond failure (``ShearConfig.bond_fs_length``
 = the paper's spacing; an option, docs/shear.md) 188.8 N at default and 182.7 N fine at 0.5 m/s,
-where the mean force is converged from 6 mm soil down; at 0.25 m/s 180.3 / 195.7 / 180.8 N at 6 /
+where the mean force levels off from 6 to 3.5 mm soil (2.5 mm +9.6 %); at 0.25 m/s 180.3 / 195.7 / 180.8 N at 6 /
 5 / 4 mm soil (means within ±2.4 %). Its default mesh is rate dependent (165.0 N at 0.25 m/s, −17.5 %).
 """
 from __future__ import annotations

@@ -11,8 +11,8 @@ soil-only run with 3.5 mm soil (informative: the change from fine, −36.6 %, an
 against the measured 200.1 N, −2.5 %). Three more informative rows run the length-scaled bond
 failure (``ShearConfig.bond_fs_length`` = the paper's 3.859 mm spacing; docs/shear.md, *Bond
 failure with a length scale*): default → fine −3.2 % at 0.5 m/s and +18.6 % at 0.25 m/s, fine
-182.7 N against 200.1 N (−8.7 %) — its mean force converges from 6 mm soil down, but its default
-mesh is rate dependent, so it is not the default.
+182.7 N against 200.1 N (−8.7 %) — its mean force levels off from 6 to 3.5 mm soil (2.5 mm +9.6 %),
+but its default mesh is rate dependent, so it is not the default.
 
 Measured 2026-12-18, after the COND_FREE rule (``spgfem.spg.rk``) — the fine run no longer stops
 on the blade's penetration guard: ``spgfem shear --site soil-only --resolution fine`` completed,
