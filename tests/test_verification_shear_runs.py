@@ -42,9 +42,9 @@ def _rows_of(case, out_dir):
         _MEMO.clear()
 
 
-def _finished_run(root, site, speed, peak, ke_ie, res="default", **extra):
-    """A finished run's directory as shear_run leaves it (config, record, summary), with the
-    ShearConfig fields ``extra``."""
+def _finished_run(root, site, speed, peak, ke_ie, res="default", summary=None, **extra):
+    """A finished run's directory as shear_run leaves it (config, record, summary; ``summary``
+    adds keys), with the ShearConfig fields ``extra`` (the directory named by shear_run's _tag)."""
     from verification._shear_runs import _tag
 
     kw = dict(extra, **({} if speed == 0.5 else {"speed": speed}))
@@ -59,7 +59,7 @@ def _finished_run(root, site, speed, peak, ke_ie, res="default", **extra):
     (out / "summary.json").write_text(json.dumps({
         "status": "completed", "inputs": {"config": {"speed": speed, "resolution": res}},
         "energies": {"balance_error": 1e-14},
-        "quasi_static": {"energy_ratio": {"ke_ie_max": ke_ie}}}))
+        "quasi_static": {"energy_ratio": {"ke_ie_max": ke_ie}}, **(summary or {})}))
 
 
 def test_E3_with_the_composite_checks_both_sites_at_two_speeds(tmp_path, monkeypatch):
@@ -112,20 +112,9 @@ def test_E3_with_the_fine_composite_checks_site_II_fine_at_two_speeds(tmp_path, 
     assert by["two-speed check, II: peak force 0.25 vs 0.5 m/s"].measured == pytest.approx(0.0)
 
 
-def _soil_only_run(root, res, peak, summary=None, **kw):
-    """A finished soil-only run of E4 whose force rises to ``peak``, in the directory shear_run gives
-    the ShearConfig fields ``kw`` (named with its ``_tag``)."""
-    from verification._shear_runs import _tag
-
-    cfg = ShearConfig(site="soil-only", resolution=res, vtu=False, **kw)
-    out = root / "shear" / (f"soil-only_{res}" + "".join(_tag(k, v) for k, v in sorted(kw.items())))
-    out.mkdir(parents=True)
-    (out / "config.json").write_text(json.dumps(cfg.fingerprint_inputs(), default=str))
-    rec = ShearRecord()
-    for t, d, f in ((0.0, 0.0, 0.0), (0.1, 0.05, peak)):
-        rec.add(t, d, f, d, 0.1, {"soil": f})
-    rec.write_csv(out / "force_displacement.csv")
-    (out / "summary.json").write_text(json.dumps({"status": "completed", **(summary or {})}))
+def _soil_only_run(root, res, peak, summary=None, speed=0.5, **kw):
+    """A finished soil-only run of E4 whose force peaks at ``peak`` (:func:`_finished_run`)."""
+    _finished_run(root, "soil-only", speed, peak, 0.01, res=res, summary=summary, **kw)
 
 
 def test_E4_reports_whether_the_soil_only_force_is_a_limit_load(tmp_path, monkeypatch):

@@ -222,19 +222,21 @@ def _length_scaled_rows(ctx):
     (+18.6 %): the default mesh's 0.5 m/s maximum is partly dynamic (docs/shear.md)."""
     from spgfem.shear import PAPER_PARTICLE_SPACING
 
-    rows = []
-    for speed, quantities in ((None, LENGTH_SCALED_QUANTITIES[:2]), (0.25, LENGTH_SCALED_QUANTITIES[2:])):
-        kw = {"bond_fs_length": PAPER_PARTICLE_SPACING} | ({} if speed is None else {"speed": speed})
-        runs = {res: shear_run(ctx, "soil-only", res, **kw) for res in ("default", "fine")}
-        force = {res: s["results"]["max_force_N"] for res, s in runs.items()}
-        note = "mean force default / fine {:.1f} / {:.1f} N".format(*(runs[r]["results"]["mean_force_N"] for r in ("default", "fine")))
-        rows.append(harness.compare("E4_resolution", quantities[0], force["fine"], force["default"], 0.10,
-                                    unit="N", source=SOURCE, note=note))
-        if len(quantities) > 1:
-            rows.append(harness.compare("E4_resolution", quantities[1], force["fine"], 200.1, 0.15, unit="N",
-                                        source="maize-root-soil-FEM-SPG paper, Section 3.2 (measured 200.1 N)",
-                                        note=note))
-    return rows
+    def results(**speed):
+        return {res: shear_run(ctx, "soil-only", res, bond_fs_length=PAPER_PARTICLE_SPACING, **speed)["results"]
+                for res in ("default", "fine")}
+
+    def note(r):
+        return f"mean force default / fine {r['default']['mean_force_N']:.1f} / {r['fine']['mean_force_N']:.1f} N"
+
+    fast, slow = results(), results(speed=0.25)
+    fine = fast["fine"]["max_force_N"]
+    return [harness.compare("E4_resolution", LENGTH_SCALED_QUANTITIES[0], fine, fast["default"]["max_force_N"], 0.10,
+                            unit="N", source=SOURCE, note=note(fast)),
+            harness.compare("E4_resolution", LENGTH_SCALED_QUANTITIES[1], fine, 200.1, 0.15, unit="N",
+                            source="maize-root-soil-FEM-SPG paper, Section 3.2 (measured 200.1 N)", note=note(fast)),
+            harness.compare("E4_resolution", LENGTH_SCALED_QUANTITIES[2], slow["fine"]["max_force_N"],
+                            slow["default"]["max_force_N"], 0.10, unit="N", source=SOURCE, note=note(slow))]
 
 
 def _composite_rows(ctx):

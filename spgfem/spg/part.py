@@ -107,7 +107,7 @@ class SPGPart(ForceProvider):
         # length-scaled FS (SPGOptions.fs_length): the bond criterion sees ε̄p_N · h_N / L_ref
         self._fs_strain_scale = (np.cbrt(self.V_init) / opt.fs_length
                                  if self.use_fs and opt.fs_length > 0.0 else None)
-        self._eps_bond = np.empty(self.n)   # the strains the bond check compares (no per-step allocation)
+        self._eps_bond = np.zeros(self.n)   # the strains the bond check compares (no per-step allocation)
         self.sphere = opt.kernel_shape == "cubic_sphere"
         self.X_ref = self.X0.copy()
         self.free = np.zeros(self.n, dtype=np.uint8)
@@ -544,12 +544,10 @@ class SPGPart(ForceProvider):
         block; these ratios do not change with refinement."""
         ops = self.ops
         np.add(self.X_ref, self.d, out=self._xcur)
-        eps = self._eps_bond
-        if self.eps_col < 0:
-            eps.fill(0.0)              # STRETCH only: the IDAM branch is off (use_fs False)
-        elif self._fs_strain_scale is None:
+        eps = self._eps_bond           # read by the kernel only with IDAM 1 (use_fs)
+        if self.use_fs and self._fs_strain_scale is None:
             np.copyto(eps, self.hist[:, self.eps_col])
-        else:
+        elif self.use_fs:
             np.multiply(self.hist[:, self.eps_col], self._fs_strain_scale, out=eps)
         n_new = bonds.mark_broken_kernel(ops.indptr, ops.indices, ops.alive, self.X_ref, self._xcur,
                                          eps, self.use_fs, float(self.options.fs),
