@@ -429,6 +429,21 @@ def test_bond_fs_length_reaches_the_soil_and_is_named_in_fingerprint_summary_and
     assert default_out_name(parse("--bond-fs-length", "3.859")) == "soil-only_default_fsL3.859mm"
 
 
+def test_cut_band_from_the_cli_is_the_literal_and_names_its_directory():
+    """--cut-band-mm X gives cut_band_size = X·10⁻³ as the Python literal (9 mm: 9e-3, not
+    9 * 1e-3, so that a run from the CLI matches verify's and resumes) and ``_bandXmm`` in the
+    default directory, after the length-scaled FS's ``_fsLpaper``."""
+    from spgfem.cli import build_parser
+    from spgfem.commands.shear import config_from_args, default_out_name
+    from spgfem.shear import LENGTH_SCALED_CUT_BAND
+
+    parse = lambda *a: config_from_args(build_parser().parse_args(["shear", "--site", "II", *a]))
+    for mm, si in (("9", 9e-3), ("6", LENGTH_SCALED_CUT_BAND["default"]), ("4", LENGTH_SCALED_CUT_BAND["fine"])):
+        assert parse("--cut-band-mm", mm).fingerprint_inputs() == ShearConfig(cut_band_size=si).fingerprint_inputs()
+    assert default_out_name(parse("--bond-fs-length", "paper", "--cut-band-mm", "6")) == "II_default_fsLpaper_band6mm"
+    assert default_out_name(parse()) == "II_default"
+
+
 def test_cli_writes_a_soil_size_run_into_its_own_directory(tmp_path, mesh_cache, monkeypatch):
     """spgfem shear --soil-size-mm without --out: results/shear/SITE_RES_soilHmm, the size in the
     summary and in the figure's title."""

@@ -44,7 +44,9 @@ def register(sub) -> None:
                    help="effective plastic strain at which a stem element erodes (*MAT_003 FS; 0 = never; "
                         "default 0.1, our choice: the paper gives none)")
     p.add_argument("--cut-band-mm", type=float, default=None,
-                   help="soil mesh size (mm) in a ±10 mm band around the cutting plane (default: none)")
+                   help="soil mesh size (mm) in a ±10 mm band around the cutting plane (default: none); "
+                        "with --bond-fs-length paper, 6 at the default and 4 at the fine resolution remove "
+                        "the default mesh's rate dependence (docs/shear.md)")
     p.add_argument("--soil-size-mm", type=float, default=None,
                    help="inner-soil mesh size (= particle spacing), mm, in place of the resolution preset's "
                         "(12 / 8 / 5 mm at coarse / default / fine); [2, 20]")
@@ -89,7 +91,7 @@ def config_from_args(args):
     if args.stem_fs is not None:
         kw["stem_erosion_strain"] = args.stem_fs
     if args.cut_band_mm is not None:
-        kw["cut_band_size"] = args.cut_band_mm * 1e-3
+        kw["cut_band_size"] = args.cut_band_mm / 1000.0   # as --soil-size-mm: 9 * 1e-3 != 9e-3
     if args.soil_size_mm is not None:
         kw["soil_size"] = args.soil_size_mm / 1000.0   # not * 1e-3: 4.5 * 1e-3 != 4.5e-3 (resume compares)
     if args.visibility:
@@ -134,7 +136,8 @@ def _run(args) -> int:
 def default_out_name(cfg) -> str:
     """``SITE_RESOLUTION``, with ``_soilXmm`` when the soil mesh size is set in place of the preset's and
     ``_fsLpaper`` or ``_fsLXmm`` with a length-scaled bond failure (X to 6 digits: two lengths that
-    share a directory would refuse each other's resume)."""
+    share a directory would refuse each other's resume) and ``_bandXmm`` with a refinement band
+    along the cutting plane."""
     from spgfem.shear import PAPER_PARTICLE_SPACING
 
     name = f"{cfg.site}_{cfg.resolution}"
@@ -142,6 +145,8 @@ def default_out_name(cfg) -> str:
         name += f"_soil{cfg.soil_size * 1e3:g}mm"
     if cfg.bond_fs_length is not None:
         name += "_fsLpaper" if cfg.bond_fs_length == PAPER_PARTICLE_SPACING else f"_fsL{cfg.bond_fs_length * 1e3:g}mm"
+    if cfg.cut_band_size is not None:
+        name += f"_band{cfg.cut_band_size * 1e3:g}mm"
     return name
 
 
