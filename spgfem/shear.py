@@ -60,6 +60,12 @@ PAPER = {  # the primary paper's published results (§3.2, §3.3.2; shared/data/
 # SPGOptions.fs_length (h = V^{1/3}); with it FS = 0.3 (ours: the paper gives no FS) holds at the
 # paper's resolution, for a particle of the mean volume.
 PAPER_PARTICLE_SPACING = (math.pi * (100.0 * MM) ** 2 * (200.0 * MM) / 109_327) ** (1.0 / 3.0)
+# The soil mesh size of a refinement band along the cutting plane (ShearConfig.cut_band_size) that
+# goes with the length-scaled bond failure at the default and fine presets, m: the sizes of the
+# uniform soil meshes with which the length-scaled FS passed the two-speed check (6 mm: 0.9 %, 4 mm:
+# 0.6 %; the 8 mm default mesh failed it, 11.9 %), put where the blade cuts. Measured 2026-12-24,
+# docs/shear.md, *A refinement band with the length-scaled bond failure*; not the default.
+LENGTH_SCALED_CUT_BAND = {"default": 6.0 * MM, "fine": 4.0 * MM}
 RESOLUTIONS = ("tiny", "coarse", "default", "fine")
 BLADE_SURFACE_SIZE = 4.0 * MM   # flat faces; the arc edge's chord error at 4 mm is 0.015 mm (R = 130 mm)
 BLADE_SDF_SPACING = 1.0 * MM
@@ -108,7 +114,10 @@ class ShearConfig:
         force is 188.8 / 182.7 / 177.3 N at the default / fine / 3.5 mm soil (default → fine −3.2 %;
         unscaled +36.9 %) and the mean 132.7–137.1 N from 6 to 3.5 mm (2.5 mm: 149.9 N, +9.6 %), but the
         default mesh (FS 0.13 there) is rate dependent: 165.0 N at 0.25 m/s (two-speed peak 11.9 %,
-        site II 13.0 %; fine 7.5 %, 195.7 N at 0.25 m/s), so it is not the default.
+        site II 13.0 %; fine 7.5 %, 195.7 N at 0.25 m/s), so it is not the default. With a 6 mm
+        ``cut_band_size`` (:data:`LENGTH_SCALED_CUT_BAND`) that rate dependence goes (1.2 % soil
+        only and at site II; default → fine +5.9 % / +2.6 % at 0.5 / 0.25 m/s with a 4 mm band on
+        the fine mesh), but site II's KE/IE max is then 0.054 at 0.5 m/s: still not the default.
     volume_fail : SPG particles whose volume falls to ≤ volume_fail × their initial volume become
         free (:meth:`spgfem.spg.part.SPGPart.check_volumes`; ours, cf. LS-DYNA *CONTROL_SOLID
         PSFAIL), default 0.1, [0, 1), 0 = off. Without it the 0.25 m/s site II run stopped at
@@ -137,7 +146,13 @@ class ShearConfig:
         contact zone are shot out by the penalty spring — KE/IE 26.8, internal energy −1.2 J at
         40–60 mm; with VDC = 20 KE/IE 0.137 and the internal energy stays positive (max force
         181.0 N vs 176.3 N). With the default bond_fs = 0.3 almost no bond breaks and VDC = 0.
-    cut_band_size : soil mesh size in a ±10 mm band around the cutting plane, m (None: no band).
+    cut_band_size : soil mesh size in a ±10 mm band around the cutting plane, m (None: no band; it
+        must lie between the preset's smallest size and the soil size). With the length-scaled
+        bond failure a band of :data:`LENGTH_SCALED_CUT_BAND` (6 mm on the default mesh, 4 mm on
+        the fine one) removes the default mesh's rate dependence (two-speed peak 1.2 % soil only
+        and at site II, against 11.9 % and 13.0 % without it; docs/shear.md, *A refinement band
+        with the length-scaled bond failure*). Unscaled FS, measured 2026-12-14 (soil only,
+        default mesh): 4 mm band 223.9 N, 2.5 mm band 161.8 N — no convergence.
     soil_size : the inner soil's mesh size, m, in place of the resolution preset's (12 / 8 / 5 mm at
         coarse / default / fine; None: the preset's). The soil particles are the mesh nodes, so this
         sets the particle size h and, through the far-field step, the time step (Δt ∝ h); the roots

@@ -5,7 +5,7 @@ import types
 
 import pytest
 
-from spgfem.shear import PAPER_PARTICLE_SPACING, ShearConfig, ShearRecord, analyse
+from spgfem.shear import LENGTH_SCALED_CUT_BAND, PAPER_PARTICLE_SPACING, ShearConfig, ShearRecord, analyse
 from verification._shear_runs import _MEMO, shear_run
 
 
@@ -76,6 +76,9 @@ def test_E3_with_the_composite_checks_both_sites_at_two_speeds(tmp_path, monkeyp
     for v, p in ((0.5, 188.0), (0.25, 165.0)):
         _finished_run(tmp_path, "soil-only", v, p, 0.02, bond_fs_length=PAPER_PARTICLE_SPACING)
     assert (tmp_path / "shear" / "soil-only_default_bond_fs_length0.00385908_speed0.25").is_dir()
+    _band_runs(tmp_path, {("soil-only", 0.5): (188.0, 0.03), ("soil-only", 0.25): (190.0, 0.02),
+                          ("II", 0.5): (476.0, 0.054), ("II", 0.25): (471.0, 0.031)})
+    assert (tmp_path / "shear" / "II_default_bond_fs_length0.00385908_cut_band_size0.006_speed0.25").is_dir()
     rows = _rows_of(E3_quasi_static, tmp_path)
     by = {r.quantity: r for r in rows}
     peak_II = by["two-speed check, II: peak force 0.25 vs 0.5 m/s"]
@@ -86,6 +89,18 @@ def test_E3_with_the_composite_checks_both_sites_at_two_speeds(tmp_path, monkeyp
     assert by["two-speed check, soil-only: peak force 0.25 vs 0.5 m/s"].measured == pytest.approx(0.05)
     scaled = by["two-speed check, soil-only: peak force 0.25 vs 0.5 m/s, length-scaled FS (informative)"]
     assert scaled.measured == pytest.approx(23.0 / 188.0) and not scaled.passed
+    band = "length-scaled FS + cut band 6 mm (informative)"
+    assert by[f"two-speed check, soil-only: peak force 0.25 vs 0.5 m/s, {band}"].measured == pytest.approx(2.0 / 188.0)
+    assert by[f"two-speed check, II: peak force 0.25 vs 0.5 m/s, {band}"].passed
+    assert not by[f"max KE/IE, II, {band}"].passed and by[f"max KE/IE, II at 0.25 m/s, {band}"].passed
+    assert by[f"max KE/IE, II, {band}"].measured == pytest.approx(0.054)
+
+
+def _band_runs(root, runs):
+    """Finished runs with the length-scaled FS and the default mesh's cut band: {(site, speed): (peak, KE/IE)}."""
+    for (site, v), (peak, ke_ie) in runs.items():
+        _finished_run(root, site, v, peak, ke_ie, bond_fs_length=PAPER_PARTICLE_SPACING,
+                      cut_band_size=LENGTH_SCALED_CUT_BAND["default"])
 
 
 def test_E3_with_the_fine_composite_checks_site_II_fine_at_two_speeds(tmp_path, monkeypatch):
@@ -101,6 +116,7 @@ def test_E3_with_the_fine_composite_checks_site_II_fine_at_two_speeds(tmp_path, 
             _finished_run(tmp_path, site, v, 100.0, 0.01)
     for v in (0.5, 0.25):
         _finished_run(tmp_path, "soil-only", v, 100.0, 0.01, bond_fs_length=PAPER_PARTICLE_SPACING)
+    _band_runs(tmp_path, {(site, v): (100.0, 0.01) for site in ("soil-only", "II") for v in (0.5, 0.25)})
     _finished_run(tmp_path, "II", 0.5, 470.0, 0.055, res="fine")
     _finished_run(tmp_path, "II", 0.25, 460.0, 0.04, res="fine")
     rows = _rows_of(E3_quasi_static, tmp_path)
@@ -171,6 +187,11 @@ def test_E4_reports_the_length_scaled_bond_failure_default_to_fine(tmp_path, mon
         _soil_only_run(tmp_path, res, peak, bond_fs_length=PAPER_PARTICLE_SPACING)
     for res, peak in (("default", 165.0), ("fine", 196.0)):
         _soil_only_run(tmp_path, res, peak, bond_fs_length=PAPER_PARTICLE_SPACING, speed=0.25)
+    for speed, peaks in ((0.5, {"default": 188.0, "fine": 199.0}), (0.25, {"default": 191.0, "fine": 230.0})):
+        for res, peak in peaks.items():
+            _soil_only_run(tmp_path, res, peak, bond_fs_length=PAPER_PARTICLE_SPACING,
+                           cut_band_size=LENGTH_SCALED_CUT_BAND[res], speed=speed)
+    assert (tmp_path / "shear" / "soil-only_fine_bond_fs_length0.00385908_cut_band_size0.004").is_dir()
     by = {r.quantity: r for r in _rows_of(E4_resolution, tmp_path)}
     change = by["length-scaled FS: max force default → fine (informative)"]
     assert change.measured == pytest.approx(205.0) and change.reference == pytest.approx(190.0) and change.passed
@@ -179,6 +200,13 @@ def test_E4_reports_the_length_scaled_bond_failure_default_to_fine(tmp_path, mon
     assert vs.measured == pytest.approx(205.0) and vs.passed and "mean force default / fine" in vs.note
     slow = by["length-scaled FS at 0.25 m/s: max force default → fine (informative)"]
     assert slow.measured == pytest.approx(196.0) and slow.reference == pytest.approx(165.0) and not slow.passed
+    band = by["length-scaled FS + cut band: max force default → fine (informative)"]
+    assert band.measured == pytest.approx(199.0) and band.reference == pytest.approx(188.0) and band.passed
+    assert band.note.startswith("cut band 6 / 4 mm; ")
+    band_slow = by["length-scaled FS + cut band at 0.25 m/s: max force default → fine (informative)"]
+    assert band_slow.reference == pytest.approx(191.0) and not band_slow.passed        # 230 / 191: +20 %
+    band_vs = by["length-scaled FS + cut band: default max force vs measured 200.1 N (informative)"]
+    assert band_vs.measured == pytest.approx(188.0) and band_vs.passed
     monkeypatch.setenv("SPGFEM_VERIFY_FINE", "0")
     by = {r.quantity: r for r in _rows_of(E4_resolution, tmp_path)}
     assert by["length-scaled FS: max force default → fine (informative)"].status == "not run"

@@ -8,7 +8,9 @@ Measured (2 threads, default mesh, 0.5 m/s): 224.7 N (+12.3 %), a pass of a mesh
 converged (fine 307.7 N, E4). With the length-scaled bond failure (``ShearConfig.bond_fs_length``
 = the paper's spacing; an option, docs/shear.md) 188.8 N at default and 182.7 N fine at 0.5 m/s,
 where the mean force levels off from 6 to 3.5 mm soil (2.5 mm +9.6 %); at 0.25 m/s 180.3 / 195.7 / 180.8 N at 6 /
-5 / 4 mm soil (means within ±2.4 %). Its default mesh is rate dependent (165.0 N at 0.25 m/s, −17.5 %).
+5 / 4 mm soil (means within ±2.4 %). Its default mesh is rate dependent (165.0 N at 0.25 m/s, −17.5 %);
+with a 6 mm refinement band along the cutting plane as well (``cut_band_size``) it is not: 188.1 N
+at 0.5 m/s (−6.0 %), 191.0 N at 0.25 m/s (−4.5 %), fine with a 4 mm band 199.1 N (E4's rows).
 """
 from __future__ import annotations
 

@@ -45,6 +45,15 @@ option; docs/shear.md, *Bond failure with a length scale*), two informative rows
 2026-12-24 on the default mesh, peak 165.0 vs 188.8 N (11.9 %, failed), mean 5.7 % — the default
 mesh is then rate dependent (0.125 m/s agrees with 0.25 m/s within 1.6 %), which is why the option
 is not the default; the 6 mm and 4 mm soil pass with 0.9 % and 0.6 %.
+
+With a refinement band of 6 mm soil along the cutting plane on the default mesh as well
+(``cut_band_size`` = :data:`spgfem.shear.LENGTH_SCALED_CUT_BAND`, at the default resolution only;
+informative rows, site II's with ``SPGFEM_VERIFY_COMPOSITE=1``), measured 2026-12-24: soil only
+peak 187.6 vs 189.9 N over the common range (1.2 %), mean 2.4 %, KE/IE max 0.032 / 0.018; site II peak 476.5 vs 470.9 N
+(1.2 %), mean 2.2 %, but KE/IE max 0.054 at 0.5 m/s (24 mm of cut, as the brace roots fail;
+0.046 without debris) against 0.031 at 0.25 m/s — quasi-static by the forces, not by the energy
+criterion at the default speed (docs/shear.md, *A refinement band with the length-scaled bond
+failure*).
 """
 from __future__ import annotations
 
@@ -101,10 +110,19 @@ def run(ctx):
         rows += _energy_rows(shear_run(ctx, site), site)
     two, _ = _two_speed_rows(ctx, "soil-only")
     rows += two
-    # the length-scaled bond failure (an option): why it is not the default (docstring)
-    from spgfem.shear import PAPER_PARTICLE_SPACING
+    # the length-scaled bond failure (an option): why it is not the default (docstring), and the
+    # same with the refinement band along the cutting plane that removes the rate dependence
+    from spgfem.shear import LENGTH_SCALED_CUT_BAND, PAPER_PARTICLE_SPACING
     rows += _two_speed_rows(ctx, "soil-only", label=", length-scaled FS (informative)",
                             bond_fs_length=PAPER_PARTICLE_SPACING)[0]
+    band = dict(bond_fs_length=PAPER_PARTICLE_SPACING, cut_band_size=LENGTH_SCALED_CUT_BAND["default"])
+    band_label = f"length-scaled FS + cut band {band['cut_band_size'] * 1e3:g} mm (informative)"
+    if resolution() == "default":
+        rows += _two_speed_rows(ctx, "soil-only", label=", " + band_label, **band)[0]
+        for site in ("II",) if composite else ():
+            two, slow = _two_speed_rows(ctx, site, label=", " + band_label, **band)
+            rows += (_energy_rows(shear_run(ctx, site, **band), f"{site}, {band_label}")
+                     + _energy_rows(slow, f"{site} at {slow['inputs']['config']['speed']:g} m/s, {band_label}") + two)
     # site II is the main job's case; site I is not quasi-static at 0.5 m/s (docstring): for both the
     # half-speed run's energy rows are reported beside the two-speed rows
     for site in ("II", "I") if composite else ():

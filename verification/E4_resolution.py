@@ -8,11 +8,15 @@ informative rows: whether the fine and the default force behave as a plastic lim
 gives 1, COH × 0.5 gives 0.5 of the Table 3 force): about 10 min more on one thread (2026-12-24:
 fine 0.963 and 0.459, default 1.379 and 0.639; below). ``SPGFEM_VERIFY_SOIL_FINER=1`` adds the
 soil-only run with 3.5 mm soil (informative: the change from fine, −36.6 %, and the maximum
-against the measured 200.1 N, −2.5 %). Three more informative rows run the length-scaled bond
+against the measured 200.1 N, −2.5 %). Six more informative rows run the length-scaled bond
 failure (``ShearConfig.bond_fs_length`` = the paper's 3.859 mm spacing; docs/shear.md, *Bond
 failure with a length scale*): default → fine −3.2 % at 0.5 m/s and +18.6 % at 0.25 m/s, fine
 182.7 N against 200.1 N (−8.7 %) — its mean force levels off from 6 to 3.5 mm soil (2.5 mm +9.6 %),
-but its default mesh is rate dependent, so it is not the default.
+but its default mesh is rate dependent; and the same with a refinement band along the cutting
+plane (``cut_band_size`` = :data:`spgfem.shear.LENGTH_SCALED_CUT_BAND`, 6 / 4 mm on the default /
+fine mesh; docs/shear.md, *A refinement band with the length-scaled bond failure*): default → fine
++5.9 % at 0.5 m/s and +2.6 % at 0.25 m/s, default 188.1 N against 200.1 N (−6.0 %) — the bar met
+at both speeds. Neither is the default: with the band site II's KE/IE max is 0.054 at 0.5 m/s (E3).
 
 Measured 2026-12-18, after the COND_FREE rule (``spgfem.spg.rk``) — the fine run no longer stops
 on the blade's penetration guard: ``spgfem shear --site soil-only --resolution fine`` completed,
@@ -209,7 +213,10 @@ def _finer_rows(ctx, fine: float):
 
 LENGTH_SCALED_QUANTITIES = ("length-scaled FS: max force default → fine (informative)",
                             "length-scaled FS: fine max force vs measured 200.1 N (informative)",
-                            "length-scaled FS at 0.25 m/s: max force default → fine (informative)")
+                            "length-scaled FS at 0.25 m/s: max force default → fine (informative)",
+                            "length-scaled FS + cut band: max force default → fine (informative)",
+                            "length-scaled FS + cut band at 0.25 m/s: max force default → fine (informative)",
+                            "length-scaled FS + cut band: default max force vs measured 200.1 N (informative)")
 
 
 def _length_scaled_rows(ctx):
@@ -219,24 +226,39 @@ def _length_scaled_rows(ctx):
     200.1 N at 0.5 m/s (about 3 min more on 2 cores), and the change default → fine at 0.25 m/s,
     where the default mesh is quasi-static in the force (about 7 min more). Measured 2026-12-24:
     188.8 → 182.7 N (−3.2 %), 182.7 N against 200.1 N (−8.7 %), at 0.25 m/s 165.0 → 195.7 N
-    (+18.6 %): the default mesh's 0.5 m/s maximum is partly dynamic (docs/shear.md)."""
-    from spgfem.shear import PAPER_PARTICLE_SPACING
+    (+18.6 %): the default mesh's 0.5 m/s maximum is partly dynamic (docs/shear.md).
 
-    def results(**speed):
-        return {res: shear_run(ctx, "soil-only", res, bond_fs_length=PAPER_PARTICLE_SPACING, **speed)["results"]
+    Then the same with a refinement band along the cutting plane
+    (:data:`spgfem.shear.LENGTH_SCALED_CUT_BAND`: 6 mm on the default mesh, 4 mm on the fine one;
+    about 9 min more): measured 2026-12-24, 188.1 → 199.1 N (+5.9 %) at 0.5 m/s, 191.0 → 196.0 N
+    (+2.6 %) at 0.25 m/s, and the default 188.1 N against 200.1 N (−6.0 %)."""
+    from spgfem.shear import LENGTH_SCALED_CUT_BAND, PAPER_PARTICLE_SPACING
+
+    def results(band: bool, **speed):
+        return {res: shear_run(ctx, "soil-only", res, bond_fs_length=PAPER_PARTICLE_SPACING,
+                               **({"cut_band_size": LENGTH_SCALED_CUT_BAND[res]} if band else {}), **speed)["results"]
                 for res in ("default", "fine")}
 
-    def note(r):
-        return f"mean force default / fine {r['default']['mean_force_N']:.1f} / {r['fine']['mean_force_N']:.1f} N"
+    band = f"cut band {LENGTH_SCALED_CUT_BAND['default'] * 1e3:g} / {LENGTH_SCALED_CUT_BAND['fine'] * 1e3:g} mm; "
 
-    fast, slow = results(), results(speed=0.25)
-    fine = fast["fine"]["max_force_N"]
-    return [harness.compare("E4_resolution", LENGTH_SCALED_QUANTITIES[0], fine, fast["default"]["max_force_N"], 0.10,
-                            unit="N", source=SOURCE, note=note(fast)),
-            harness.compare("E4_resolution", LENGTH_SCALED_QUANTITIES[1], fine, 200.1, 0.15, unit="N",
-                            source="maize-root-soil-FEM-SPG paper, Section 3.2 (measured 200.1 N)", note=note(fast)),
-            harness.compare("E4_resolution", LENGTH_SCALED_QUANTITIES[2], slow["fine"]["max_force_N"],
-                            slow["default"]["max_force_N"], 0.10, unit="N", source=SOURCE, note=note(slow))]
+    def note(r, prefix=""):
+        return prefix + f"mean force default / fine {r['default']['mean_force_N']:.1f} / {r['fine']['mean_force_N']:.1f} N"
+
+    def change(q, r, prefix=""):
+        return harness.compare("E4_resolution", q, r["fine"]["max_force_N"], r["default"]["max_force_N"], 0.10,
+                               unit="N", source=SOURCE, note=note(r, prefix))
+
+    def vs_measured(q, value, r, prefix=""):
+        return harness.compare("E4_resolution", q, value, 200.1, 0.15, unit="N",
+                               source="maize-root-soil-FEM-SPG paper, Section 3.2 (measured 200.1 N)",
+                               note=note(r, prefix))
+
+    fast, slow = results(False), results(False, speed=0.25)
+    band_fast, band_slow = results(True), results(True, speed=0.25)
+    q = LENGTH_SCALED_QUANTITIES
+    return [change(q[0], fast), vs_measured(q[1], fast["fine"]["max_force_N"], fast), change(q[2], slow),
+            change(q[3], band_fast, band), change(q[4], band_slow, band),
+            vs_measured(q[5], band_fast["default"]["max_force_N"], band_fast, band)]
 
 
 def _composite_rows(ctx):
