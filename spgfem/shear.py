@@ -65,7 +65,7 @@ PAPER_PARTICLE_SPACING = (math.pi * (100.0 * MM) ** 2 * (200.0 * MM) / 109_327) 
 # uniform soil meshes with which the length-scaled FS passed the two-speed check (6 mm: 0.9 %, 4 mm:
 # 0.6 %; the 8 mm default mesh failed it, 11.9 %), put where the blade cuts. Measured 2026-12-24,
 # docs/shear.md, *A refinement band with the length-scaled bond failure*; not the default.
-LENGTH_SCALED_CUT_BAND = {"default": 6.0 * MM, "fine": 4.0 * MM}
+LENGTH_SCALED_CUT_BAND = {"default": 6e-3, "fine": 4e-3}
 RESOLUTIONS = ("tiny", "coarse", "default", "fine")
 BLADE_SURFACE_SIZE = 4.0 * MM   # flat faces; the arc edge's chord error at 4 mm is 0.015 mm (R = 130 mm)
 BLADE_SDF_SPACING = 1.0 * MM
@@ -117,7 +117,8 @@ class ShearConfig:
         site II 13.0 %; fine 7.5 %, 195.7 N at 0.25 m/s), so it is not the default. With a 6 mm
         ``cut_band_size`` (:data:`LENGTH_SCALED_CUT_BAND`) that rate dependence goes (1.2 % soil
         only and at site II; default → fine +5.9 % / +2.6 % at 0.5 / 0.25 m/s with a 4 mm band on
-        the fine mesh), but site II's KE/IE max is then 0.054 at 0.5 m/s: still not the default.
+        the fine mesh), but site II's KE/IE max is then 0.054 at 0.5 m/s, and the composite's fine
+        mesh and site I have not been run with it: still not the default.
     volume_fail : SPG particles whose volume falls to ≤ volume_fail × their initial volume become
         free (:meth:`spgfem.spg.part.SPGPart.check_volumes`; ours, cf. LS-DYNA *CONTROL_SOLID
         PSFAIL), default 0.1, [0, 1), 0 = off. Without it the 0.25 m/s site II run stopped at
@@ -151,8 +152,10 @@ class ShearConfig:
         bond failure a band of :data:`LENGTH_SCALED_CUT_BAND` (6 mm on the default mesh, 4 mm on
         the fine one) removes the default mesh's rate dependence (two-speed peak 1.2 % soil only
         and at site II, against 11.9 % and 13.0 % without it; docs/shear.md, *A refinement band
-        with the length-scaled bond failure*). Unscaled FS, measured 2026-12-14 (soil only,
-        default mesh): 4 mm band 223.9 N, 2.5 mm band 161.8 N — no convergence.
+        with the length-scaled bond failure*; not the default: site II's KE/IE max is then 0.054
+        at 0.5 m/s, and the composite's fine mesh and site I have not been run with it). Unscaled
+        FS, measured 2026-12-14 (soil only, default mesh): 4 mm band 223.9 N, 2.5 mm band 161.8 N
+        — no convergence.
     soil_size : the inner soil's mesh size, m, in place of the resolution preset's (12 / 8 / 5 mm at
         coarse / default / fine; None: the preset's). The soil particles are the mesh nodes, so this
         sets the particle size h and, through the far-field step, the time step (Δt ∝ h); the roots
@@ -293,6 +296,12 @@ class ShearConfig:
             bad("contact_sst", self.contact_sst, "[0, 0.02] m")
         if self.soil_size is not None and not (2.0 * MM <= self.soil_size <= 20.0 * MM):
             bad("soil_size", self.soil_size, "[0.002, 0.02] m (None: the resolution preset's)")
+        if self.cut_band_size is not None:
+            params = composite_params(self)
+            lo, hi = params.size("min_size"), params.size("soil_size")
+            if not (lo <= self.cut_band_size <= hi):
+                bad("cut_band_size", self.cut_band_size,
+                    f"[{lo:g}, {hi:g}] m (the {self.mesh_label} mesh's smallest and soil sizes; None: no band)")
         if not (self.root_erosion_strain > 0):
             bad("root_erosion_strain", self.root_erosion_strain, "(0, inf)")
         if not (self.stem_erosion_strain >= 0 and math.isfinite(self.stem_erosion_strain)):

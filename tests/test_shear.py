@@ -151,6 +151,9 @@ def test_resume_from_another_case_is_refused(tmp_path, mesh_cache):
     (dict(soil_size=1e-3), r"soil_size = 0.001 is outside the allowed range \[0.002, 0.02\] m"),
     (dict(soil_size=0.05), r"soil_size = 0.05 is outside the allowed range"),
     (dict(bond_fs_length=0.0), r"bond_fs_length = 0.0 is outside the allowed range \[0.0005, 0.05\] m"),
+    (dict(cut_band_size=9e-3), r"cut_band_size = 0.009 is outside the allowed range \[0.0002, 0.008\] m \(the default mesh's"),
+    (dict(cut_band_size=1e-4, resolution="fine"), r"cut_band_size = 0.0001 is outside the allowed range \[0.00015, 0.005\] m"),
+    (dict(cut_band_size=7e-3, soil_size=6e-3), r"\[0.0002, 0.006\] m \(the default, soil 6 mm mesh's"),
     (dict(imscl=2), r"imscl = 2 is outside the allowed range 0 \(conventional"),
     (dict(volume_fail=1.0), r"volume_fail = 1.0 is outside the allowed range \[0, 1\) \(0 = off\)"),
     (dict(stem_erosion_strain=-0.1), r"stem_erosion_strain = -0.1 is outside the allowed range \[0, inf\)"),
@@ -438,8 +441,10 @@ def test_cut_band_from_the_cli_is_the_literal_and_names_its_directory():
     from spgfem.shear import LENGTH_SCALED_CUT_BAND
 
     parse = lambda *a: config_from_args(build_parser().parse_args(["shear", "--site", "II", *a]))
-    for mm, si in (("9", 9e-3), ("6", LENGTH_SCALED_CUT_BAND["default"]), ("4", LENGTH_SCALED_CUT_BAND["fine"])):
-        assert parse("--cut-band-mm", mm).fingerprint_inputs() == ShearConfig(cut_band_size=si).fingerprint_inputs()
+    for res, mm, si in (("coarse", "9", 9e-3), ("default", "6", LENGTH_SCALED_CUT_BAND["default"]),
+                        ("fine", "4", LENGTH_SCALED_CUT_BAND["fine"])):
+        assert (parse("--resolution", res, "--cut-band-mm", mm).fingerprint_inputs()
+                == ShearConfig(resolution=res, cut_band_size=si).fingerprint_inputs())
     assert default_out_name(parse("--bond-fs-length", "paper", "--cut-band-mm", "6")) == "II_default_fsLpaper_band6mm"
     assert default_out_name(parse()) == "II_default"
 

@@ -64,10 +64,13 @@ def _finished_run(root, site, speed, peak, ke_ie, res="default", summary=None, *
 
 def test_E3_with_the_composite_checks_both_sites_at_two_speeds(tmp_path, monkeypatch):
     """With SPGFEM_VERIFY_COMPOSITE=1, E3 reports the energy rows of soil only, site II and site I
-    and the two-speed rows of all three (site II is the main job; README, E3)."""
+    and the two-speed rows of all three (site II is the main job; README, E3), and the informative
+    rows of the length-scaled FS without and with the default mesh's cut band (site II's energy
+    rows at both speeds with the band)."""
     from verification import E3_quasi_static
 
     monkeypatch.setenv("SPGFEM_VERIFY_COMPOSITE", "1")
+    monkeypatch.setattr("spgfem.shear.run", _no_new_run)
     monkeypatch.delenv("SPGFEM_VERIFY_SHEAR_RESOLUTION", raising=False)
     peaks = {("soil-only", 0.5): 200.0, ("soil-only", 0.25): 190.0, ("II", 0.5): 468.0, ("II", 0.25): 400.0,
              ("I", 0.5): 1800.0, ("I", 0.25): 1790.0}
@@ -96,6 +99,24 @@ def test_E3_with_the_composite_checks_both_sites_at_two_speeds(tmp_path, monkeyp
     assert by[f"max KE/IE, II, {band}"].measured == pytest.approx(0.054)
 
 
+def test_E3_reports_the_cut_band_rows_as_not_run_at_a_resolution_without_a_band(tmp_path, monkeypatch):
+    """At a resolution that LENGTH_SCALED_CUT_BAND has no size for (coarse), E3's cut-band row is
+    reported as not run, not dropped, and no band run is started."""
+    from verification import E3_quasi_static
+
+    monkeypatch.delenv("SPGFEM_VERIFY_COMPOSITE", raising=False)
+    monkeypatch.setenv("SPGFEM_VERIFY_SHEAR_RESOLUTION", "coarse")
+    monkeypatch.setattr("spgfem.shear.run", _no_new_run)
+    assert "coarse" not in LENGTH_SCALED_CUT_BAND
+    for v in (0.5, 0.25):
+        _finished_run(tmp_path, "soil-only", v, 100.0, 0.01, res="coarse")
+        _finished_run(tmp_path, "soil-only", v, 100.0, 0.01, res="coarse", bond_fs_length=PAPER_PARTICLE_SPACING)
+    by = {r.quantity: r for r in _rows_of(E3_quasi_static, tmp_path)}
+    row = by["two-speed check, length-scaled FS + cut band (informative)"]
+    assert row.status == "not run" and "coarse resolution" in row.note
+    assert by["two-speed check, soil-only: peak force 0.25 vs 0.5 m/s"].passed
+
+
 def _band_runs(root, runs):
     """Finished runs with the length-scaled FS and the default mesh's cut band: {(site, speed): (peak, KE/IE)}."""
     for (site, v), (peak, ke_ie) in runs.items():
@@ -110,6 +131,7 @@ def test_E3_with_the_fine_composite_checks_site_II_fine_at_two_speeds(tmp_path, 
 
     monkeypatch.setenv("SPGFEM_VERIFY_COMPOSITE", "1")
     monkeypatch.setenv("SPGFEM_VERIFY_COMPOSITE_FINE", "1")
+    monkeypatch.setattr("spgfem.shear.run", _no_new_run)
     monkeypatch.delenv("SPGFEM_VERIFY_SHEAR_RESOLUTION", raising=False)
     for site in ("soil-only", "II", "I"):
         for v in (0.5, 0.25):
@@ -172,7 +194,8 @@ def _no_new_run(*a, **k):
 def test_E4_reports_the_length_scaled_bond_failure_default_to_fine(tmp_path, monkeypatch):
     """E4's informative rows for the length-scaled bond failure: the soil-only default and fine runs
     with bond_fs_length = the paper's spacing (their own directories), the change default → fine
-    and the fine maximum against 200.1 N; not run when the fine run is skipped."""
+    and the fine maximum against 200.1 N, without and with the cut band of
+    LENGTH_SCALED_CUT_BAND (6 / 4 mm) and at both speeds; not run when the fine run is skipped."""
     from spgfem.shear import PAPER_PARTICLE_SPACING
     from verification import E4_resolution
 
@@ -209,7 +232,8 @@ def test_E4_reports_the_length_scaled_bond_failure_default_to_fine(tmp_path, mon
     assert band_vs.measured == pytest.approx(188.0) and band_vs.passed
     monkeypatch.setenv("SPGFEM_VERIFY_FINE", "0")
     by = {r.quantity: r for r in _rows_of(E4_resolution, tmp_path)}
-    assert by["length-scaled FS: max force default → fine (informative)"].status == "not run"
+    from verification.E4_resolution import LENGTH_SCALED_QUANTITIES
+    assert [by[q].status for q in LENGTH_SCALED_QUANTITIES] == ["not run"] * 6
 
 
 def test_E4_with_a_finer_soil_reports_the_change_from_fine(tmp_path, monkeypatch):

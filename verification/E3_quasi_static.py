@@ -47,7 +47,7 @@ mesh is then rate dependent (0.125 m/s agrees with 0.25 m/s within 1.6 %), which
 is not the default; the 6 mm and 4 mm soil pass with 0.9 % and 0.6 %.
 
 With a refinement band of 6 mm soil along the cutting plane on the default mesh as well
-(``cut_band_size`` = :data:`spgfem.shear.LENGTH_SCALED_CUT_BAND`, at the default resolution only;
+(``cut_band_size`` = :data:`spgfem.shear.LENGTH_SCALED_CUT_BAND` of the verification's resolution;
 informative rows, site II's with ``SPGFEM_VERIFY_COMPOSITE=1``), measured 2026-12-24: soil only
 peak 187.6 vs 189.9 N over the common range (1.2 %), mean 2.4 %, KE/IE max 0.032 / 0.018; site II peak 476.5 vs 470.9 N
 (1.2 %), mean 2.2 %, but KE/IE max 0.054 at 0.5 m/s (24 mm of cut, as the brace roots fail;
@@ -101,6 +101,29 @@ def _two_speed_rows(ctx, site: str, res: str | None = None, label: str = "", **k
     return rows, slow
 
 
+def _cut_band_rows(ctx, sites) -> list:
+    """Informative: the two-speed rows of the length-scaled FS with the cut band of the
+    verification's resolution (:data:`spgfem.shear.LENGTH_SCALED_CUT_BAND`), and at the composite
+    sites the energy rows of both speeds (site II's KE/IE at 0.5 m/s is why it is not the default)."""
+    from spgfem.shear import LENGTH_SCALED_CUT_BAND, PAPER_PARTICLE_SPACING
+
+    res = resolution()
+    if res not in LENGTH_SCALED_CUT_BAND:
+        return [harness.not_run("E3_quasi_static", f"no cut band of the length-scaled FS at the {res} resolution "
+                                f"(LENGTH_SCALED_CUT_BAND: {', '.join(LENGTH_SCALED_CUT_BAND)})",
+                                "two-speed check, length-scaled FS + cut band (informative)")]
+    band = dict(bond_fs_length=PAPER_PARTICLE_SPACING, cut_band_size=LENGTH_SCALED_CUT_BAND[res])
+    label = f"length-scaled FS + cut band {band['cut_band_size'] * 1e3:g} mm (informative)"
+    rows = []
+    for site in sites:
+        two, slow = _two_speed_rows(ctx, site, label=", " + label, **band)
+        if site != "soil-only":
+            rows += (_energy_rows(shear_run(ctx, site, **band), f"{site}, {label}")
+                     + _energy_rows(slow, f"{site} at {slow['inputs']['config']['speed']:g} m/s, {label}"))
+        rows += two
+    return rows
+
+
 def run(ctx):
     import os
 
@@ -112,17 +135,10 @@ def run(ctx):
     rows += two
     # the length-scaled bond failure (an option): why it is not the default (docstring), and the
     # same with the refinement band along the cutting plane that removes the rate dependence
-    from spgfem.shear import LENGTH_SCALED_CUT_BAND, PAPER_PARTICLE_SPACING
+    from spgfem.shear import PAPER_PARTICLE_SPACING
     rows += _two_speed_rows(ctx, "soil-only", label=", length-scaled FS (informative)",
                             bond_fs_length=PAPER_PARTICLE_SPACING)[0]
-    band = dict(bond_fs_length=PAPER_PARTICLE_SPACING, cut_band_size=LENGTH_SCALED_CUT_BAND["default"])
-    band_label = f"length-scaled FS + cut band {band['cut_band_size'] * 1e3:g} mm (informative)"
-    if resolution() == "default":
-        rows += _two_speed_rows(ctx, "soil-only", label=", " + band_label, **band)[0]
-        for site in ("II",) if composite else ():
-            two, slow = _two_speed_rows(ctx, site, label=", " + band_label, **band)
-            rows += (_energy_rows(shear_run(ctx, site, **band), f"{site}, {band_label}")
-                     + _energy_rows(slow, f"{site} at {slow['inputs']['config']['speed']:g} m/s, {band_label}") + two)
+    rows += _cut_band_rows(ctx, ("soil-only", "II") if composite else ("soil-only",))
     # site II is the main job's case; site I is not quasi-static at 0.5 m/s (docstring): for both the
     # half-speed run's energy rows are reported beside the two-speed rows
     for site in ("II", "I") if composite else ():

@@ -16,7 +16,8 @@ but its default mesh is rate dependent; and the same with a refinement band alon
 plane (``cut_band_size`` = :data:`spgfem.shear.LENGTH_SCALED_CUT_BAND`, 6 / 4 mm on the default /
 fine mesh; docs/shear.md, *A refinement band with the length-scaled bond failure*): default → fine
 +5.9 % at 0.5 m/s and +2.6 % at 0.25 m/s, default 188.1 N against 200.1 N (−6.0 %) — the bar met
-at both speeds. Neither is the default: with the band site II's KE/IE max is 0.054 at 0.5 m/s (E3).
+at both speeds. Neither is the default: with the band site II's KE/IE max is 0.054 at 0.5 m/s (E3),
+and the composite's fine mesh and site I have not been run with it.
 
 Measured 2026-12-18, after the COND_FREE rule (``spgfem.spg.rk``) — the fine run no longer stops
 on the blade's penetration guard: ``spgfem shear --site soil-only --resolution fine`` completed,
@@ -230,7 +231,7 @@ def _length_scaled_rows(ctx):
 
     Then the same with a refinement band along the cutting plane
     (:data:`spgfem.shear.LENGTH_SCALED_CUT_BAND`: 6 mm on the default mesh, 4 mm on the fine one;
-    about 9 min more): measured 2026-12-24, 188.1 → 199.1 N (+5.9 %) at 0.5 m/s, 191.0 → 196.0 N
+    about 12 min more): measured 2026-12-24, 188.1 → 199.1 N (+5.9 %) at 0.5 m/s, 191.0 → 196.0 N
     (+2.6 %) at 0.25 m/s, and the default 188.1 N against 200.1 N (−6.0 %)."""
     from spgfem.shear import LENGTH_SCALED_CUT_BAND, PAPER_PARTICLE_SPACING
 

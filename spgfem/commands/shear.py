@@ -45,8 +45,8 @@ def register(sub) -> None:
                         "default 0.1, our choice: the paper gives none)")
     p.add_argument("--cut-band-mm", type=float, default=None,
                    help="soil mesh size (mm) in a ±10 mm band around the cutting plane (default: none); "
-                        "with --bond-fs-length paper, 6 at the default and 4 at the fine resolution remove "
-                        "the default mesh's rate dependence (docs/shear.md)")
+                        "with --bond-fs-length paper, 6 at the default resolution removes the default "
+                        "mesh's rate dependence, and 4 at the fine one keeps the refinement (docs/shear.md)")
     p.add_argument("--soil-size-mm", type=float, default=None,
                    help="inner-soil mesh size (= particle spacing), mm, in place of the resolution preset's "
                         "(12 / 8 / 5 mm at coarse / default / fine); [2, 20]")
