@@ -118,7 +118,7 @@ class ShearConfig:
         ``cut_band_size`` (:data:`LENGTH_SCALED_CUT_BAND`) that rate dependence goes (1.2 % soil
         only and at site II; default → fine +5.9 % / +2.6 % at 0.5 / 0.25 m/s with a 4 mm band on
         the fine mesh), but site II's KE/IE max is then 0.054 at 0.5 m/s, and the composite's fine
-        mesh and site I have not been run with it: still not the default.
+        mesh and site I at 0.25 m/s have not been run with it: still not the default.
     volume_fail : SPG particles whose volume falls to ≤ volume_fail × their initial volume become
         free (:meth:`spgfem.spg.part.SPGPart.check_volumes`; ours, cf. LS-DYNA *CONTROL_SOLID
         PSFAIL), default 0.1, [0, 1), 0 = off. Without it the 0.25 m/s site II run stopped at
@@ -153,7 +153,7 @@ class ShearConfig:
         the fine one) removes the default mesh's rate dependence (two-speed peak 1.2 % soil only
         and at site II, against 11.9 % and 13.0 % without it; docs/shear.md, *A refinement band
         with the length-scaled bond failure*; not the default: site II's KE/IE max is then 0.054
-        at 0.5 m/s, and the composite's fine mesh and site I have not been run with it). Unscaled
+        at 0.5 m/s, and the composite's fine mesh and site I at 0.25 m/s have not been run with it). Unscaled
         FS, measured 2026-12-14 (soil only, default mesh): 4 mm band 223.9 N, 2.5 mm band 161.8 N
         — no convergence.
     soil_size : the inner soil's mesh size, m, in place of the resolution preset's (12 / 8 / 5 mm at

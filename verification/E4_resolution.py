@@ -17,7 +17,7 @@ plane (``cut_band_size`` = :data:`spgfem.shear.LENGTH_SCALED_CUT_BAND`, 6 / 4 mm
 fine mesh; docs/shear.md, *A refinement band with the length-scaled bond failure*): default → fine
 +5.9 % at 0.5 m/s and +2.6 % at 0.25 m/s, default 188.1 N against 200.1 N (−6.0 %) — the bar met
 at both speeds. Neither is the default: with the band site II's KE/IE max is 0.054 at 0.5 m/s (E3),
-and the composite's fine mesh and site I have not been run with it.
+and the composite's fine mesh and site I at 0.25 m/s have not been run with it.
 
 Measured 2026-12-18, after the COND_FREE rule (``spgfem.spg.rk``) — the fine run no longer stops
 on the blade's penetration guard: ``spgfem shear --site soil-only --resolution fine`` completed,
