@@ -296,12 +296,12 @@ class ShearConfig:
             bad("contact_sst", self.contact_sst, "[0, 0.02] m")
         if self.soil_size is not None and not (2.0 * MM <= self.soil_size <= 20.0 * MM):
             bad("soil_size", self.soil_size, "[0.002, 0.02] m (None: the resolution preset's)")
-        if self.cut_band_size is not None:
-            params = composite_params(self)
-            lo, hi = params.size("min_size"), params.size("soil_size")
-            if not (lo <= self.cut_band_size <= hi):
-                bad("cut_band_size", self.cut_band_size,
-                    f"[{lo:g}, {hi:g}] m (the {self.mesh_label} mesh's smallest and soil sizes; None: no band)")
+        from geometry.mesh import MeshError
+
+        try:   # the mesh parameters this config sets (cut_band_size's range is the preset's), before any work
+            composite_params(self).validate()
+        except MeshError as exc:
+            raise UserError(f"shear: {self.mesh_label} mesh: {exc}") from None
         if not (self.root_erosion_strain > 0):
             bad("root_erosion_strain", self.root_erosion_strain, "(0, inf)")
         if not (self.stem_erosion_strain >= 0 and math.isfinite(self.stem_erosion_strain)):

@@ -545,10 +545,11 @@ class SPGPart(ForceProvider):
         ops = self.ops
         np.add(self.X_ref, self.d, out=self._xcur)
         eps = self._eps_bond           # read by the kernel only with IDAM 1 (use_fs)
-        if self.use_fs and self._fs_strain_scale is None:
-            np.copyto(eps, self.hist[:, self.eps_col])
-        elif self.use_fs:
-            np.multiply(self.hist[:, self.eps_col], self._fs_strain_scale, out=eps)
+        if self.use_fs:
+            if self._fs_strain_scale is None:
+                np.copyto(eps, self.hist[:, self.eps_col])
+            else:
+                np.multiply(self.hist[:, self.eps_col], self._fs_strain_scale, out=eps)
         n_new = bonds.mark_broken_kernel(ops.indptr, ops.indices, ops.alive, self.X_ref, self._xcur,
                                          eps, self.use_fs, float(self.options.fs),
                                          self.use_stretch, float(self.options.stretch), self._newly,
