@@ -195,6 +195,15 @@ class ShearConfig:
         9e-6 s and the run diverged (step 708); with 0.5 no stem element had eroded after 950 steps
         (40 mm of travel); with 0.1, 111 had by step 1 100, where the blade had cut 32 mm into the
         stem and pushed the stubble down 9.6 mm.
+    stiffness_damping : Rayleigh stiffness damping β K of the stem and root parts, as COEF, the
+        fraction of critical damping at ω* = 2/Δt* (Δt* the run's critical step after mass scaling):
+        β = COEF·Δt* (:class:`spgfem.fem.damping.StiffnessDamping`, after LS-DYNA
+        *DAMPING_PART_STIFFNESS; LS-DYNA's own COEF > 0 formulation is not published). A mode of
+        frequency ω is damped at ζ = COEF·ω/ω*: the element-scale ringing of the stubble, not its
+        slow motion. Default 0 (off). Allowed [0, :func:`max_stiffness_damping`] — 0.0727 at TSSFAC
+        0.9 —, where the fixed step TSSFAC·Δt* stays below the damped stable step of the stiffest
+        element (≥ θΔt*, θ = 0.97 with dynamic mass scaling). Its work is the ``damping`` energy,
+        not internal energy, so it does not lower KE/IE by counting as stored energy.
     soil : overrides of the inner-soil card ``maize_inner_soil`` (``fhwa_soil``), LS-DYNA field names
         and SI units, e.g. ``{"COH": 1.2e5, "PHIMAX": 0.5}`` — what a calibration study varies. Outer
         soil particles (``outer_soil = "particles"``) use the same card, as in the paper's simulation;
@@ -241,6 +250,7 @@ class ShearConfig:
     imscl: int = 1
     dynamic_mass_scaling: bool = True
     damping: float = 0.0
+    stiffness_damping: float = 0.0
     output_every: float = 5.0 * MM
     energy_every: float = 0.5 * MM
     checkpoint_every: float = 10.0 * MM
@@ -325,6 +335,13 @@ class ShearConfig:
             bad("checkpoint_every", self.checkpoint_every, "(0, inf) m")
         if self.damping < 0:
             bad("damping", self.damping, "[0, inf) 1/s")
+        coef_max = max_stiffness_damping(self.tssfac, self.dynamic_mass_scaling)
+        if not (0 <= self.stiffness_damping <= coef_max):
+            bad("stiffness_damping", self.stiffness_damping,
+                f"[0, {coef_max:.4g}] (COEF, fraction of critical at 2/Δt*; the bound keeps TSSFAC = "
+                f"{self.tssfac:g} stable)")
+        if self.stiffness_damping > 0 and not self.stubble:
+            raise UserError("shear: stiffness_damping acts on the stem and roots; soil only has none")
         self.soil_card()
         if self.max_steps is not None and self.max_steps < 1:
             bad("max_steps", self.max_steps, "[1, inf)")
@@ -387,6 +404,8 @@ class ShearConfig:
             d.pop("bond_fs_length", None)
         if d.get("volume_fail") == 0.1:  # added later: runs and checkpoints from before resume under the rule
             d.pop("volume_fail")
+        if not d.get("stiffness_damping"):  # added later, as contact_sst
+            d.pop("stiffness_damping", None)
         if not d.get("tool_visibility"):  # added later, as contact_sst
             d.pop("tool_visibility", None)
         if d.get("imscl") == 0 or not self.stubble:  # added later, as contact_sst; no FEM part when soil only
@@ -396,6 +415,20 @@ class ShearConfig:
             if d.get("dynamic_mass_scaling"):          # soil only had no dynamic scaling before 2026-12-18:
                 d.pop("dynamic_mass_scaling")          # its runs resume under the SPG rule (as volume_fail)
         return d
+
+
+def max_stiffness_damping(tssfac: float, dynamic_mass_scaling: bool = True) -> float:
+    """Largest :attr:`ShearConfig.stiffness_damping` COEF with which the fixed step TSSFAC·Δt* is
+    stable: every element's critical step is ≥ θΔt* (θ = :data:`spgfem.mass_scaling.DYNAMIC_THRESHOLD`
+    with dynamic mass scaling, else 1), so its highest mode has ω ≤ 2/(θΔt*) and, with β = COEF·Δt*,
+    ζ ≤ COEF/θ; stable when TSSFAC/θ ≤ √(1 + ζ²) − ζ, i.e. COEF ≤ θ(1 − r²)/(2r), r = TSSFAC/θ
+    (:func:`spgfem.fem.damping.max_critical_fraction`; 0 when r ≥ 1)."""
+    from .fem.damping import max_critical_fraction
+    from .mass_scaling import DYNAMIC_THRESHOLD
+
+    theta = DYNAMIC_THRESHOLD if dynamic_mass_scaling else 1.0
+    r = tssfac / theta
+    return theta * max_critical_fraction(r) if 0 < r < 1 else 0.0
 
 
 # ---------------------------------------------------------------------------------------------
@@ -618,6 +651,18 @@ def build(cfg: ShearConfig) -> ShearModel:
     ms = _mass_scaling(cfg, model, providers, spg_parts, reach, imscl=cfg.imscl, far_from=far,
                        far_distance=params.size("soil_size") / params.size("growth"),
                        dynamic=cfg.dynamic_mass_scaling)
+    if cfg.stiffness_damping > 0:   # β = COEF·Δt*, each provider right after its part (it reads its kinematics)
+        from .fem.damping import StiffnessDamping, beta_from_critical_fraction
+
+        beta = beta_from_critical_fraction(cfg.stiffness_damping, ms.dt_target)
+        with_damping = []
+        for p in providers:
+            with_damping.append(p)
+            if isinstance(p, FEMPart):
+                with_damping.append(StiffnessDamping(p, beta))
+        providers[:] = with_damping
+        info["stiffness_damping"] = {"COEF": cfg.stiffness_damping, "beta_s": beta,
+                                     "parts": [p.name for p in providers if isinstance(p, FEMPart)]}
     info.update({"mesh_seconds": t_mesh, "build_seconds": time.perf_counter() - t0,
                  "mesh_quality": mesh.quality, "blade_start_edge_z": edge_z0, "highest_material_z": top,
                  "contact_groups": {g.name: int(np.size(g.node_ids)) for g in groups}})

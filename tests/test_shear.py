@@ -241,6 +241,10 @@ def test_resume_from_another_case_is_refused(tmp_path, mesh_cache):
     (dict(imscl=2), r"imscl = 2 is outside the allowed range 0 \(conventional"),
     (dict(volume_fail=1.0), r"volume_fail = 1.0 is outside the allowed range \[0, 1\) \(0 = off\)"),
     (dict(stem_erosion_strain=-0.1), r"stem_erosion_strain = -0.1 is outside the allowed range \[0, inf\)"),
+    (dict(stiffness_damping=-0.01), r"stiffness_damping = -0.01 is outside the allowed range \[0, 0.07272\]"),
+    (dict(stiffness_damping=0.08), r"stiffness_damping = 0.08 is outside the allowed range \[0, 0.07272\] \(COEF"),
+    (dict(stiffness_damping=0.01, tssfac=0.99), r"stiffness_damping = 0.01 is outside the allowed range \[0, 0\]"),
+    (dict(stiffness_damping=0.05, site="soil-only"), "soil only has none"),
 ])
 def test_bad_input_is_refused_before_any_work(kw, match):
     with pytest.raises(UserError, match=match):
@@ -649,3 +653,46 @@ def test_blade_force_parts_split_the_force_into_friction_and_normal(tmp_path, me
     keep = [i for i, c in enumerate(cols) if not c.startswith("blade.friction") and c != "blade.normal_force_sum"]
     (tmp_path / "energies.csv").write_text("\n".join(",".join(l.split(",")[i] for i in keep) for l in lines) + "\n")
     assert all(math.isnan(v) for v in blade_force_parts(tmp_path).values())
+
+
+def test_stiffness_damping_follows_each_stubble_part_with_beta_from_the_step(tmp_path, mesh_cache):
+    """stiffness_damping = COEF puts a StiffnessDamping (β = COEF·Δt*) right after each FEM part,
+    the build and summary report it, its work is damping energy (≥ 0, in the balance), the bound
+    is θ(1 − r²)/(2r); unset it stays out of the fingerprint; the CLI names its directory."""
+    from spgfem.cli import build_parser
+    from spgfem.commands.shear import config_from_args, default_out_name
+    from spgfem.fem import FEMPart
+    from spgfem.fem.damping import StiffnessDamping
+    from spgfem.shear import max_stiffness_damping
+
+    theta, r = 0.97, 0.9 / 0.97
+    assert max_stiffness_damping(0.9) == pytest.approx(theta * (1 - r * r) / (2 * r))
+    assert max_stiffness_damping(0.9, dynamic_mass_scaling=False) == pytest.approx((1 - 0.81) / 1.8)
+    cfg = tiny(mesh_cache, site="II", vtu=False, max_steps=40, stiffness_damping=0.05)
+    s = run(cfg, tmp_path, progress=False)
+    b = build(cfg)
+    kinds = [type(p) for p in b.providers]
+    for k, p in enumerate(b.providers):
+        if isinstance(p, FEMPart):
+            assert kinds[k + 1] is StiffnessDamping and b.providers[k + 1].part is p
+            assert b.providers[k + 1].beta == pytest.approx(0.05 * b.mass_scaling.dt_target)
+    assert kinds.count(StiffnessDamping) == kinds.count(FEMPart) >= 2
+    info = s["build"]["stiffness_damping"]
+    assert info["COEF"] == 0.05 and info["beta_s"] == pytest.approx(0.05 * b.mass_scaling.dt_target)
+    from spgfem.output import read_history
+    h = read_history(tmp_path / "energies.csv")
+    assert h["damping_energy"][-1] > 0 and h["damping_energy"].min() >= -1e-9 * h["damping_energy"].max()
+    assert abs(h["energy_balance_error"][-1]) < 1e-6
+    # a resume continues the damping identically (the providers' step bookkeeping is checkpointed)
+    half = tiny(mesh_cache, site="II", vtu=False, max_steps=20, stiffness_damping=0.05)
+    assert run(half, tmp_path / "split", progress=False)["status"].startswith("stopped")
+    s2 = run(half, tmp_path / "ignored", resume=tmp_path / "split", progress=False)   # 20 more steps
+    assert s2["steps"] == s["steps"] == 40
+    hb = read_history(tmp_path / "split" / "energies.csv")
+    assert np.array_equal(h["time"], hb["time"])
+    for k in ("damping_energy", "kinetic_energy", "internal_energy"):
+        assert np.allclose(h[k], hb[k], rtol=1e-9, atol=1e-15), k
+    assert "stiffness_damping" not in ShearConfig().fingerprint_inputs()
+    assert ShearConfig(stiffness_damping=0.05).fingerprint_inputs()["stiffness_damping"] == 0.05
+    c = config_from_args(build_parser().parse_args(["shear", "--stiffness-damping", "0.05"]))
+    assert c.stiffness_damping == 0.05 and default_out_name(c) == "II_default_sd0.05"

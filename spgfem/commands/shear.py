@@ -31,6 +31,10 @@ def register(sub) -> None:
     p.add_argument("--sfs", type=float, default=None, help="blade penalty scale SFS (LS-DYNA; default 10)")
     p.add_argument("--vdc", type=float, default=None,
                    help="viscous damping of the blade contact, %% of critical (LS-DYNA VDC; default 0)")
+    p.add_argument("--stiffness-damping", type=float, default=None, metavar="COEF",
+                   help="Rayleigh stiffness damping of the stem and roots, fraction of critical at the "
+                        "highest element frequency 2/dt* (after LS-DYNA *DAMPING_PART_STIFFNESS; default 0, "
+                        "at most 0.0727 at TSSFAC 0.9)")
     p.add_argument("--sst-factor", type=float, default=None,
                    help="contact thickness of the soil particles against the blade, SST = factor * V^(1/3) "
                         "(0 = point contact)")
@@ -82,6 +86,8 @@ def config_from_args(args):
         kw["contact_sfs"] = args.sfs
     if args.vdc is not None:
         kw["contact_vdc"] = args.vdc
+    if args.stiffness_damping is not None:
+        kw["stiffness_damping"] = args.stiffness_damping
     if args.sst_factor is not None:
         kw["contact_sst_factor"] = args.sst_factor
     if args.sst_mm is not None:
@@ -136,8 +142,8 @@ def _run(args) -> int:
 def default_out_name(cfg) -> str:
     """``SITE_RESOLUTION``, with ``_soilXmm`` when the soil mesh size is set in place of the preset's and
     ``_fsLpaper`` or ``_fsLXmm`` with a length-scaled bond failure (X to 6 digits: two lengths that
-    share a directory would refuse each other's resume) and ``_bandXmm`` with a refinement band
-    along the cutting plane."""
+    share a directory would refuse each other's resume), ``_bandXmm`` with a refinement band
+    along the cutting plane and ``_sdCOEF`` with stiffness damping of the stubble."""
     from spgfem.shear import PAPER_PARTICLE_SPACING
 
     name = f"{cfg.site}_{cfg.resolution}"
@@ -147,6 +153,8 @@ def default_out_name(cfg) -> str:
         name += "_fsLpaper" if cfg.bond_fs_length == PAPER_PARTICLE_SPACING else f"_fsL{cfg.bond_fs_length * 1e3:g}mm"
     if cfg.cut_band_size is not None:
         name += f"_band{cfg.cut_band_size * 1e3:g}mm"
+    if cfg.stiffness_damping:
+        name += f"_sd{cfg.stiffness_damping:g}"
     return name
 
 
