@@ -147,6 +147,10 @@ class ShearConfig:
         contact zone are shot out by the penalty spring — KE/IE 26.8, internal energy −1.2 J at
         40–60 mm; with VDC = 20 KE/IE 0.137 and the internal energy stays positive (max force
         181.0 N vs 176.3 N). With the default bond_fs = 0.3 almost no bond breaks and VDC = 0.
+        It acts on every blade contact group: soil, stubble and straw (until 2026-12-25 on the
+        soil's alone). At site II (6 mm band, length-scaled FS, first 30 mm of cut) VDC = 20 moves
+        the KE/IE maximum at the brace roots' failure from 0.0567 to 0.0544 (docs/shear.md,
+        *Stiffness damping of the stubble*).
     cut_band_size : soil mesh size in a ±10 mm band around the cutting plane, m (None: no band; it
         must lie between the preset's smallest size and the soil size). With the length-scaled
         bond failure a band of :data:`LENGTH_SCALED_CUT_BAND` (6 mm on the default mesh, 4 mm on
@@ -587,10 +591,10 @@ def build(cfg: ShearConfig) -> ShearModel:
         above = X[surf, 2] > 0.0
         if (~above).any():
             groups.append(ContactGroup("stubble", surf[~above], Kn[surf[~above]], vol[surf[~above]],
-                                       fs=cfg.friction_stubble, sfs=cfg.contact_sfs))
+                                       fs=cfg.friction_stubble, sfs=cfg.contact_sfs, vdc=cfg.contact_vdc))
         if above.any():
             groups.append(ContactGroup("straw", surf[above], Kn[surf[above]], vol[surf[above]],
-                                       fs=cfg.friction_straw, sfs=cfg.contact_sfs))
+                                       fs=cfg.friction_straw, sfs=cfg.contact_sfs, vdc=cfg.contact_vdc))
     # the blade force split by what it presses on (co-nodes count as stubble): the stem's share marks
     # the stem cut, which the paper left out of its site I data (§3.2)
     force_parts = {}

@@ -696,3 +696,12 @@ def test_stiffness_damping_follows_each_stubble_part_with_beta_from_the_step(tmp
     assert ShearConfig(stiffness_damping=0.05).fingerprint_inputs()["stiffness_damping"] == 0.05
     c = config_from_args(build_parser().parse_args(["shear", "--stiffness-damping", "0.05"]))
     assert c.stiffness_damping == 0.05 and default_out_name(c) == "II_default_sd0.05"
+
+
+def test_contact_vdc_acts_on_every_blade_contact_group(mesh_cache):
+    """VDC (% of critical) reaches the soil, stubble and straw nodes of the blade contact alike."""
+    b = build(tiny(mesh_cache, site="II", contact_vdc=20.0))
+    assert b.blade.vdc.size == b.blade.ids.size > 0 and np.all(b.blade.vdc == 20.0)
+    stubble = np.concatenate([b.model.parts[n].node_ids for n in b.model.parts if b.model.parts[n].kind == "fem"])
+    assert np.isin(b.blade.ids, stubble).any()
+    assert np.all(build(tiny(mesh_cache, site="II")).blade.vdc == 0.0)
