@@ -134,8 +134,12 @@ def combine_reports(a: dict, b: dict) -> dict:
 
 def added_mass_for_dt(target_dt: float, n_nodes: int, fem_parts: Iterable = (),
                       nodal: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray]] = (),
-                      apply: bool = True) -> tuple[np.ndarray, dict]:
+                      apply: bool = True, fem_target_dt: float | None = None) -> tuple[np.ndarray, dict]:
     """Added nodal mass (n_nodes,) kg and a report dict (module docstring).
+
+    fem_target_dt : the step the FEM parts are lifted to (default ``target_dt``; under stiffness
+        damping the undamped step whose damped step is ``target_dt``, see
+        :func:`spgfem.fem.damping.undamped_step_for`).
 
     fem_parts : :class:`spgfem.fem.FEMPart` objects (their current per-element steps ``dt_el``, element
         masses ρV_e and global cells are used; eroded elements are skipped). With ``apply`` the parts'
@@ -148,8 +152,10 @@ def added_mass_for_dt(target_dt: float, n_nodes: int, fem_parts: Iterable = (),
         raise UserError(f"mass scaling n_nodes = {n_nodes!r} must be ≥ 1")
     added = np.zeros(int(n_nodes))
     report = _report(target_dt)
+    fem_target_dt = target_dt if fem_target_dt is None else fem_target_dt
+    _check_target(fem_target_dt)
     for part in fem_parts:
-        m_el, dm = _fem_added_mass(target_dt, part, apply)
+        m_el, dm = _fem_added_mass(fem_target_dt, part, apply)
         nn = part.cells.shape[1]
         np.add.at(added, part.cells.ravel(), np.repeat(dm / nn, nn))
         _tally(report, m_el, dm)
@@ -633,6 +639,10 @@ class DynamicMassScaling:
     safe side). Open: between two checks (``every``) an element crushed fast at the blade can pass
     below TSSFAC·Δt*; ``every = 1`` closes that at the cost of a mask over the elements per step.
 
+    ``fem_target_dt`` (default Δt*): the step the FEM elements are held at, in place of Δt* — under
+    stiffness damping β the undamped step √(Δt*² + 2Δt*β) whose damped step is Δt*
+    (:func:`spgfem.fem.damping.undamped_step_for`); the SPG particles keep Δt*.
+
     SPG parts (``spg_parts``, scheme 3): on every call, the particles and integration points whose
     operator rows changed since the last one (a reference update, bond failure, a freed particle)
     and whose step indicator 2/ω is below θΔt* get masses raised until it is hΔt*
@@ -645,8 +655,10 @@ class DynamicMassScaling:
 
     def __init__(self, target_dt: float, fem_parts: Iterable, selective_parts: Iterable = (),
                  threshold: float = DYNAMIC_THRESHOLD, headroom: float = 1.1, every: int = 10,
-                 exact_steps: dict | None = None, spg_parts: Iterable = ()):
+                 exact_steps: dict | None = None, spg_parts: Iterable = (), fem_target_dt: float | None = None):
         _check_target(target_dt)
+        if fem_target_dt is not None:
+            _check_target(fem_target_dt)
         if not (0.5 <= threshold <= 1.0):
             raise UserError(f"dynamic mass scaling: threshold = {threshold!r} is outside [0.5, 1]")
         if not (1.0 <= headroom <= 2.0):
@@ -654,6 +666,7 @@ class DynamicMassScaling:
         if not (isinstance(every, int) and every >= 1):
             raise UserError(f"dynamic mass scaling: every = {every!r} must be an integer ≥ 1 (steps)")
         self.target_dt = float(target_dt)
+        self.fem_target_dt = float(target_dt if fem_target_dt is None else fem_target_dt)
         self.threshold = float(threshold)
         self.headroom = float(headroom)
         self.every = every
@@ -704,6 +717,7 @@ class DynamicMassScaling:
         if n % self.every:
             return (np.concatenate(ids), np.concatenate(dms)) if ids else None
         n_spg = len(ids)
+        limit = self.threshold * self.fem_target_dt
         for k, (part, b, exact) in enumerate(zip(self.parts, self.base, self.exact)):
             if part.stable_dt() * self.base_min[k] >= limit:
                 continue
@@ -720,7 +734,7 @@ class DynamicMassScaling:
             bad = cand[low]
             if bad.size == 0:
                 continue
-            g = self.headroom * self.target_dt / dt_c[low]
+            g = self.headroom * self.fem_target_dt / dt_c[low]
             m_eff = part.rho * part.V0[bad] * part.dt_scale[bad] ** 2
             dm = m_eff * (g * g - 1.0)
             factor = part.dt_scale.copy()
@@ -745,6 +759,7 @@ class DynamicMassScaling:
         out["counters"] = np.array([self.added, float(self.events), float(self.elements), float(self._calls),
                                     self.spg_added, float(self.spg_events)])
         out["scheme"] = np.array([self.SCHEME, self.target_dt, self.threshold, self.headroom, float(self.every)])
+        out["fem_target_dt"] = np.array([self.fem_target_dt])
         return out
 
     def load_state_dict(self, data) -> None:
@@ -758,6 +773,10 @@ class DynamicMassScaling:
             raise UserError("dynamic mass scaling: the checkpoint was written with another scheme or "
                             f"parameters (version, Δt*, θ, headroom, every = {theirs.tolist()}; this run "
                             f"{mine.tolist()}): refusing to resume")
+        fem_t = float(np.asarray(data.get("fem_target_dt", [self.target_dt]), dtype=np.float64)[0])
+        if not np.isclose(fem_t, self.fem_target_dt, rtol=1e-12, atol=0):
+            raise UserError(f"dynamic mass scaling: the checkpoint holds the FEM elements at {fem_t:.6g} s, this run "
+                            f"at {self.fem_target_dt:.6g} s (stiffness damping differs): refusing to resume")
         for k in range(len(self.base)):
             b = np.asarray(data[f"base{k}"], dtype=np.float64)
             if b.shape != self.base[k].shape:

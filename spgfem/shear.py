@@ -67,6 +67,7 @@ PAPER_PARTICLE_SPACING = (math.pi * (100.0 * MM) ** 2 * (200.0 * MM) / 109_327) 
 # docs/shear.md, *A refinement band with the length-scaled bond failure*; not the default.
 LENGTH_SCALED_CUT_BAND = {"default": 6e-3, "fine": 4e-3}
 RESOLUTIONS = ("tiny", "coarse", "default", "fine")
+MAX_STIFFNESS_DAMPING = 0.25   # ShearConfig.stiffness_damping: the top of LS-DYNA's recommended COEF range
 BLADE_SURFACE_SIZE = 4.0 * MM   # flat faces; the arc edge's chord error at 4 mm is 0.015 mm (R = 130 mm)
 BLADE_SDF_SPACING = 1.0 * MM
 BLADE_SDF_BAND = 4.0 * MM       # ≥ half the blade thickness (the tool's inner depth)
@@ -204,10 +205,13 @@ class ShearConfig:
         β = COEF·Δt* (:class:`spgfem.fem.damping.StiffnessDamping`, after LS-DYNA
         *DAMPING_PART_STIFFNESS; LS-DYNA's own COEF > 0 formulation is not published). A mode of
         frequency ω is damped at ζ = COEF·ω/ω*: the element-scale ringing of the stubble, not its
-        slow motion. Default 0 (off). Allowed [0, :func:`max_stiffness_damping`] — 0.0727 at TSSFAC
-        0.9 —, where the fixed step TSSFAC·Δt* stays below the damped stable step of the stiffest
-        element (≥ θΔt*, θ = 0.97 with dynamic mass scaling). Its work is the ``damping`` energy,
-        not internal energy, so it does not lower KE/IE by counting as stored energy.
+        slow motion. Default 0 (off); allowed [0, 0.25] (LS-DYNA recommends 0.01–0.25). Damping
+        lowers an element's stable step to √(Δt_e² + β²) − β, so the stubble is mass-scaled to the
+        undamped step √(Δt*² + 2Δt*β) instead of Δt*, at set-up and during the run (more added mass:
+        ×(1 + 2·COEF) where it is scaled). Its work is the ``damping`` energy, not internal energy,
+        so it does not lower KE/IE by counting as stored energy. Measured (docs/shear.md,
+        *Stiffness damping of the stubble*): it does not lower site II's KE/IE at the brace roots'
+        failure, and at site I it lowers it by changing how the stem is cut.
     soil : overrides of the inner-soil card ``maize_inner_soil`` (``fhwa_soil``), LS-DYNA field names
         and SI units, e.g. ``{"COH": 1.2e5, "PHIMAX": 0.5}`` — what a calibration study varies. Outer
         soil particles (``outer_soil = "particles"``) use the same card, as in the paper's simulation;
@@ -339,11 +343,9 @@ class ShearConfig:
             bad("checkpoint_every", self.checkpoint_every, "(0, inf) m")
         if self.damping < 0:
             bad("damping", self.damping, "[0, inf) 1/s")
-        coef_max = max_stiffness_damping(self.tssfac, self.dynamic_mass_scaling)
-        if not (0 <= self.stiffness_damping <= coef_max):
+        if not (0 <= self.stiffness_damping <= MAX_STIFFNESS_DAMPING):
             bad("stiffness_damping", self.stiffness_damping,
-                f"[0, {coef_max:.4g}] (COEF, fraction of critical at 2/Δt*; the bound keeps TSSFAC = "
-                f"{self.tssfac:g} stable)")
+                f"[0, {MAX_STIFFNESS_DAMPING:g}] (COEF, fraction of critical at 2/Δt*)")
         if self.stiffness_damping > 0 and not self.stubble:
             raise UserError("shear: stiffness_damping acts on the stem and roots; soil only has none")
         self.soil_card()
@@ -410,6 +412,8 @@ class ShearConfig:
             d.pop("volume_fail")
         if not d.get("stiffness_damping"):  # added later, as contact_sst
             d.pop("stiffness_damping", None)
+        if d.get("contact_vdc"):   # since 2026-12-25 on every blade contact group, with the damped contact step
+            d["contact_vdc_rule"] = 2
         if not d.get("tool_visibility"):  # added later, as contact_sst
             d.pop("tool_visibility", None)
         if d.get("imscl") == 0 or not self.stubble:  # added later, as contact_sst; no FEM part when soil only
@@ -419,20 +423,6 @@ class ShearConfig:
             if d.get("dynamic_mass_scaling"):          # soil only had no dynamic scaling before 2026-12-18:
                 d.pop("dynamic_mass_scaling")          # its runs resume under the SPG rule (as volume_fail)
         return d
-
-
-def max_stiffness_damping(tssfac: float, dynamic_mass_scaling: bool = True) -> float:
-    """Largest :attr:`ShearConfig.stiffness_damping` COEF with which the fixed step TSSFAC·Δt* is
-    stable: every element's critical step is ≥ θΔt* (θ = :data:`spgfem.mass_scaling.DYNAMIC_THRESHOLD`
-    with dynamic mass scaling, else 1), so its highest mode has ω ≤ 2/(θΔt*) and, with β = COEF·Δt*,
-    ζ ≤ COEF/θ; stable when TSSFAC/θ ≤ √(1 + ζ²) − ζ, i.e. COEF ≤ θ(1 − r²)/(2r), r = TSSFAC/θ
-    (:func:`spgfem.fem.damping.max_critical_fraction`; 0 when r ≥ 1)."""
-    from .fem.damping import max_critical_fraction
-    from .mass_scaling import DYNAMIC_THRESHOLD
-
-    theta = DYNAMIC_THRESHOLD if dynamic_mass_scaling else 1.0
-    r = tssfac / theta
-    return theta * max_critical_fraction(r) if 0 < r < 1 else 0.0
 
 
 # ---------------------------------------------------------------------------------------------
@@ -656,9 +646,9 @@ def build(cfg: ShearConfig) -> ShearModel:
                        far_distance=params.size("soil_size") / params.size("growth"),
                        dynamic=cfg.dynamic_mass_scaling)
     if cfg.stiffness_damping > 0:   # β = COEF·Δt*, each provider right after its part (it reads its kinematics)
-        from .fem.damping import StiffnessDamping, beta_from_critical_fraction
+        from .fem.damping import StiffnessDamping
 
-        beta = beta_from_critical_fraction(cfg.stiffness_damping, ms.dt_target)
+        beta = ms.report["stiffness_damping_beta"]   # COEF·Δt*, the stubble scaled to its damped step
         with_damping = []
         for p in providers:
             with_damping.append(p)
@@ -666,6 +656,7 @@ def build(cfg: ShearConfig) -> ShearModel:
                 with_damping.append(StiffnessDamping(p, beta))
         providers[:] = with_damping
         info["stiffness_damping"] = {"COEF": cfg.stiffness_damping, "beta_s": beta,
+                                     "stubble_target_dt": ms.report["stubble_target_dt"],
                                      "parts": [p.name for p in providers if isinstance(p, FEMPart)]}
     info.update({"mesh_seconds": t_mesh, "build_seconds": time.perf_counter() - t0,
                  "mesh_quality": mesh.quality, "blade_start_edge_z": edge_z0, "highest_material_z": top,
@@ -725,6 +716,7 @@ def _mass_scaling(cfg, model, providers, spg_parts, region, imscl: int = 0, far_
     """
     from .contact import RigidTool
     from .fem import FEMPart
+    from .fem.damping import beta_from_critical_fraction, damped_step_factor, undamped_step_for
     from .integrator import new_state
     from .mass_scaling import DynamicMassScaling, SelectiveMassScaling, added_mass_for_dt, combine_reports
     from .quasistatic import provider_node_dt
@@ -745,27 +737,34 @@ def _mass_scaling(cfg, model, providers, spg_parts, region, imscl: int = 0, far_
         if name == "inner_soil":
             soil_dt = d[ids]
     for p in providers:
-        if isinstance(p, RigidTool):
+        if isinstance(p, RigidTool):   # its stable step, damped by VDC (RigidTool.stable_dt)
             m = mass[p.ids]
-            nodal.append((p.ids, 2.0 * np.sqrt(m / p.k_bulk), m))
+            nodal.append((p.ids, 2.0 * np.sqrt(m / p.k_bulk) * damped_step_factor(p.vdc / 100.0), m))
     if cfg.dt_target is not None:
         target = cfg.dt_target / cfg.tssfac
     else:
         target = float(np.median(_far_field(soil_dt, model, spg_parts, far_from, far_distance)))
     fem_parts = [p for p in providers if isinstance(p, FEMPart)]
     all_fem = list(fem_parts)
+    # under stiffness damping β an element's stable step is √(Δt_e² + β²) − β: lift the stubble to
+    # the undamped step whose damped step is Δt* (spgfem.fem.damping)
+    beta = beta_from_critical_fraction(cfg.stiffness_damping, target) if all_fem else 0.0
+    fem_target = undamped_step_for(target, beta)
     selective = None
     if imscl == 1 and fem_parts:
-        selective, srep = SelectiveMassScaling.for_dt(target, model.n_nodes, fem_parts)
+        selective, srep = SelectiveMassScaling.for_dt(fem_target, model.n_nodes, fem_parts)
         fem_parts = []
-    added, report = added_mass_for_dt(target, model.n_nodes, fem_parts=fem_parts, nodal=nodal)
+    added, report = added_mass_for_dt(target, model.n_nodes, fem_parts=fem_parts, nodal=nodal,
+                                      fem_target_dt=fem_target)
     dyn = None
     if dynamic and (all_fem or spg_parts):
         dyn = DynamicMassScaling(target, all_fem, selective_parts=all_fem if selective is not None else (),
                                  exact_steps=selective.element_steps if selective is not None else None,
-                                 spg_parts=list(spg_parts.values()))
+                                 spg_parts=list(spg_parts.values()), fem_target_dt=fem_target)
     if selective is not None:
         report = combine_reports(report, srep)
+    if beta > 0.0:
+        report.update({"stiffness_damping_beta": beta, "stubble_target_dt": fem_target})
     reg = np.asarray(region, dtype=bool)
     phys = float(mass.sum())
     in_region = float(added[reg].sum())

@@ -284,3 +284,17 @@ def test_reaction_split_by_force_parts_sums_to_the_reaction():
     tool3 = RigidTool(slab, [grp], center=(0, 0, 0), force_parts={"a": [0, 1], "b": [1, 2]})
     tool3.load_state_dict(saved)
     np.testing.assert_allclose(tool3.part_impulse, tool.part_impulse, rtol=0)
+
+
+def test_contact_damping_lowers_the_contact_step():
+    """stable_dt = 2√(m/k)(√(1 + ζ²) − ζ) with ζ = VDC/100 (the damping acts on the lagged velocity)."""
+    sdf = box_sdf((0, 0, 0), (1, 1, 1), 0.1)
+    st = new_state(np.array([[0.5, 0.5, 1.5], [0.5, 0.5, 1.6]]))
+    st.mass[:] = [1.0, 4.0]
+    free = RigidTool(sdf, [ContactGroup("g", [0, 1], 1e6, 1e-6)])
+    damped = RigidTool(sdf, [ContactGroup("a", [0], 1e6, 1e-6, vdc=20.0), ContactGroup("b", [1], 1e6, 1e-6)])
+    undamped = free.stable_dt(st)
+    k = free.k_bulk
+    assert undamped == pytest.approx(2 * np.sqrt(1.0 / k[0]))
+    z = 0.2
+    assert damped.stable_dt(st) == pytest.approx(min(undamped * (np.sqrt(1 + z * z) - z), 2 * np.sqrt(4.0 / k[1])))

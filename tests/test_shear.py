@@ -241,9 +241,8 @@ def test_resume_from_another_case_is_refused(tmp_path, mesh_cache):
     (dict(imscl=2), r"imscl = 2 is outside the allowed range 0 \(conventional"),
     (dict(volume_fail=1.0), r"volume_fail = 1.0 is outside the allowed range \[0, 1\) \(0 = off\)"),
     (dict(stem_erosion_strain=-0.1), r"stem_erosion_strain = -0.1 is outside the allowed range \[0, inf\)"),
-    (dict(stiffness_damping=-0.01), r"stiffness_damping = -0.01 is outside the allowed range \[0, 0.07272\]"),
-    (dict(stiffness_damping=0.08), r"stiffness_damping = 0.08 is outside the allowed range \[0, 0.07272\] \(COEF"),
-    (dict(stiffness_damping=0.01, tssfac=0.99), r"stiffness_damping = 0.01 is outside the allowed range \[0, 0\]"),
+    (dict(stiffness_damping=-0.01), r"stiffness_damping = -0.01 is outside the allowed range \[0, 0.25\]"),
+    (dict(stiffness_damping=0.3), r"stiffness_damping = 0.3 is outside the allowed range \[0, 0.25\] \(COEF"),
     (dict(stiffness_damping=0.05, site="soil-only"), "soil only has none"),
 ])
 def test_bad_input_is_refused_before_any_work(kw, match):
@@ -656,29 +655,38 @@ def test_blade_force_parts_split_the_force_into_friction_and_normal(tmp_path, me
 
 
 def test_stiffness_damping_follows_each_stubble_part_with_beta_from_the_step(tmp_path, mesh_cache):
-    """stiffness_damping = COEF puts a StiffnessDamping (β = COEF·Δt*) right after each FEM part,
-    the build and summary report it, its work is damping energy (≥ 0, in the balance), the bound
-    is θ(1 − r²)/(2r); unset it stays out of the fingerprint; the CLI names its directory."""
+    """stiffness_damping = COEF puts a StiffnessDamping (β = COEF·Δt*) right after each FEM part;
+    the stubble is mass-scaled to √(Δt*² + 2Δt*β), whose damped step is Δt*, at set-up and in the
+    dynamic scaling (the soil keeps Δt*); the build and summary report it; its work is damping
+    energy (in the balance); a resume continues identically; unset it stays out of the
+    fingerprint; the CLI names its directory."""
     from spgfem.cli import build_parser
     from spgfem.commands.shear import config_from_args, default_out_name
     from spgfem.fem import FEMPart
-    from spgfem.fem.damping import StiffnessDamping
-    from spgfem.shear import max_stiffness_damping
+    from spgfem.fem.damping import StiffnessDamping, damped_stable_dt
 
-    theta, r = 0.97, 0.9 / 0.97
-    assert max_stiffness_damping(0.9) == pytest.approx(theta * (1 - r * r) / (2 * r))
-    assert max_stiffness_damping(0.9, dynamic_mass_scaling=False) == pytest.approx((1 - 0.81) / 1.8)
     cfg = tiny(mesh_cache, site="II", vtu=False, max_steps=40, stiffness_damping=0.05)
     s = run(cfg, tmp_path, progress=False)
     b = build(cfg)
+    t = b.mass_scaling.dt_target
+    beta = 0.05 * t
+    rep = b.mass_scaling.report
+    assert rep["stiffness_damping_beta"] == pytest.approx(beta)
+    assert rep["stubble_target_dt"] == pytest.approx(np.sqrt(t * t + 2 * t * beta))
+    assert damped_stable_dt(rep["stubble_target_dt"], beta) == pytest.approx(t, rel=1e-12)
+    assert b.mass_scaling.dynamic.fem_target_dt == rep["stubble_target_dt"]
+    assert b.mass_scaling.dynamic.target_dt == t
+    plain = build(tiny(mesh_cache, site="II"))
+    assert plain.mass_scaling.dt_target == t and "stubble_target_dt" not in plain.mass_scaling.report
+    assert b.mass_scaling.selective.total_added > plain.mass_scaling.selective.total_added
     kinds = [type(p) for p in b.providers]
     for k, p in enumerate(b.providers):
         if isinstance(p, FEMPart):
             assert kinds[k + 1] is StiffnessDamping and b.providers[k + 1].part is p
-            assert b.providers[k + 1].beta == pytest.approx(0.05 * b.mass_scaling.dt_target)
+            assert b.providers[k + 1].beta == pytest.approx(beta)
     assert kinds.count(StiffnessDamping) == kinds.count(FEMPart) >= 2
     info = s["build"]["stiffness_damping"]
-    assert info["COEF"] == 0.05 and info["beta_s"] == pytest.approx(0.05 * b.mass_scaling.dt_target)
+    assert info["COEF"] == 0.05 and info["beta_s"] == pytest.approx(beta)
     from spgfem.output import read_history
     h = read_history(tmp_path / "energies.csv")
     assert h["damping_energy"][-1] > 0 and h["damping_energy"].min() >= -1e-9 * h["damping_energy"].max()
@@ -694,13 +702,18 @@ def test_stiffness_damping_follows_each_stubble_part_with_beta_from_the_step(tmp
         assert np.allclose(h[k], hb[k], rtol=1e-9, atol=1e-15), k
     assert "stiffness_damping" not in ShearConfig().fingerprint_inputs()
     assert ShearConfig(stiffness_damping=0.05).fingerprint_inputs()["stiffness_damping"] == 0.05
+    assert "contact_vdc_rule" not in ShearConfig().fingerprint_inputs()
+    assert ShearConfig(contact_vdc=20.0).fingerprint_inputs()["contact_vdc_rule"] == 2
     c = config_from_args(build_parser().parse_args(["shear", "--stiffness-damping", "0.05"]))
     assert c.stiffness_damping == 0.05 and default_out_name(c) == "II_default_sd0.05"
 
 
 def test_contact_vdc_acts_on_every_blade_contact_group(mesh_cache):
-    """VDC (% of critical) reaches the soil, stubble and straw nodes of the blade contact alike."""
+    """VDC (% of critical) reaches the soil, stubble and straw nodes of the blade contact alike, and
+    lowers their contact step by √(1 + ζ²) − ζ, so they get more added mass."""
     b = build(tiny(mesh_cache, site="II", contact_vdc=20.0))
+    plain = build(tiny(mesh_cache, site="II"))
+    assert b.mass_scaling.added_mass[b.blade.ids].sum() > plain.mass_scaling.added_mass[plain.blade.ids].sum()
     assert b.blade.vdc.size == b.blade.ids.size > 0 and np.all(b.blade.vdc == 20.0)
     stubble = np.concatenate([b.model.parts[n].node_ids for n in b.model.parts if b.model.parts[n].kind == "fem"])
     assert np.isin(b.blade.ids, stubble).any()

@@ -34,7 +34,7 @@ def register(sub) -> None:
     p.add_argument("--stiffness-damping", type=float, default=None, metavar="COEF",
                    help="Rayleigh stiffness damping of the stem and roots, fraction of critical at the "
                         "highest element frequency 2/dt* (after LS-DYNA *DAMPING_PART_STIFFNESS; default 0, "
-                        "at most 0.0727 at TSSFAC 0.9)")
+                        "at most 0.25); the stubble is mass-scaled to keep its damped step")
     p.add_argument("--sst-factor", type=float, default=None,
                    help="contact thickness of the soil particles against the blade, SST = factor * V^(1/3) "
                         "(0 = point contact)")

@@ -345,6 +345,8 @@ class RigidTool(ForceProvider):
         self.V = np.concatenate([p[2] for p in parts])
         cols = [np.concatenate([np.full(p[0].size, p[j]) for p in parts]) for j in range(3, 8)]
         self.fs, self.fd, self.dc, self.vdc, self.sfs = (np.ascontiguousarray(a) for a in cols)
+        zeta = self.vdc / 100.0
+        self._vdc_factor = np.sqrt(1.0 + zeta * zeta) - zeta   # damped step / undamped (stable_dt)
         self.half_sst = np.ascontiguousarray(0.5 * np.concatenate([p[8] for p in parts]))
         if self.half_sst.max() > 0.0:
             # the field must reach SST/2 outside the tool: on the grid's boundary (beyond it φ = FAR)
@@ -427,13 +429,15 @@ class RigidTool(ForceProvider):
         self.cdamp[:] = self.vdc / 100.0 * 2.0 * np.sqrt(self.k * self.m)
 
     def stable_dt(self, state: State) -> float:
-        """2√(m_i / k_i) with k_i the SLSFAC (bulk-modulus) term, the only term not already
-        scaled to the step (the SOFSCL term gives ω Δt = √(0.5·SOFSCL) ≈ 0.22)."""
+        """2√(m_i / k_i) (√(1 + ζ_i²) − ζ_i) with k_i the SLSFAC (bulk-modulus) term, the only term
+        not already scaled to the step (the SOFSCL term gives ω Δt = √(0.5·SOFSCL) ≈ 0.22), and
+        ζ_i = VDC_i/100 the contact damping, which acts on the lagged velocity and so lowers the step
+        (:func:`spgfem.fem.damping.damped_step_factor`)."""
         m = state.mass[self.ids]
         ok = m > 0
         if not ok.any():
             return math.inf
-        return float(2.0 * np.sqrt(m[ok] / self.k_bulk[ok]).min())
+        return float((2.0 * np.sqrt(m[ok] / self.k_bulk[ok]) * self._vdc_factor[ok]).min())
 
     def mass_changed(self, state: State, ids: np.ndarray) -> None:
         """SOFT = 1: the soft term 0.5·SOFSCL·m_i/Δt₀² follows the nodal mass added during the run

@@ -15,11 +15,14 @@ A mode of angular frequency ω is damped at the fraction ζ = β ω / 2 of criti
 on the high modes (the element-scale ringing released when roots fail) and leaves slow, rigid and
 quasi-static motion nearly alone. It is not added to the part's stress (output, failure and erosion
 see the material's stress only), and its work is booked as ``damping`` by the integrator, not as
-internal energy: E_damp = ∫ Σ_q w_q det J σ_d : ε̇ dt ≥ 0.
+internal energy: E_damp = ∫ Σ_q w_q det J σ_d : ε̇ dt, which grows over a run (one step's share
+can be slightly negative: the force uses v_{n−½}, the work is booked with (v_{n−½} + v_{n+½})/2).
 
 Stable step: a mode with ω = 2/Δt_e damped at ζ = β/Δt_e is stable for Δt ≤ Δt_e(√(1 + ζ²) − ζ)
-= √(Δt_e² + β²) − β, which increases with Δt_e; :meth:`StiffnessDamping.stable_dt` reports it for the
-part's smallest element step.
+= √(Δt_e² + β²) − β (central difference with the lagged velocity: ω²Δt² + 4ζωΔt ≤ 4), which
+increases with Δt_e; :meth:`StiffnessDamping.stable_dt` reports it for the part's smallest element
+step. Mass scaling to a step Δt* under damping must therefore lift the elements to the undamped
+step √(Δt*² + 2Δt*β) (:func:`undamped_step_for`), which the shear driver does.
 """
 from __future__ import annotations
 
@@ -40,13 +43,17 @@ def damped_stable_dt(dt_undamped: float, beta: float) -> float:
     return math.sqrt(dt_undamped * dt_undamped + beta * beta) - beta if math.isfinite(dt_undamped) else dt_undamped
 
 
-def max_critical_fraction(step_ratio: float) -> float:
-    """Largest ζ at ω = 2/Δt_e for which a step Δt = ``step_ratio`` · Δt_e stays stable:
-    Δt/Δt_e ≤ √(1 + ζ²) − ζ  ⇔  ζ ≤ (1 − r²) / (2r), r = ``step_ratio`` ∈ (0, 1]."""
-    r = float(step_ratio)
-    if not (0.0 < r <= 1.0):
-        raise UserError(f"step ratio = {step_ratio!r} must be in (0, 1]")
-    return (1.0 - r * r) / (2.0 * r)
+def undamped_step_for(dt_damped: float, beta: float) -> float:
+    """√(Δt² + 2Δtβ) (s): the undamped element step whose damped step (:func:`damped_stable_dt`) is
+    ``dt_damped`` — the step to mass-scale a damped part to."""
+    return math.sqrt(dt_damped * dt_damped + 2.0 * dt_damped * beta)
+
+
+def damped_step_factor(zeta):
+    """√(1 + ζ²) − ζ: the stable step of an oscillator damped at the fraction ζ of critical (lagged
+    velocity), relative to the undamped 2/ω; elementwise for arrays."""
+    zeta = np.asarray(zeta, dtype=np.float64)
+    return np.sqrt(1.0 + zeta * zeta) - zeta
 
 
 def beta_from_critical_fraction(coef: float, dt_crit: float) -> float:
@@ -99,7 +106,6 @@ class StiffnessDamping(ForceProvider):
         self._vol = np.zeros(part.n_el)
         self._detmin = np.zeros(part.n_el)
         self._xe = np.zeros_like(part._xe)
-        self._part_steps = -1
 
     def nodes(self) -> np.ndarray:
         return self.part.node_ids
@@ -109,10 +115,10 @@ class StiffnessDamping(ForceProvider):
 
     def add_forces(self, state: State, f: np.ndarray) -> None:
         part = self.part
-        if part.steps == 0 or part.steps == self._part_steps:
-            raise ModelError(f"{self.name}: its part {part.name!r} has not been evaluated since the last call; "
-                             "the damping provider must follow its part in the provider list")
-        self._part_steps = part.steps
+        if part.evaluated_step != state.step:
+            raise ModelError(f"{self.name}: its part {part.name!r} has not been evaluated at step {state.step} "
+                             f"(last at {part.evaluated_step}); the damping provider reads the part's strain "
+                             "increments of the step and must follow its part in the provider list")
         if self.beta == 0.0:
             return
         dt = part._dt_last if part._dt_last > 0.0 else (state.dt if state.dt > 0.0 else part._dt_crit)
@@ -125,9 +131,3 @@ class StiffnessDamping(ForceProvider):
                                     part.c_wave, part.dt_scale, self.fe, self._dt_el, self._vol, self._detmin,
                                     self._xe)
         kernels.gather_nodal_flat(self._fe_flat, part.csr_ptr, part.csr_ent, part.node_ids, f)
-
-    def state_dict(self):
-        return {"part_steps": np.array([float(self._part_steps)])}
-
-    def load_state_dict(self, data):
-        self._part_steps = int(np.asarray(data["part_steps"], dtype=np.float64)[0])

@@ -207,6 +207,7 @@ class FEMPart(ForceProvider):
         self._initialized = False
         self._dt_last = 0.0
         self.steps = 0
+        self.evaluated_step = -1   # state.step of the last add_forces (read by spgfem.fem.damping)
         # CSR node -> (element, local node) entries, for the scatter-free reduction
         flat = self.cells_loc.ravel()
         order = np.argsort(flat, kind="stable")
@@ -256,6 +257,7 @@ class FEMPart(ForceProvider):
     def add_forces(self, state: State, f: np.ndarray) -> None:
         if not self._initialized:
             self.initialize(state)
+        self.evaluated_step = state.step
         tet = self.is_tet
         dt = self._dt_last if self._dt_last > 0.0 else (state.dt if state.dt > 0.0 else self._dt_crit)
         if tet:  # one gather per step: edges at x_{n-1} kept per element (kernels.tet_step_kinematics)
