@@ -749,7 +749,7 @@ def _mass_scaling(cfg, model, providers, spg_parts, region, imscl: int = 0, far_
     # under stiffness damping β an element's stable step is √(Δt_e² + β²) − β: lift the stubble to
     # the undamped step whose damped step is Δt* (spgfem.fem.damping)
     beta = beta_from_critical_fraction(cfg.stiffness_damping, target) if all_fem else 0.0
-    fem_target = undamped_step_for(target, beta)
+    fem_target = undamped_step_for(target, beta) if beta > 0.0 else target
     selective = None
     if imscl == 1 and fem_parts:
         selective, srep = SelectiveMassScaling.for_dt(fem_target, model.n_nodes, fem_parts)
