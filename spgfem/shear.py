@@ -150,7 +150,7 @@ class ShearConfig:
         181.0 N vs 176.3 N). With the default bond_fs = 0.3 almost no bond breaks and VDC = 0.
         It acts on every blade contact group: soil, stubble and straw (until 2026-12-25 on the
         soil's alone). At site II (6 mm band, length-scaled FS, first 30 mm of cut) VDC = 20 moves
-        the KE/IE maximum at the brace roots' failure from 0.0567 to 0.0544 (docs/shear.md,
+        the KE/IE maximum at the brace roots' failure from 0.0567 to 0.0551 (docs/shear.md,
         *Stiffness damping of the stubble*).
     cut_band_size : soil mesh size in a ±10 mm band around the cutting plane, m (None: no band; it
         must lie between the preset's smallest size and the soil size). With the length-scaled
