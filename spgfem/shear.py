@@ -644,7 +644,7 @@ def build(cfg: ShearConfig) -> ShearModel:
     far = model.node_sets.get("interface") if cfg.stubble else None
     ms = _mass_scaling(cfg, model, providers, spg_parts, reach, imscl=cfg.imscl, far_from=far,
                        far_distance=params.size("soil_size") / params.size("growth"),
-                       dynamic=cfg.dynamic_mass_scaling)
+                       dynamic=cfg.dynamic_mass_scaling, stiffness_damping=cfg.stiffness_damping)
     if cfg.stiffness_damping > 0:   # β = COEF·Δt*, each provider right after its part (it reads its kinematics)
         from .fem.damping import StiffnessDamping
 
@@ -698,7 +698,8 @@ class MassScalingPlan:
 
 
 def _mass_scaling(cfg, model, providers, spg_parts, region, imscl: int = 0, far_from=None,
-                  far_distance: float = 0.0, dynamic: bool = False) -> MassScalingPlan:
+                  far_distance: float = 0.0, dynamic: bool = False,
+                  stiffness_damping: float = 0.0) -> MassScalingPlan:
     """Mass scaling to the critical step Δt* (before TSSFAC), :mod:`spgfem.mass_scaling`.
 
     Critical steps: SPG particles ℓ_I/c (:func:`spgfem.quasistatic.provider_node_dt`), FEM elements
@@ -712,7 +713,9 @@ def _mass_scaling(cfg, model, providers, spg_parts, region, imscl: int = 0, far_
     (:class:`spgfem.mass_scaling.SelectiveMassScaling`). ``total_added`` counts both kinds;
     ``selective_added`` the part not in translation. ``dynamic``: during the run, lumped mass is
     added to the FEM elements whose step falls below Δt* as they deform
-    (:class:`spgfem.mass_scaling.DynamicMassScaling`).
+    (:class:`spgfem.mass_scaling.DynamicMassScaling`). ``stiffness_damping``: COEF of the FEM parts'
+    stiffness damping (β = COEF·Δt*); they are then scaled to √(Δt*² + 2Δt*β), whose damped step
+    is Δt* (:func:`spgfem.fem.damping.undamped_step_for`).
     """
     from .contact import RigidTool
     from .fem import FEMPart
@@ -748,7 +751,7 @@ def _mass_scaling(cfg, model, providers, spg_parts, region, imscl: int = 0, far_
     all_fem = list(fem_parts)
     # under stiffness damping β an element's stable step is √(Δt_e² + β²) − β: lift the stubble to
     # the undamped step whose damped step is Δt* (spgfem.fem.damping)
-    beta = beta_from_critical_fraction(cfg.stiffness_damping, target) if all_fem else 0.0
+    beta = beta_from_critical_fraction(stiffness_damping, target) if all_fem else 0.0
     fem_target = undamped_step_for(target, beta) if beta > 0.0 else target
     selective = None
     if imscl == 1 and fem_parts:
