@@ -596,11 +596,6 @@ class SelectiveMassScaling:
                 "low_rank_updates": self.low_rank_updates}
 
 
-DYNAMIC_THRESHOLD = 0.97
-"""θ of :class:`DynamicMassScaling`: an element is raised to Δt* once its step falls below θΔt*, so
-an element's critical step stays ≥ θΔt* during a run."""
-
-
 class DynamicMassScaling:
     """Mass added during a fixed-step run to the FEM elements whose step fell below Δt* (LS-DYNA
     *CONTROL_TIMESTEP DT2MS < 0 re-evaluates the element steps every cycle in the same way).
@@ -654,7 +649,7 @@ class DynamicMassScaling:
     SCHEME = 3.0   # version of the rules below, in the checkpoint
 
     def __init__(self, target_dt: float, fem_parts: Iterable, selective_parts: Iterable = (),
-                 threshold: float = DYNAMIC_THRESHOLD, headroom: float = 1.1, every: int = 10,
+                 threshold: float = 0.97, headroom: float = 1.1, every: int = 10,
                  exact_steps: dict | None = None, spg_parts: Iterable = (), fem_target_dt: float | None = None):
         _check_target(target_dt)
         if fem_target_dt is not None:

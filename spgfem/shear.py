@@ -719,7 +719,7 @@ def _mass_scaling(cfg, model, providers, spg_parts, region, imscl: int = 0, far_
     """
     from .contact import RigidTool
     from .fem import FEMPart
-    from .fem.damping import beta_from_critical_fraction, damped_step_factor, undamped_step_for
+    from .fem.damping import beta_from_critical_fraction, undamped_step_for
     from .integrator import new_state
     from .mass_scaling import DynamicMassScaling, SelectiveMassScaling, added_mass_for_dt, combine_reports
     from .quasistatic import provider_node_dt
@@ -740,9 +740,9 @@ def _mass_scaling(cfg, model, providers, spg_parts, region, imscl: int = 0, far_
         if name == "inner_soil":
             soil_dt = d[ids]
     for p in providers:
-        if isinstance(p, RigidTool):   # its stable step, damped by VDC (RigidTool.stable_dt)
+        if isinstance(p, RigidTool):   # their steps, damped by VDC (RigidTool.node_steps)
             m = mass[p.ids]
-            nodal.append((p.ids, 2.0 * np.sqrt(m / p.k_bulk) * damped_step_factor(p.vdc / 100.0), m))
+            nodal.append((p.ids, p.node_steps(m), m))
     if cfg.dt_target is not None:
         target = cfg.dt_target / cfg.tssfac
     else:

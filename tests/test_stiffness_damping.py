@@ -8,8 +8,7 @@ import pytest
 
 from spgfem.errors import ModelError, UserError
 from spgfem.fem import FEMPart
-from spgfem.fem.damping import (StiffnessDamping, beta_from_critical_fraction, damped_stable_dt,
-                                damped_step_factor, undamped_step_for)
+from spgfem.fem.damping import StiffnessDamping, beta_from_critical_fraction, damped_stable_dt, undamped_step_for
 from spgfem.integrator import Simulation, new_state
 from spgfem.model import box_mesh
 
@@ -39,7 +38,6 @@ def test_stable_step_formula_and_its_inverse():
     assert damped_stable_dt(1.0, 0.0) == 1.0
     z = 0.1
     assert np.isclose(damped_stable_dt(1.0, z), np.sqrt(1 + z * z) - z)
-    assert np.isclose(damped_step_factor(z), np.sqrt(1 + z * z) - z)
     assert np.isclose(damped_stable_dt(undamped_step_for(2e-5, 3e-6), 3e-6), 2e-5, rtol=1e-14)
     X, cells, _ = box_mesh((1.0, 1.3, 0.7), (3, 2, 4), cell_type="tetra")
     part = FEMPart(X, cells, "tetra", ELASTIC)

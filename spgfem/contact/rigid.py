@@ -432,12 +432,18 @@ class RigidTool(ForceProvider):
         """2√(m_i / k_i) (√(1 + ζ_i²) − ζ_i) with k_i the SLSFAC (bulk-modulus) term, the only term
         not already scaled to the step (the SOFSCL term gives ω Δt = √(0.5·SOFSCL) ≈ 0.22), and
         ζ_i = VDC_i/100 the contact damping, which acts on the lagged velocity and so lowers the step
-        (:func:`spgfem.fem.damping.damped_step_factor`)."""
+        (a damped oscillator's step 2/ω·(√(1 + ζ²) − ζ))."""
         m = state.mass[self.ids]
         ok = m > 0
         if not ok.any():
             return math.inf
-        return float((2.0 * np.sqrt(m[ok] / self.k_bulk[ok]) * self._vdc_factor[ok]).min())
+        return float(self.node_steps(m)[ok].min())
+
+    def node_steps(self, mass: np.ndarray) -> np.ndarray:
+        """The contact nodes' critical steps (s) for their masses ``mass`` (kg, one per ``ids``):
+        2√(m_i / k_i)(√(1 + ζ_i²) − ζ_i), as :meth:`stable_dt` (which takes their minimum); the
+        shear driver's mass scaling lifts them to its step."""
+        return 2.0 * np.sqrt(mass / self.k_bulk) * self._vdc_factor
 
     def mass_changed(self, state: State, ids: np.ndarray) -> None:
         """SOFT = 1: the soft term 0.5·SOFSCL·m_i/Δt₀² follows the nodal mass added during the run

@@ -49,13 +49,6 @@ def undamped_step_for(dt_damped: float, beta: float) -> float:
     return math.sqrt(dt_damped * dt_damped + 2.0 * dt_damped * beta)
 
 
-def damped_step_factor(zeta):
-    """√(1 + ζ²) − ζ: the stable step of an oscillator damped at the fraction ζ of critical (lagged
-    velocity), relative to the undamped 2/ω; elementwise for arrays."""
-    zeta = np.asarray(zeta, dtype=np.float64)
-    return np.sqrt(1.0 + zeta * zeta) - zeta
-
-
 def beta_from_critical_fraction(coef: float, dt_crit: float) -> float:
     """β = COEF · Δt* (s): COEF is the fraction of critical damping at ω* = 2/Δt*, the highest
     frequency an element with critical step Δt* has (ζ = βω/2). Our reading of LS-DYNA's COEF > 0
@@ -121,8 +114,7 @@ class StiffnessDamping(ForceProvider):
                              "increments of the step and must follow its part in the provider list")
         if self.beta == 0.0:
             return
-        dt = part._dt_last if part._dt_last > 0.0 else (state.dt if state.dt > 0.0 else part._dt_crit)
-        damping_stress(part.deps, self.beta / dt, self.lam, self.two_g, self.sigma)
+        damping_stress(part.deps, self.beta / part.evaluated_dt, self.lam, self.two_g, self.sigma)
         if part.is_tet:   # the cofactors and det J at x_n that the part's force used
             kernels.tet_forces_from_cofactors(part.cof, part.det_cur, self.sigma, part.active, part.c_wave,
                                               part.dt_scale, self.fe, self._dt_el, self._vol, self._detmin)

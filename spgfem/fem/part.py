@@ -207,7 +207,8 @@ class FEMPart(ForceProvider):
         self._initialized = False
         self._dt_last = 0.0
         self.steps = 0
-        self.evaluated_step = -1   # state.step of the last add_forces (read by spgfem.fem.damping)
+        self.evaluated_step = -1   # state.step of the last add_forces and the step Δt of its
+        self.evaluated_dt = 0.0    # strain increments (read by spgfem.fem.damping)
         # CSR node -> (element, local node) entries, for the scatter-free reduction
         flat = self.cells_loc.ravel()
         order = np.argsort(flat, kind="stable")
@@ -260,6 +261,7 @@ class FEMPart(ForceProvider):
         self.evaluated_step = state.step
         tet = self.is_tet
         dt = self._dt_last if self._dt_last > 0.0 else (state.dt if state.dt > 0.0 else self._dt_crit)
+        self.evaluated_dt = dt
         if tet:  # one gather per step: edges at x_{n-1} kept per element (kernels.tet_step_kinematics)
             kernels.tet_step_kinematics(self.X, state.u, self.cells, self.active, self.E_prev, self.cof,
                                         self.det_cur, self.deps, self.dspin, self.strain, self.need_strain,
