@@ -2,7 +2,8 @@
 
 Subcommands live one per module in :mod:`spgfem.commands`; each module defines
 ``register(subparsers)`` which adds its parser and sets ``func(args) -> int``. Errors the user can
-fix (:class:`spgfem.errors.UserError`, material card errors) exit with code 2 and one line.
+fix (:class:`spgfem.errors.UserError`, material card errors) exit with code 2 and one line; a
+failed run with 1; an interrupted one (Ctrl-C, SIGTERM, SIGHUP) with 128 + the signal's number.
 """
 from __future__ import annotations
 
@@ -66,9 +67,10 @@ def main(argv: list[str] | None = None) -> int:
     except SimulationError as exc:
         print(f"spgfem {args.command}: run failed: {exc}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
-        print(f"spgfem {args.command}: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:   # Ctrl-C, or SIGTERM / SIGHUP held to a step's end (spgfem.interrupts)
+        name = getattr(exc, "signal_name", "SIGINT")
+        print(f"spgfem {args.command}: interrupted ({name})", file=sys.stderr)
+        return int(getattr(exc, "exit_code", 130))
 
 
 if __name__ == "__main__":  # pragma: no cover

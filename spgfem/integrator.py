@@ -38,6 +38,7 @@ import numpy as np
 from numba import njit, prange
 
 from .errors import ModelError, SimulationError, UserError
+from .interrupts import DeferredInterrupts
 from .providers import Constraint, ForceProvider, State, first_nonfinite
 
 
@@ -551,7 +552,10 @@ class Simulation:
         ``callback(sim)`` runs at t = 0, then every ``callback_interval`` seconds of simulated time
         (or every ``callback_every`` steps) and at the end — the output writer hooks in here.
         ``stop(sim) -> bool`` ends the run early (e.g. a kinetic-energy bound).
-        On KeyboardInterrupt the callback runs once more (partial outputs) before re-raising.
+        Ctrl-C, SIGTERM and SIGHUP stop the run at the end of the step in progress
+        (:class:`spgfem.interrupts.DeferredInterrupts`): the callback runs once more (partial
+        outputs) and :class:`spgfem.interrupts.Interrupted`, a KeyboardInterrupt, is raised, so the
+        state a driver then checkpoints is a whole step's.
         """
         if end_time is None and n_steps is None:
             raise UserError("run: give end_time or n_steps")
@@ -568,36 +572,38 @@ class Simulation:
         if callback is not None and st.step == 0:
             callback(self)
         last_cb_step = st.step
-        try:
-            while st.t < t_end * (1 - 1e-12) and st.step < step_end:
-                self.step()
-                if progress is not None:
-                    progress(self)
-                due = False
-                if callback is not None:
-                    if callback_interval and st.t >= next_cb * (1 - 1e-12):
-                        due = True
-                        while next_cb <= st.t * (1 + 1e-12):
-                            next_cb += callback_interval
-                    elif callback_every and st.step % callback_every == 0:
-                        due = True
-                    if due:
-                        callback(self)
-                        last_cb_step = st.step
-                if stop is not None and stop(self):
-                    break
-        except KeyboardInterrupt:
-            self.wall_time += time.perf_counter() - t0
-            self._run_t0 = None
-            if callback is not None and last_cb_step != st.step:
-                callback(self)
-            raise
-        finally:
-            if self._run_t0 is not None:
+        with DeferredInterrupts() as interrupts:
+            try:
+                while st.t < t_end * (1 - 1e-12) and st.step < step_end:
+                    self.step()
+                    if progress is not None:
+                        progress(self)
+                    due = False
+                    if callback is not None:
+                        if callback_interval and st.t >= next_cb * (1 - 1e-12):
+                            due = True
+                            while next_cb <= st.t * (1 + 1e-12):
+                                next_cb += callback_interval
+                        elif callback_every and st.step % callback_every == 0:
+                            due = True
+                        if due:
+                            callback(self)
+                            last_cb_step = st.step
+                    interrupts.raise_pending()
+                    if stop is not None and stop(self):
+                        break
+            except KeyboardInterrupt:
                 self.wall_time += time.perf_counter() - t0
                 self._run_t0 = None
-        if callback is not None and last_cb_step != st.step:
-            callback(self)
+                if callback is not None and last_cb_step != st.step:
+                    callback(self)
+                raise
+            finally:
+                if self._run_t0 is not None:
+                    self.wall_time += time.perf_counter() - t0
+                    self._run_t0 = None
+            if callback is not None and last_cb_step != st.step:
+                callback(self)
         return self
 
     def wall_time_now(self) -> float:
