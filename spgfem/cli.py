@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import pkgutil
+import signal
 import sys
 
 
@@ -47,6 +48,7 @@ def _register_broken(sub, name: str, exc: Exception) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     from .errors import SimulationError, UserError
+    from .interrupts import install_immediate_handlers, interrupt_signal_of
 
     try:
         from materials.registry import MaterialCardError
@@ -58,19 +60,29 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    install_immediate_handlers()   # SIGTERM / SIGHUP take the Ctrl-C path (partial outputs) too
     try:
         return int(args.func(args) or 0)
     except (UserError, MaterialCardError, FileNotFoundError) as exc:
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        print(f"spgfem {args.command}: error: {msg}", file=sys.stderr)
+        _tell(f"spgfem {args.command}: error: {msg}")
         return 2
     except SimulationError as exc:
-        print(f"spgfem {args.command}: run failed: {exc}", file=sys.stderr)
-        return 1
-    except KeyboardInterrupt as exc:   # Ctrl-C, or SIGTERM / SIGHUP held to a step's end (spgfem.interrupts)
-        name = getattr(exc, "signal_name", "SIGINT")
-        print(f"spgfem {args.command}: interrupted ({name})", file=sys.stderr)
-        return int(getattr(exc, "exit_code", 130))
+        _tell(f"spgfem {args.command}: run failed: {exc}")
+        sig = interrupt_signal_of(exc)   # a signal that came while the failed run was saving its state
+        return 1 if sig is None else 128 + sig
+    except KeyboardInterrupt as exc:   # Ctrl-C, or SIGTERM / SIGHUP (spgfem.interrupts)
+        sig = interrupt_signal_of(exc) or signal.SIGINT
+        _tell(f"spgfem {args.command}: interrupted ({signal.Signals(sig).name})")
+        return 128 + sig
+
+
+def _tell(line: str) -> None:
+    """One line on stderr; a terminal that hung up (SIGHUP) must not change the exit code."""
+    try:
+        print(line, file=sys.stderr)
+    except OSError:
+        pass
 
 
 if __name__ == "__main__":  # pragma: no cover

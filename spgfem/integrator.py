@@ -569,11 +569,12 @@ class Simulation:
         self._t_end = t_end
         t0 = time.perf_counter()
         self._run_t0 = t0
-        if callback is not None and st.step == 0:
-            callback(self)
         last_cb_step = st.step
         with DeferredInterrupts() as interrupts:
             try:
+                if callback is not None and st.step == 0:
+                    callback(self)
+                interrupts.raise_pending()
                 while st.t < t_end * (1 - 1e-12) and st.step < step_end:
                     self.step()
                     if progress is not None:
@@ -587,8 +588,8 @@ class Simulation:
                         elif callback_every and st.step % callback_every == 0:
                             due = True
                         if due:
+                            last_cb_step = st.step   # set first: a callback interrupted itself is not run again
                             callback(self)
-                            last_cb_step = st.step
                     interrupts.raise_pending()
                     if stop is not None and stop(self):
                         break

@@ -1,8 +1,8 @@
 """Ctrl-C, SIGTERM and SIGHUP stop a run at a step boundary (spgfem.interrupts).
 
-The signals are real (``os.kill`` of this process), sent from inside a provider's ``add_forces``,
-i.e. in the middle of a step, where Python's default SIGINT handler would raise KeyboardInterrupt
-with the step half applied."""
+The signals are real (``os.kill`` of this process), mostly sent from inside a provider's
+``add_forces``, i.e. in the middle of a step, where Python's default SIGINT handler raised
+KeyboardInterrupt with the step half applied."""
 import json
 import os
 import signal
@@ -12,24 +12,28 @@ import numpy as np
 import pytest
 
 from spgfem.integrator import Simulation, new_state
-from spgfem.interrupts import DeferredInterrupts, Interrupted
+from spgfem.errors import SimulationError
+from spgfem.interrupts import DeferredInterrupts, Interrupted, raise_interrupted
 from spgfem.providers import FixedComponents, ForceProvider
 from spgfem.shear import ShearConfig
 
-POSIX = hasattr(signal, "SIGHUP")
+pytestmark = pytest.mark.skipif(os.name != "posix", reason="os.kill of SIGTERM terminates at once off POSIX")
+SIGNALS = [signal.SIGINT, signal.SIGTERM, signal.SIGHUP]
 
 
 @pytest.fixture(autouse=True)
-def default_handlers():
-    """Python's default handlers for the duration of a test, whatever the harness set (a test
-    runner started in the background by a non-interactive shell ignores SIGINT, nohup SIGHUP)."""
-    sigs = [signal.SIGINT, signal.SIGTERM] + ([signal.SIGHUP] if POSIX else [])
-    before = {s: signal.getsignal(s) for s in sigs}
-    for sig in sigs:
-        signal.signal(sig, signal.default_int_handler if sig == signal.SIGINT else signal.SIG_DFL)
+def known_handlers():
+    """Known handlers for the duration of a test, whatever the harness set (a test runner started in
+    the background by a non-interactive shell ignores SIGINT, nohup SIGHUP): Python's default for
+    SIGINT and the command line's raise_interrupted for the others, so that a broken deferral raises
+    in the middle of a step and fails the test instead of killing the test process."""
+    before = {s: signal.getsignal(s) for s in SIGNALS}
+    for sig in SIGNALS:
+        signal.signal(sig, signal.default_int_handler if sig == signal.SIGINT else raise_interrupted)
     yield
     for sig, h in before.items():
-        signal.signal(sig, h)
+        if h is not None:   # None: set from C, cannot be put back from Python
+            signal.signal(sig, h)
 
 
 class Springs(ForceProvider):
@@ -76,17 +80,7 @@ def _chain_sim(extra=()):
     return Simulation(st, [Springs(n, 100.0), *extra], [FixedComponents(np.array([0]))], dt=0.01)
 
 
-def test_default_sigint_handler_breaks_a_step_without_the_deferral():
-    """The fault the module fixes, shown with Python's own handler: the KeyboardInterrupt arrives
-    inside the provider, before the step's velocities and positions are updated."""
-    sim = _chain_sim([SignalMidStep(signal.SIGINT, at=40)])
-    with pytest.raises(KeyboardInterrupt):
-        for _ in range(100):
-            sim.step()
-    assert sim.state.step == 40 and sim.providers[1].after_kill == []
-
-
-@pytest.mark.parametrize("signame", ["SIGINT", "SIGTERM"] + (["SIGHUP"] if POSIX else []))
+@pytest.mark.parametrize("signame", ["SIGINT", "SIGTERM", "SIGHUP"])
 def test_a_signal_mid_step_stops_the_run_after_that_step_and_it_continues_identically(signame):
     signum = getattr(signal, signame)
     ref = _chain_sim()
@@ -104,22 +98,86 @@ def test_a_signal_mid_step_stops_the_run_after_that_step_and_it_continues_identi
     assert sim.energies.internal == ref.energies.internal
 
 
-def test_handlers_are_restored_and_ignored_signals_stay_ignored():
+def test_handlers_are_restored_and_ignored_and_users_handlers_stay():
     signal.signal(signal.SIGTERM, signal.SIG_IGN)       # as for a job whose parent ignores it
+    users = []
+    signal.signal(signal.SIGHUP, lambda signum, frame: users.append(signum))   # e.g. a requeue hook
     with DeferredInterrupts() as d:
-        assert d.active and signal.getsignal(signal.SIGTERM) is signal.SIG_IGN
-        assert signal.getsignal(signal.SIGINT) is not signal.default_int_handler
+        assert d.active and signal.getsignal(signal.SIGINT) is not signal.default_int_handler
         os.kill(os.getpid(), signal.SIGTERM)              # ignored: nothing pending, process alive
-        assert d.pending is None
+        os.kill(os.getpid(), signal.SIGHUP)               # the user's handler runs, nothing pending
+        assert d.pending is None and users == [signal.SIGHUP]
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
     assert signal.getsignal(signal.SIGTERM) is signal.SIG_IGN
 
 
-def test_a_signal_after_the_last_step_is_raised_when_the_block_ends():
-    with pytest.raises(Interrupted, match="SIGTERM"):
+def test_the_default_action_is_taken_over_and_restored():
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    with pytest.raises(Interrupted, match="SIGTERM"):   # raised when the block ends, not killed
         with DeferredInterrupts():
             os.kill(os.getpid(), signal.SIGTERM)
     assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+
+
+def test_an_interrupted_exception_survives_pickling():
+    import pickle
+
+    e = pickle.loads(pickle.dumps(Interrupted(signal.SIGTERM)))
+    assert (e.signum, e.exit_code, str(e)) == (signal.SIGTERM, 143, "interrupted by SIGTERM")
+
+
+def test_a_signal_during_a_failing_step_is_attached_to_the_error():
+    """The run fails in the step the signal came in (its last good state being saved): the error
+    is raised, not replaced, and carries the signal for the command line's exit code."""
+    from spgfem.interrupts import interrupt_signal_of
+
+    class FailsAfterSignal(ForceProvider):
+        name = "fails_after_signal"
+
+        def add_forces(self, st, f):
+            if st.step == 5:
+                os.kill(os.getpid(), signal.SIGTERM)
+                raise SimulationError("node through the tool", step=st.step, entity="node", index=0,
+                                      quantity="penetration")
+
+    sim = _chain_sim([FailsAfterSignal()])
+    with pytest.raises(SimulationError) as info:
+        sim.run(n_steps=20)
+    assert interrupt_signal_of(info.value) == signal.SIGTERM and sim.state.step == 5
+
+
+def test_a_signal_in_the_first_callback_stops_before_the_first_step():
+    sim = _chain_sim()
+    calls = []
+
+    def callback(s):
+        calls.append(s.state.step)
+        if s.state.step == 0:
+            os.kill(os.getpid(), signal.SIGTERM)
+
+    with pytest.raises(Interrupted):
+        sim.run(n_steps=10, callback=callback, callback_interval=0.05)
+    assert sim.state.step == 0 and calls == [0] and sim._run_t0 is None
+
+
+def test_a_second_signal_ends_the_process_at_once(tmp_path):
+    """The way out of a step that takes long (the first one compiles its kernels): Ctrl-C twice."""
+    import subprocess
+    import sys
+
+    script = tmp_path / "twice.py"
+    script.write_text(
+        "import os, signal, time\n"
+        "from spgfem.interrupts import DeferredInterrupts\n"
+        "signal.signal(signal.SIGINT, signal.default_int_handler)\n"
+        "with DeferredInterrupts():\n"
+        "    os.kill(os.getpid(), signal.SIGINT)\n"
+        "    print('held', flush=True)\n"
+        "    os.kill(os.getpid(), signal.SIGINT)\n"
+        "    time.sleep(5)\n"
+        "    print('not reached', flush=True)\n")
+    r = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == -signal.SIGINT and r.stdout.split() == ["held"], (r.returncode, r.stdout, r.stderr)
 
 
 def test_nothing_is_installed_outside_the_main_thread():
@@ -196,3 +254,32 @@ def test_the_cli_exits_with_128_plus_the_signal_number(monkeypatch, capsys, tmp_
         monkeypatch.setattr(spgfem.shear, "run", stopped)
         assert main(["shear", "--site", "soil-only", "--resolution", "tiny", "--out", str(tmp_path)]) == code
         assert f"interrupted ({signal.Signals(signum).name})" in capsys.readouterr().err
+
+    def failed_while_signalled(*a, **kw):
+        exc = SimulationError("non-finite force", step=7, entity="node", index=3, quantity="force[x]")
+        exc.interrupt_signum = signal.SIGTERM
+        raise exc
+
+    monkeypatch.setattr(spgfem.shear, "run", failed_while_signalled)
+    assert main(["shear", "--site", "soil-only", "--resolution", "tiny", "--out", str(tmp_path)]) == 143
+    assert "run failed: non-finite force" in capsys.readouterr().err
+
+
+def test_a_calibration_point_failed_while_signalled_stops_the_study():
+    """A point whose run failed while a SIGTERM was held is not recorded as failed and passed over:
+    the study stops (and reruns the point on resume), as for a plain interrupt."""
+    from spgfem.calibrate.run import evaluate
+
+    def runner(values):
+        exc = SimulationError("non-finite force", step=3, entity="node", index=1, quantity="force[z]")
+        exc.interrupt_signum = signal.SIGTERM
+        raise exc
+
+    with pytest.raises(Interrupted) as info:
+        evaluate(runner, {"COH": 1.0}, ["max_force_N"])
+    assert info.value.signum == signal.SIGTERM
+
+    def plain_failure(values):
+        raise SimulationError("non-finite force", step=3, entity="node", index=1, quantity="force[z]")
+
+    assert evaluate(plain_failure, {"COH": 1.0}, ["max_force_N"])["status"] == "failed"   # recorded, goes on

@@ -33,6 +33,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from spgfem.errors import UserError
+from spgfem.interrupts import Interrupted, interrupt_signal_of
 
 from .runners import finite_responses
 
@@ -83,7 +84,10 @@ def evaluate(runner, values: dict, responses: list[str]) -> dict:
         rec["responses"] = finite_responses(runner(values), responses)
         rec["status"] = "ok"
         rec["error"] = ""
-    except Exception as exc:  # recorded, the study goes on
+    except Exception as exc:  # recorded, the study goes on (unless a signal came meanwhile)
+        sig = interrupt_signal_of(exc)
+        if sig is not None:
+            raise Interrupted(sig) from exc
         tb = traceback.format_exc(limit=4).strip().splitlines()
         rec["responses"] = {}
         rec["status"] = "failed"
