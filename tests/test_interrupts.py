@@ -211,7 +211,7 @@ def test_shear_sigterm_mid_step_checkpoints_a_whole_step_and_resumes_identically
     def step_with_signal(sim):
         """SIGTERM from the last provider's force evaluation of step ``at``: the soil has already
         updated its stresses. Sent as SIGINT to the code before spgfem.interrupts, this resumed to
-        force rows 1.3 % and energy rows 11 % off the uninterrupted run's."""
+        force rows up to 1.3 % off the uninterrupted run's, from a checkpoint a step short."""
         if sim.state.step != at:
             return step(sim)
         last = sim.providers[-1]

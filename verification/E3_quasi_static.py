@@ -29,8 +29,12 @@ on 2 threads): KE/IE max 0.035 (0.028 without debris), energy balance error 1.4e
 rows pass; two-speed check over the common range: peak 1815.8 vs 1835.4 N (1.1 %, the stem above
 the ground) passes, mean 472.6 vs 631.7 N (25 %) fails. The stem cut below the ground is rate
 dependent between the two speeds (max below the ground 506.8 vs 1196.8 N); from about 60 mm of cut
-on the two runs agree within the samples' scatter. A 0.125 m/s run (about 3.5 h) would tell
-whether 0.25 m/s is slow enough; not made.
+on the two runs agree within the samples' scatter. 0.25 m/s is slow enough (2026-12-25, solver of
+9606052, not among this module's rows): ``--speed 0.125 --stroke-mm 60`` against ``--speed 0.25
+--stroke-mm 60`` over the common 0–148.9 mm of travel (the stem above the ground and the first 60 mm
+of cut) gives peak 1766.1 vs 1808.6 N (2.4 %), mean 681.6 vs 698.6 N (2.5 %), KE/IE max 0.024 and
+0.032 — both criteria pass; the 0.25 m/s run's whole stroke (extended by ``--resume``) has KE/IE
+max 0.032 and balance error 1.0e-14 (docs/shear.md, *The three cases at the default mesh*).
 
 Site II, fine mesh (the rows with ``SPGFEM_VERIFY_COMPOSITE_FINE=1`` as well; 2026-12-24): at
 0.5 m/s KE/IE max 0.055 at 30 mm of cut (fails; 471.9 N max, 266.6 N mean, 5 449 steps, 1:30:44 on
