@@ -15,7 +15,8 @@ or only ``--max-steps`` steps, when even that is too long — without VTU output
   updates are periodic, so measure at least a few update intervals). steps/s and particle-steps/s
   are per second of the run loop (the summary's steps_per_second: outputs and checkpoints included).
 
-Options: ``--site I|II|soil-only`` (default II), ``--resolution`` (default default), ``--speed``,
+Options: ``--site I|II|soil-only`` (default II), ``--resolution`` (default default), ``--speed`` (default
+the case's, :func:`spgfem.shear.default_speed`: 0.25 m/s on site II's fine mesh),
 ``--stroke-mm``, ``--max-steps``, ``--cut-band-mm``, ``--out DIR`` (default a temporary directory),
 ``--full-stroke-mm`` (150). Not a test; the numbers depend on the machine and its load.
 """
@@ -28,7 +29,7 @@ from pathlib import Path
 MM = 1e-3
 
 
-def measure(site: str, resolution: str, stroke_mm: float, max_steps: int | None, speed: float,
+def measure(site: str, resolution: str, stroke_mm: float, max_steps: int | None, speed: float | None,
             cut_band_mm: float | None, out: Path, full_stroke_mm: float = 150.0) -> dict:
     from spgfem.shear import ShearConfig, run
 
@@ -41,6 +42,7 @@ def measure(site: str, resolution: str, stroke_mm: float, max_steps: int | None,
     t = float(s["time"])
     dt_mean = t / steps if steps else float("nan")
     z0 = float(s["build"]["blade_start_edge_z"])
+    speed = cfg.speed   # resolved by ShearConfig: the given one or the case's default
     t_full = (z0 + full_stroke_mm * MM) / speed
     steps_full = t_full / dt_mean
     sps = float(s["steps_per_second"])
@@ -64,7 +66,8 @@ def main(argv: list[str]) -> list[dict]:
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--site", choices=["I", "II", "soil-only"], default="II")
     ap.add_argument("--resolution", choices=["tiny", "coarse", "default", "fine"], default="default")
-    ap.add_argument("--speed", type=float, default=0.5)
+    ap.add_argument("--speed", type=float, default=None,
+                    help="blade speed, m/s (default: the case's, spgfem.shear.default_speed)")
     ap.add_argument("--stroke-mm", type=float, default=10.0)
     ap.add_argument("--max-steps", type=int, default=None)
     ap.add_argument("--cut-band-mm", type=float, default=None)

@@ -39,13 +39,16 @@ def _wrap(obj, method: str, key: str, totals: collections.Counter, cpu: collecti
     setattr(obj, method, timed)
 
 
-def measure(site: str, resolution: str, steps: int, checkpoint_path: str | None, stem_fs: float | None) -> dict:
+def measure(site: str, resolution: str, steps: int, checkpoint_path: str | None, stem_fs: float | None,
+            speed: float | None = None) -> dict:
     from spgfem import checkpoint
     from spgfem.integrator import Simulation, new_state
     from spgfem.shear import ShearConfig, build
     from spgfem.spg import rk
 
     kw = {} if stem_fs is None else {"stem_erosion_strain": stem_fs}
+    if speed is not None:
+        kw["speed"] = speed
     cfg = ShearConfig(site=site, resolution=resolution, vtu=False, **kw).validate()
     t0 = time.perf_counter()
     sm = build(cfg)
@@ -103,10 +106,12 @@ def main(argv: list[str]) -> list[dict]:
     ap.add_argument("--steps", type=int, default=60)
     ap.add_argument("--checkpoint", default=None, help="checkpoint.npz of a run of the same case")
     ap.add_argument("--stem-fs", type=float, default=None, help="the run's stem erosion strain, if not the default")
+    ap.add_argument("--speed", type=float, default=None,
+                    help="the run's blade speed, m/s, if not the case's default (spgfem.shear.default_speed)")
     a = ap.parse_args(argv)
     if a.steps < 1:
         ap.error(f"--steps = {a.steps} must be ≥ 1")
-    return [measure(a.site, a.resolution, a.steps, a.checkpoint, a.stem_fs)]
+    return [measure(a.site, a.resolution, a.steps, a.checkpoint, a.stem_fs, a.speed)]
 
 
 if __name__ == "__main__":  # pragma: no cover

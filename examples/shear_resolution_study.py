@@ -1,12 +1,14 @@
 """Resolution study: the maximum blade force at two or more mesh resolutions (VERIFICATION.md E4).
 
     python examples/shear_resolution_study.py [--site soil-only|I|II] [--resolutions coarse default]
-                                              [--soil-sizes-mm 3.5 2.5]
+                                              [--soil-sizes-mm 3.5 2.5] [--speed V]
 
 Writes OUT/force_displacement_<site>_resolutions.png with the force and the shear stress of every
 resolution. The soil-only study (the default) takes about 2 min for coarse and default and about
 10 min more with fine on one thread; the composite (``--site II --resolutions default fine``) takes about
-14 min for default and 1.5 h for fine on two cores. ``--soil-sizes-mm`` continues the study beyond
+14 min for default and about 2.3 h for fine on two cores. Each run is at its case's default speed
+(``spgfem.shear.default_speed``: 0.25 m/s on the coarse meshes and site II's fine one, where 0.5 m/s
+is not quasi-static; 0.5 m/s on the others); ``--speed V`` runs them all at V. ``--soil-sizes-mm`` continues the study beyond
 the presets: the last preset again with the soil meshed at each given size (``ShearConfig.soil_size``;
 soil only at 3.5 / 2.5 mm: 103 014 / 270 968 particles, about 10 / 37 min on two cores).
 """
@@ -31,7 +33,7 @@ def main(resolutions=("coarse", "default"), out="results/examples/resolution", s
         z0[label] = s["inputs"]["blade_start_edge_z"]
         rows.append((res, s["counts"]["particles"], s["results"]["max_force_N"], s["run_wall_time_s"]))
         parts = blade_force_parts(d)
-        print(f"{res:18s} {s['counts']['particles']:7d} particles  max force {s['results']['max_force_N']:7.1f} N  "
+        print(f"{res:18s} {cfg.speed:5g} m/s {s['counts']['particles']:7d} particles  max force {s['results']['max_force_N']:7.1f} N  "
               f"mean {s['results']['mean_force_N']:6.1f} N  friction {100 * parts['friction_share']:4.1f} % "
               f"(cut > 20 mm)  {s['run_wall_time_s']:.0f} s")
     plot_cases(recs, Path(out) / f"force_displacement_{site}_resolutions.png",
@@ -51,8 +53,11 @@ if __name__ == "__main__":
     ap.add_argument("--resolutions", nargs="+", default=["coarse", "default"])
     ap.add_argument("--soil-sizes-mm", nargs="*", type=float, default=[],
                     help="then the last preset with the soil meshed at these sizes, mm (e.g. 3.5 2.5)")
+    ap.add_argument("--speed", type=float, default=None,
+                    help="blade speed of every run, m/s (default: each case's, spgfem.shear.default_speed)")
     ap.add_argument("--out", default="results/examples/resolution")
     a = ap.parse_args()
     if len(a.resolutions) + len(a.soil_sizes_mm) < 2:
         ap.error(f"--resolutions / --soil-sizes-mm: give at least two runs (got {a.resolutions}, {a.soil_sizes_mm})")
-    main(tuple(a.resolutions), a.out, site=a.site, soil_sizes_mm=tuple(a.soil_sizes_mm))
+    main(tuple(a.resolutions), a.out, site=a.site, soil_sizes_mm=tuple(a.soil_sizes_mm),
+         **({} if a.speed is None else {"speed": a.speed}))

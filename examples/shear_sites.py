@@ -5,7 +5,9 @@
 Prints the peak shear stress and its depth at both sites, the peak once the stem no longer carries
 the force and the peak with the stem's force subtracted (the paper omitted site I's stem-cutting
 data, §3.2, two readings of it); the paper found site II >
-site I and the peak at 100–150 mm (simulated 116 mm). Writes OUT/force_displacement_sites.png with both sites (and
+site I and the peak at 100–150 mm (simulated 116 mm). Each site runs at its default speed
+(``spgfem.shear.default_speed``): site I at 0.25 m/s, where the stem cut is quasi-static (about
+1.5 h on two cores), site II at 0.5 m/s (about 13 min). Writes OUT/force_displacement_sites.png with both sites (and
 the soil-only run of examples/shear_soil_only.py when it is there: OUT/../soil_only, its default).
 """
 import argparse

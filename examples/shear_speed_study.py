@@ -4,7 +4,10 @@
 
 Loading-rate scaling is only valid while the force does not depend on the speed: the peak and mean
 force of the two runs must differ by ≤ 10 % over their common displacement range
-(spgfem.quasistatic.force_difference), and each run's KE/IE must stay ≤ 0.05. Writes
+(spgfem.quasistatic.force_difference), and each run's KE/IE must stay ≤ 0.05. The default speeds
+check the 0.5 m/s default of soil only and site II; site I's default is 0.25 m/s (0.5 m/s is not
+quasi-static there), so check it with ``--speeds 0.125 0.25`` (about 3 h for the whole stroke;
+docs/shear.md, *The default speed of each case*). Writes
 OUT/force_displacement_<site>_speeds.png with the force and the shear stress of both runs. Soil
 only takes about 2 min at the default mesh; site II (``--site II``) about 20 + 14 min on two cores.
 """

@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import numbers
 import math
 import os
 import time
@@ -66,11 +67,40 @@ PAPER_PARTICLE_SPACING = (math.pi * (100.0 * MM) ** 2 * (200.0 * MM) / 109_327) 
 # 0.6 %; the 8 mm default mesh failed it, 11.9 %), put where the blade cuts. Measured 2026-12-24,
 # docs/shear.md, *A refinement band with the length-scaled bond failure*; not the default.
 LENGTH_SCALED_CUT_BAND = {"default": 6e-3, "fine": 4e-3}
+# The default blade speed v_sim of a case, m/s (docs/shear.md, *The default speed of each case*):
+# 0.5 m/s for the cases measured quasi-static at it (E3: KE/IE max ≤ 0.05 with energies every 0.5 mm,
+# and the two-speed check within 10 %) — soil only on the default and fine meshes, site II's plane on
+# the default mesh — and 0.25 m/s for every other case, where 0.5 m/s failed or was not measured:
+# the coarse meshes (soil only KE/IE max 0.066 and its mean force 12.6 % lower at 0.25 m/s; site II
+# 0.075), site II's fine mesh (0.055), site I (0.098; its stem cut is rate dependent at 0.5 m/s; 0.25 against
+# 0.125 m/s over it: peak 2.3 %, mean 2.5 %, KE/IE max 0.032 / 0.024), other planes (not measured).
+# The cases are the presets with the default model options; a cut band, a length-scaled bond
+# failure or another soil size keeps its preset's default (check it with a two-speed study).
+DEFAULT_SPEED = 0.5
+SLOW_SPEED = 0.25
+FAST_CASES = {("soil-only", "default"), ("soil-only", "fine"), ("II", "default")}   # (site, resolution) at DEFAULT_SPEED
 RESOLUTIONS = ("tiny", "coarse", "default", "fine")
 MAX_STIFFNESS_DAMPING = 0.25   # ShearConfig.stiffness_damping: the top of LS-DYNA's recommended COEF range
 BLADE_SURFACE_SIZE = 4.0 * MM   # flat faces; the arc edge's chord error at 4 mm is 0.015 mm (R = 130 mm)
 BLADE_SDF_SPACING = 1.0 * MM
 BLADE_SDF_BAND = 4.0 * MM       # ≥ half the blade thickness (the tool's inner depth)
+BLADE_THICKNESS = 5.0 * MM      # geometry.blade.BladeParams.thickness (the paper's blade)
+
+
+def default_speed(site: str, resolution: str = "default", offset: float | None = None) -> float:
+    """The default blade speed of a case, m/s: :data:`DEFAULT_SPEED` for the (site, resolution)
+    pairs of :data:`FAST_CASES`, measured quasi-static at it, and :data:`SLOW_SPEED` for every other
+    case. A composite case is its cutting plane: ``offset`` (m; None: the site's) is matched to the
+    sites' planes (site I's, 0 mm, through the stem: its rate dependence lies in the stem cut; site
+    II's, 40 mm), and a plane of neither is SLOW_SPEED (not measured). The test preset ``tiny``
+    runs at DEFAULT_SPEED."""
+    if resolution == "tiny":
+        return DEFAULT_SPEED
+    if site != "soil-only":
+        plane = SITES[site] if offset is None else float(offset)
+        site = next((name for name, off in SITES.items() if name != "soil-only" and math.isclose(plane, off, abs_tol=1e-9)),
+                    None)
+    return DEFAULT_SPEED if (site, resolution) in FAST_CASES else SLOW_SPEED
 
 
 @dataclass
@@ -81,7 +111,13 @@ class ShearConfig:
         ``offset`` (m) for any other cutting plane.
     resolution : mesh preset of :mod:`geometry.mesh` ("tiny" is a test-only preset: coarse soil,
         few roots).
-    speed : simulated blade speed v_sim, m/s (> 0). The real test: 0.002 m/s.
+    speed : simulated blade speed v_sim, m/s (> 0; the real test: 0.002 m/s). None (default): the
+        case's default speed, :func:`default_speed` — 0.5 m/s for soil only (default and fine
+        meshes) and site II (default mesh), measured quasi-static there; 0.25 m/s for site I and
+        every other case, where 0.5 m/s failed or was not measured (E3; docs/shear.md, *The
+        default speed of each case*). Resolved when the config is made:
+        ``dataclasses.replace(cfg, site=...)`` (or ``resolution``, ``offset``) keeps the speed of
+        ``cfg``; pass ``speed=None`` with it to take the new case's default.
     stroke : final cut depth of the edge centre below the ground, m.
     clearance : gap between the edge and the highest material under the blade at t = 0, m.
     dt_target : the run's time step after mass scaling, s (None: TSSFAC × the median critical
@@ -229,7 +265,7 @@ class ShearConfig:
     site: str = "II"
     offset: float | None = None
     resolution: str = "default"
-    speed: float = 0.5
+    speed: float | None = None
     stroke: float = 0.15
     clearance: float = 2.0 * MM
     dt_target: float | None = None
@@ -268,6 +304,10 @@ class ShearConfig:
     max_steps: int | None = None
     soil: dict = field(default_factory=dict)
 
+    def __post_init__(self):
+        if self.speed is None and self.site in SITES and self.resolution in RESOLUTIONS:
+            self.speed = default_speed(self.site, self.resolution, self.offset)
+
     def validate(self) -> "ShearConfig":
         def bad(name, value, allowed):
             raise UserError(f"shear: {name} = {value!r} is outside the allowed range {allowed}")
@@ -276,7 +316,8 @@ class ShearConfig:
             raise UserError(f"shear: site = {self.site!r} is not one of {', '.join(SITES)}")
         if self.resolution not in RESOLUTIONS:
             raise UserError(f"shear: resolution = {self.resolution!r} is not one of {', '.join(RESOLUTIONS)}")
-        if not (self.speed > 0 and math.isfinite(self.speed)):
+        if (not isinstance(self.speed, numbers.Real) or isinstance(self.speed, bool)
+                or not (self.speed > 0 and math.isfinite(self.speed))):
             bad("speed", self.speed, "(0, inf) m/s")
         if self.speed > 20.0:
             bad("speed", self.speed, "(0, 20] m/s (faster is no longer a quasi-static shear test)")
@@ -285,7 +326,7 @@ class ShearConfig:
         if not (0 < self.clearance <= 0.05):
             bad("clearance", self.clearance, "(0, 0.05] m (the blade must start outside the soil)")
         off = self.blade_offset
-        half_t = 2.5 * MM
+        half_t = 0.5 * BLADE_THICKNESS
         if not (abs(off) + half_t < 100.0 * MM):
             raise UserError(f"shear: blade offset {off * 1e3:g} mm puts the blade outside the composite "
                             f"(|offset| + half thickness must be < 100 mm, the soil radius)")
@@ -1097,9 +1138,14 @@ def run(cfg: ShearConfig, out_dir: Path | str | None, resume: Path | str | None 
             if fp_old != checkpoint.fingerprint(new):
                 diff = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
                 if diff != ["stroke"]:
+                    hint = ""
+                    if "speed" in diff and old.get("speed") == 0.5 and cfg.speed == default_speed(
+                            cfg.site, cfg.resolution, cfg.offset) != 0.5:
+                        hint = (f"; the default speed of this case is {cfg.speed:g} m/s since 2026-12-25 (it was "
+                                f"0.5 m/s): give --speed 0.5 to continue this run")
                     raise UserError(f"shear: resume directory {str(resume_dir)!r} is from another case (differs in "
                                     + ", ".join(f"{k}: {old.get(k)!r} there, {new.get(k)!r} here" for k in diff)
-                                    + ")")
+                                    + ")" + hint)
                 # only the stroke differs: the run goes on to the new, longer end (a finished shorter
                 # stroke is extended); its checkpoint carries the old case's fingerprint, or the new
                 # one's if an extension died between re-saving it and rewriting config.json

@@ -54,3 +54,18 @@ def test_soil_only_calibration_example_parses():
     st = load_study(Path(__file__).resolve().parents[1] / "examples" / "calibration_shear_soil_only.toml")
     assert st.runner.kind == "shear"
     assert {f.name for f in st.factors} == {"soil.COH", "soil.PHIMAX"}
+
+
+def test_shear_runner_holds_the_case_default_speed_for_every_point():
+    """Without a speed in [runner.shear] every point runs at the case's default speed, resolved once
+    from the table (a shear.offset factor crossing the stem does not change it), and a default other
+    than 0.5 m/s (the default before 2026-12-25) is part of the key, so finished points of another
+    speed are not reused."""
+    coarse = study({"shear.offset": {"low": 0.0, "high": 0.05}}, shear={"site": "II", "resolution": "coarse"})
+    assert coarse.runner.default_speed == 0.25 and "default speed 0.25" in coarse.runner.key
+    assert {coarse.runner.config({"shear.offset": v}).speed for v in (0.0, 0.04)} == {0.25}
+    default = study({"shear.offset": {"low": 0.0, "high": 0.05}}, shear={"site": "II", "resolution": "default"})
+    assert default.runner.config({"shear.offset": 0.0}).speed == 0.5   # the table's plane, not the point's
+    assert "default speed" not in default.runner.key
+    given = study({"soil.COH": {"low": 5e4, "high": 1e5}}, shear={"site": "I", "speed": 0.5})
+    assert given.runner.default_speed is None and given.runner.config({"soil.COH": 6e4}).speed == 0.5

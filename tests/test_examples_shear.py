@@ -58,7 +58,7 @@ def test_resolution_study_example_beyond_the_presets(tmp_path, cache):
     rows, change = load("shear_resolution_study").main(("tiny",), tmp_path, mesh_cache=cache, soil_sizes_mm=(12.0,),
                                                        **FAST)
     assert [r[0] for r in rows] == ["tiny", "tiny, soil 12 mm"] and rows[1][1] > 1.5 * rows[0][1]
-    assert (tmp_path / "soil-only_tiny_soil12mm" / "summary.json").is_file()
+    assert (tmp_path / "soil-only_tiny_v2_soil12mm" / "summary.json").is_file()
     assert change == pytest.approx(abs(rows[1][2] - rows[0][2]) / rows[0][2]) and change > 0
 
 
@@ -66,5 +66,5 @@ def test_resolution_study_example_composite(tmp_path, cache):
     rows, change = load("shear_resolution_study").main(("tiny", "tiny"), tmp_path, site="II", mesh_cache=cache,
                                                        **FAST)
     assert change == pytest.approx(0.0, abs=1e-12)
-    assert rows[0][2] > 0 and (tmp_path / "II_tiny" / "summary.json").is_file()
+    assert rows[0][2] > 0 and (tmp_path / "II_tiny_v2" / "summary.json").is_file()   # FAST runs at 2 m/s, not the default: named
     assert (tmp_path / "force_displacement_II_resolutions.png").stat().st_size > 0

@@ -215,6 +215,19 @@ def test_resume_from_another_case_is_refused(tmp_path, mesh_cache):
         run(tiny(mesh_cache, vtu=False, speed=1.0), tmp_path / "x", resume=tmp_path, progress=False)
 
 
+def test_resume_of_a_run_at_the_old_default_speed_names_the_option(tmp_path, mesh_cache, monkeypatch):
+    """A run made at 0.5 m/s, every case's default before 2026-12-25, resumed without a speed where
+    the case's default is now another: the refusal says that the default changed and how to continue
+    the run; a speed given by the user gets no such hint."""
+    run(tiny(mesh_cache, vtu=False, speed=0.5, max_steps=2), tmp_path, progress=False)
+    monkeypatch.setattr("spgfem.shear.default_speed", lambda *a: 0.25)   # the tiny preset's is 0.5 m/s
+    with pytest.raises(UserError, match=r"speed: 0.5 there, 0.25 here\); the default speed of this case is "
+                                        r"0.25 m/s since 2026-12-25 \(it was 0.5 m/s\): give --speed 0.5"):
+        run(tiny(mesh_cache, vtu=False, speed=None), None, resume=tmp_path, progress=False)
+    with pytest.raises(UserError, match=r"speed: 0.5 there, 1.0 here\)$"):
+        run(tiny(mesh_cache, vtu=False, speed=1.0), None, resume=tmp_path, progress=False)
+
+
 @pytest.mark.parametrize("kw,match", [
     (dict(speed=0.0), r"speed = 0.0 is outside the allowed range \(0, inf\) m/s"),
     (dict(speed=-1.0), "speed"),
@@ -250,6 +263,60 @@ def test_bad_input_is_refused_before_any_work(kw, match):
         ShearConfig(**kw).validate()
 
 
+@pytest.mark.parametrize("kw,speed", [
+    (dict(site="soil-only"), 0.5), (dict(site="soil-only", resolution="fine"), 0.5),
+    (dict(site="soil-only", resolution="coarse"), 0.25), (dict(site="II"), 0.5),
+    (dict(site="II", resolution="coarse"), 0.25), (dict(site="II", resolution="fine"), 0.25),
+    (dict(site="I"), 0.25), (dict(site="I", resolution="coarse"), 0.25), (dict(site="I", resolution="fine"), 0.25),
+    (dict(site="II", offset=0.02), 0.25),      # a plane of neither site: not measured
+    (dict(site="II", offset=-0.04), 0.25),     # the mirror of site II's plane cuts other roots
+    (dict(site="I", offset=0.04), 0.5),        # site II's plane, whatever the label
+    (dict(site="II", offset=0.0), 0.25),       # site I's plane, through the stem
+    (dict(site="I", resolution="tiny"), 0.5),  # the test preset
+    (dict(site="I", speed=0.5), 0.5), (dict(site="soil-only", speed=1.5), 1.5)])
+def test_default_speed_is_the_speed_measured_quasi_static_for_the_case(kw, speed):
+    """ShearConfig.speed None resolves to spgfem.shear.default_speed: 0.5 m/s where the case passed
+    E3 at it (soil only default and fine, site II's plane on the default mesh), 0.25 m/s for site I's
+    plane (through the stem), the other meshes and unmeasured planes; a given speed is kept."""
+    from spgfem.shear import default_speed
+
+    cfg = ShearConfig(**kw).validate()
+    assert cfg.speed == speed
+    assert cfg.fingerprint_inputs()["speed"] == speed   # the resolved speed is what a resume compares
+    if "speed" not in kw:
+        assert default_speed(cfg.site, cfg.resolution, cfg.offset) == speed
+
+
+def test_a_speed_that_is_not_a_number_is_refused():
+    import numpy as np
+
+    assert ShearConfig(speed=np.float32(0.5)).validate().speed == 0.5
+    for bad in (True, "0.5"):
+        with pytest.raises(UserError, match="speed"):
+            ShearConfig(speed=bad).validate()
+
+
+def test_a_replaced_site_keeps_the_speed_unless_it_is_reset():
+    import dataclasses
+
+    cfg = ShearConfig(site="II")
+    assert dataclasses.replace(cfg, site="I").speed == 0.5
+    assert dataclasses.replace(cfg, site="I", speed=None).speed == 0.25
+
+
+def test_cli_takes_the_case_default_speed_unless_given():
+    from spgfem.cli import build_parser
+    from spgfem.commands.shear import config_from_args
+
+    def cfg(*argv):
+        return config_from_args(build_parser().parse_args(["shear", *argv]))
+
+    assert cfg().speed == 0.5 and cfg("--site", "I").speed == 0.25
+    assert cfg("--resolution", "fine").speed == 0.25 and cfg("--site", "I", "--speed", "0.5").speed == 0.5
+    assert cfg("--offset-mm", "10").speed == 0.25   # a plane through the stem
+    assert cfg("--site", "I", "--offset-mm", "40").speed == 0.5   # site II's plane
+
+
 def test_cli_refuses_bad_speed_with_one_line():
     exe = Path(sys.executable).with_name("spgfem")
     r = subprocess.run([str(exe), "shear", "--speed", "-2", "--resolution", "tiny"], capture_output=True,
@@ -266,7 +333,7 @@ def test_cli_report_says_where_KE_IE_peaks_and_advises_a_slower_run():
                      "peak_shear_stress_depth_m": 0.02},
          "quasi_static": {"verdict": False, "energy_ratio": {"ke_ie_max": 0.055, "cut_depth_at_max_m": 0.030}},
          "energies": {"balance_error": 1e-14}}
-    cfg = ShearConfig(site="II", resolution="fine")
+    cfg = ShearConfig(site="II", resolution="fine", speed=0.5)
     lines = report_lines(s, cfg, "out")
     assert "KE/IE max 0.055 at 30 mm of cut -> NOT passed" in lines[2]
     assert "rerun at --speed 0.25" in lines[3]
@@ -506,6 +573,9 @@ def test_soil_size_replaces_the_presets_soil_mesh_size(mesh_cache):
     assert ShearConfig(soil_size=0.004).fingerprint_inputs()["soil_size"] == 0.004
     assert default_out_name(ShearConfig(site="soil-only", resolution="fine", soil_size=0.0035)) == "soil-only_fine_soil3.5mm"
     assert default_out_name(ShearConfig(site="II")) == "II_default"
+    assert default_out_name(ShearConfig(site="I")) == "I_default"           # its default 0.25 m/s
+    assert default_out_name(ShearConfig(site="I", speed=0.5)) == "I_default_v0.5"
+    assert default_out_name(ShearConfig(site="II", resolution="fine", speed=0.5)) == "II_fine_v0.5"
     assert ShearConfig(resolution="fine", soil_size=0.0035).mesh_label == "fine, soil 3.5 mm"
     assert ShearConfig(resolution="fine").mesh_label == "fine"
     from spgfem.cli import build_parser

@@ -5,13 +5,14 @@ import types
 
 import pytest
 
-from spgfem.shear import LENGTH_SCALED_CUT_BAND, PAPER_PARTICLE_SPACING, ShearConfig, ShearRecord, analyse
+from spgfem.shear import (LENGTH_SCALED_CUT_BAND, PAPER_PARTICLE_SPACING, ShearConfig, ShearRecord, analyse,
+                          default_speed)
 from verification._shear_runs import _MEMO, shear_run
 
 
 def test_a_finished_run_is_reused_with_its_results_recomputed(tmp_path):
     cfg = ShearConfig(site="I", resolution="coarse", vtu=False)
-    out = tmp_path / "shear" / "I_coarse"
+    out = tmp_path / "shear" / "I_coarse_speed0.25"   # the case's default speed, named as it is not 0.5 m/s
     out.mkdir(parents=True)
     (out / "config.json").write_text(json.dumps(cfg.fingerprint_inputs(), default=str))
     rec = ShearRecord()
@@ -22,7 +23,9 @@ def test_a_finished_run_is_reused_with_its_results_recomputed(tmp_path):
     (out / "summary.json").write_text(json.dumps({"status": "completed", "results": {"max_force_N": 900.0}}))
     _MEMO.clear()
     try:
-        s = shear_run(types.SimpleNamespace(out_dir=tmp_path), "I", "coarse")
+        with pytest.MonkeyPatch.context() as mp:
+            mp.setattr("spgfem.shear.run", _no_new_run)
+            s = shear_run(types.SimpleNamespace(out_dir=tmp_path), "I", "coarse")
     finally:
         _MEMO.clear()
     assert s["out_dir"] == str(out) and s["status"] == "completed"   # reused, not run
@@ -44,12 +47,15 @@ def _rows_of(case, out_dir):
 
 def _finished_run(root, site, speed, peak, ke_ie, res="default", summary=None, **extra):
     """A finished run's directory as shear_run leaves it (config, record, summary; ``summary``
-    adds keys), with the ShearConfig fields ``extra`` (the directory named by shear_run's _tag)."""
+    adds keys), with the ShearConfig fields ``extra`` (the directory named by shear_run's _tag);
+    ``speed`` None: the case's default."""
     from verification._shear_runs import _tag
 
-    kw = dict(extra, **({} if speed == 0.5 else {"speed": speed}))
+    speed = default_speed(site, res) if speed is None else speed
+    kw = dict(extra, **({} if speed == default_speed(site, res) else {"speed": speed}))
     cfg = ShearConfig(site=site, resolution=res, vtu=False, **kw)
-    out = root / "shear" / (f"{site}_{res}" + "".join(_tag(k, v) for k, v in sorted(kw.items())))
+    named = dict(extra, **({} if speed == 0.5 else {"speed": speed}))   # shear_run's naming
+    out = root / "shear" / (f"{site}_{res}" + "".join(_tag(k, v) for k, v in sorted(named.items())))
     out.mkdir(parents=True)
     (out / "config.json").write_text(json.dumps(cfg.fingerprint_inputs(), default=str))
     rec = ShearRecord()
@@ -76,6 +82,10 @@ def test_E3_with_the_composite_checks_both_sites_at_two_speeds(tmp_path, monkeyp
              ("I", 0.5): 1800.0, ("I", 0.25): 1790.0}
     for (site, v), p in peaks.items():
         _finished_run(tmp_path, site, v, p, 0.04 if v == 0.25 else 0.06)
+    # site I's default is 0.25 m/s; its whole stroke is checked against 0.125 m/s over the stem cut
+    _finished_run(tmp_path, "I", 0.125, 1760.0, 0.02, stroke=0.06)
+    # the directories mean what they did before the per-case defaults: I_default is the 0.5 m/s run
+    assert (tmp_path / "shear" / "I_default_speed0.25").is_dir() and (tmp_path / "shear" / "I_default").is_dir()
     for v, p in ((0.5, 188.0), (0.25, 165.0)):
         _finished_run(tmp_path, "soil-only", v, p, 0.02, bond_fs_length=PAPER_PARTICLE_SPACING)
     assert (tmp_path / "shear" / "soil-only_default_bond_fs_length0.00385908_speed0.25").is_dir()
@@ -88,7 +98,13 @@ def test_E3_with_the_composite_checks_both_sites_at_two_speeds(tmp_path, monkeyp
     assert peak_II.measured == pytest.approx(68.0 / 468.0) and not peak_II.passed      # 14.5 % > 10 %
     assert by["two-speed check, II: mean force 0.25 vs 0.5 m/s"].measured == pytest.approx(68.0 / 468.0)
     assert by["max KE/IE, II at 0.25 m/s"].passed and not by["max KE/IE, II"].passed
-    assert by["two-speed check, I: peak force 0.25 vs 0.5 m/s"].passed
+    site_I = "two-speed check, I: peak force 0.125 vs 0.25 m/s, first 60 mm of cut"
+    assert by[site_I].passed and by[site_I].measured == pytest.approx(30.0 / 1790.0)
+    assert "two-speed check, I: peak force 0.25 vs 0.5 m/s" not in by
+    assert by["max KE/IE, I"].passed and "v_sim 0.25 m/s" in by["max KE/IE, I"].note
+    assert by["max KE/IE, I at 0.125 m/s, first 60 mm of cut"].passed
+    above = by["max KE/IE above 0.05, I at 0.5 m/s (why the default is slower; informative)"]
+    assert above.passed and above.measured == pytest.approx(0.06)   # 0.5 m/s still fails the criterion
     assert by["two-speed check, soil-only: peak force 0.25 vs 0.5 m/s"].measured == pytest.approx(0.05)
     scaled = by["two-speed check, soil-only: peak force 0.25 vs 0.5 m/s, length-scaled FS (informative)"]
     assert scaled.measured == pytest.approx(23.0 / 188.0) and not scaled.passed
@@ -108,13 +124,14 @@ def test_E3_reports_the_cut_band_rows_as_not_run_at_a_resolution_without_a_band(
     monkeypatch.setenv("SPGFEM_VERIFY_SHEAR_RESOLUTION", "coarse")
     monkeypatch.setattr("spgfem.shear.run", _no_new_run)
     assert "coarse" not in LENGTH_SCALED_CUT_BAND
-    for v in (0.5, 0.25):
+    for v in (0.25, 0.125):   # the coarse mesh's default is 0.25 m/s
         _finished_run(tmp_path, "soil-only", v, 100.0, 0.01, res="coarse")
         _finished_run(tmp_path, "soil-only", v, 100.0, 0.01, res="coarse", bond_fs_length=PAPER_PARTICLE_SPACING)
     by = {r.quantity: r for r in _rows_of(E3_quasi_static, tmp_path)}
     row = by["two-speed check, length-scaled FS + cut band (informative)"]
     assert row.status == "not run" and "coarse resolution" in row.note
-    assert by["two-speed check, soil-only: peak force 0.25 vs 0.5 m/s"].passed
+    assert by["two-speed check, soil-only: peak force 0.125 vs 0.25 m/s"].passed
+    assert "v_sim 0.25 m/s" in by["max KE/IE, soil-only"].note
 
 
 def _band_runs(root, runs):
@@ -139,19 +156,24 @@ def test_E3_with_the_fine_composite_checks_site_II_fine_at_two_speeds(tmp_path, 
     for v in (0.5, 0.25):
         _finished_run(tmp_path, "soil-only", v, 100.0, 0.01, bond_fs_length=PAPER_PARTICLE_SPACING)
     _band_runs(tmp_path, {(site, v): (100.0, 0.01) for site in ("soil-only", "II") for v in (0.5, 0.25)})
+    _finished_run(tmp_path, "I", 0.125, 100.0, 0.01, stroke=0.06)
     _finished_run(tmp_path, "II", 0.5, 470.0, 0.055, res="fine")
     _finished_run(tmp_path, "II", 0.25, 460.0, 0.04, res="fine")
+    assert (tmp_path / "shear" / "II_fine_speed0.25").is_dir() and (tmp_path / "shear" / "II_fine").is_dir()
     rows = _rows_of(E3_quasi_static, tmp_path)
     by = {r.quantity: r for r in rows}
-    assert not by["max KE/IE, II fine"].passed and by["max KE/IE, II fine"].measured == pytest.approx(0.055)
-    assert by["max KE/IE, II fine at 0.25 m/s"].passed and "resolution fine" in by["max KE/IE, II fine at 0.25 m/s"].note
+    # the fine mesh's default is 0.25 m/s; 0.5 m/s is the informative run it is checked against
+    assert by["max KE/IE, II fine"].passed and "resolution fine" in by["max KE/IE, II fine"].note
+    fast = by["max KE/IE above 0.05, II fine at 0.5 m/s (why the default is slower; informative)"]
+    assert fast.passed and fast.measured == pytest.approx(0.055)
     peak = by["two-speed check, II fine: peak force 0.25 vs 0.5 m/s"]
-    assert peak.measured == pytest.approx(10.0 / 470.0) and peak.passed and "resolution fine" in peak.note
+    assert peak.measured == pytest.approx(10.0 / 460.0) and peak.passed and "resolution fine" in peak.note
     assert by["two-speed check, II: peak force 0.25 vs 0.5 m/s"].measured == pytest.approx(0.0)
 
 
-def _soil_only_run(root, res, peak, summary=None, speed=0.5, **kw):
-    """A finished soil-only run of E4 whose force peaks at ``peak`` (:func:`_finished_run`)."""
+def _soil_only_run(root, res, peak, summary=None, speed=None, **kw):
+    """A finished soil-only run of E4 whose force peaks at ``peak`` (:func:`_finished_run`; at the
+    case's default speed unless ``speed`` is given)."""
     _finished_run(root, "soil-only", speed, peak, 0.01, res=res, summary=summary, **kw)
 
 
@@ -178,6 +200,8 @@ def test_E4_reports_whether_the_soil_only_force_is_a_limit_load(tmp_path, monkey
     rows = _rows_of(E4_resolution, tmp_path)
     by = {r.quantity: r for r in rows}
     assert by["max force default → fine"].measured == pytest.approx(300.0) and not by["max force default → fine"].passed
+    assert by["max force default → fine"].note == "default / fine at 0.5 / 0.5 m/s"
+    assert by["max force coarse → default (informative)"].note.endswith("coarse / default at 0.25 / 0.5 m/s")
     fine_kg = by["fine: max force at K, G × 2 / at Table 3 (informative)"]
     assert fine_kg.measured == pytest.approx(297.0 / 300.0) and fine_kg.reference == 1.0 and fine_kg.passed
     default_kg = by["default: max force at K, G × 2 / at Table 3 (informative)"]
@@ -188,7 +212,7 @@ def test_E4_reports_whether_the_soil_only_force_is_a_limit_load(tmp_path, monkey
 
 
 def _no_new_run(*a, **k):
-    raise AssertionError("E4 started a run instead of reusing the fixture's")
+    raise AssertionError("a verification case started a run instead of reusing the fixture's")
 
 
 def test_E4_reports_the_length_scaled_bond_failure_default_to_fine(tmp_path, monkeypatch):
@@ -284,3 +308,21 @@ def test_E3_says_when_a_reused_run_sampled_its_energies_every_5_mm(tmp_path):
     assert old["energies_sampled_every_m"] == 0.005 and new["energies_sampled_every_m"] == 0.0005
     assert "energies sampled every 5 mm" in E3_quasi_static._energy_rows(old, "soil-only")[0].note
     assert "sampled every" not in E3_quasi_static._energy_rows(new, "soil-only at 0.25 m/s")[0].note
+
+
+def test_E2_reads_each_site_at_its_default_speed(tmp_path, monkeypatch):
+    """With SPGFEM_VERIFY_COMPOSITE=1, E2 compares site I's run at its default 0.25 m/s (quasi-static
+    there, E3) with site II's and soil only's at 0.5 m/s, and says so in its notes."""
+    from verification import E2_root_soil
+
+    monkeypatch.setenv("SPGFEM_VERIFY_COMPOSITE", "1")
+    monkeypatch.setattr("spgfem.shear.run", _no_new_run)
+    monkeypatch.delenv("SPGFEM_VERIFY_SHEAR_RESOLUTION", raising=False)
+    for site, peak in (("I", 300.0), ("II", 470.0), ("soil-only", 220.0)):
+        _finished_run(tmp_path, site, None, peak, 0.03)
+    _finished_run(tmp_path, "I", 0.5, 900.0, 0.09)   # not the default: not read
+    by = {r.quantity: r for r in _rows_of(E2_root_soil, tmp_path)}
+    row = by["peak shear stress site II − site I, stem cut included"]
+    assert row.passed and row.measured == pytest.approx((470.0 - 300.0) / (0.1 * 0.05))
+    assert "site I / II / soil only at 0.25 / 0.5 / 0.5 m/s" in row.note
+    assert by["max force site II − soil only"].measured == pytest.approx(250.0)

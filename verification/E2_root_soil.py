@@ -38,8 +38,13 @@ that the stem-cutting data were omitted; which reading the authors applied is no
 stem-included row stays, and fails.
 Site I at 0.25 m/s over the whole stroke (2026-12-23, 11 269 steps; E3: KE/IE 0.035, but its mean
 force differs from the 0.5 m/s run's by 25 %): peak τ 342.2 kPa at 11 mm with the stem, 27.9 kPa at
-21 mm without its force, the stem still ≥ 5 % of the force to the end — the rows above would read
-the same way (they use the default speed, 0.5 m/s, as site II and soil only).
+21 mm without its force, the stem still ≥ 5 % of the force to the end.
+
+Since 2026-12-25 each case runs at its default speed (``spgfem.shear.default_speed``): site I at
+0.25 m/s, where it is quasi-static (E3), site II and soil only at 0.5 m/s. Site I's rows are then
+those of the 0.25 m/s run (Morton numbering, 2026-12-25, 11 269 steps): peak τ 414.2 kPa at 11 mm
+with the stem (site II > site I fails), 30.6 kPa at 21 mm without its force (passes), the stem
+≥ 5 % of the force to the end (no sample after the stem cut; fails).
 """
 from __future__ import annotations
 
@@ -71,7 +76,7 @@ def run(ctx):
 
     if os.environ.get("SPGFEM_VERIFY_COMPOSITE") != "1":
         reason = ("composite shear runs (sites I, II) at the default mesh, 2 cores: site II 14 min (make run), "
-                  "site I 54 min (its blade starts above the 84 mm stem; see the docstring); "
+                  "site I about 1.5 h at its default 0.25 m/s (its blade starts above the 84 mm stem; see the docstring); "
                   "set SPGFEM_VERIFY_COMPOSITE=1 to run them")
         return [harness.not_run("E2_root_soil", reason, q) for q in
                 ("peak shear stress site II − site I, stem cut included",
@@ -82,7 +87,8 @@ def run(ctx):
     s2 = shear_run(ctx, "II")
     s0 = shear_run(ctx, "soil-only")
     r1, r2, r0 = s1["results"], s2["results"], s0["results"]
-    note = f"resolution {resolution()}"
+    speeds = " / ".join(f"{s['inputs']['config']['speed']:g}" for s in (s1, s2, s0))
+    note = f"resolution {resolution()}, site I / II / soil only at {speeds} m/s (each case's default)"
     rows = [
         harness.compare("E2_root_soil", "peak shear stress site II − site I, stem cut included", r2["peak_shear_stress_Pa"] - r1["peak_shear_stress_Pa"],
                         0.0, 0.0, unit="Pa", source=SOURCE, mode="ge",

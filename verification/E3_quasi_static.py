@@ -4,6 +4,18 @@ criterion of :mod:`spgfem.quasistatic`) and their energy balance error is below 
 The second part of the documented criterion is the two-speed check: the soil-only run at half the
 default speed (0.25 m/s) must give a peak and a mean force within 10 % of the default run's, over
 their common displacement range (:func:`spgfem.quasistatic.force_difference`).
+
+Each case runs at its default speed (:func:`spgfem.shear.default_speed`, since 2026-12-25): 0.5 m/s
+for soil only on the default and fine meshes and for site II on the default mesh, measured
+quasi-static there, and 0.25 m/s for site I and every other case, where 0.5 m/s failed or was not
+measured (docs/shear.md, *The default speed of each case*). With ``SPGFEM_VERIFY_COMPOSITE=1`` the rows are: site II against
+0.25 m/s; site I's whole stroke at 0.25 m/s against 0.125 m/s over the stem cut (the first
+:data:`SITE_I_CHECK_STROKE` of cut; the 0.125 m/s whole stroke would take about 3 h for the part
+where the 0.5 and 0.25 m/s runs already agree), with an informative row that site I's KE/IE at
+0.5 m/s is still above 0.05; and with ``SPGFEM_VERIFY_COMPOSITE_FINE=1`` site II's fine mesh at
+its 0.25 m/s against 0.5 m/s (the cheaper of the two neighbours), with the same informative row
+for its 0.5 m/s run. The measurements
+below name the speeds they were made at; before 2026-12-25 every default was 0.5 m/s.
 Measured (default resolution, 2026-12-15, ``spgfem verify --case E3_quasi_static``, 253 s): on the
 common displacement grid 0.25 vs 0.5 m/s peak 216.8 vs 224.2 N (3.3 %), mean 128.1 vs 129.4 N (1.0 %);
 KE/IE max 0.006 vs 0.016. At 1 m/s the run is not quasi-static: 269.2 N max (+24 % on 0.25 m/s),
@@ -30,10 +42,11 @@ rows pass; two-speed check over the common range: peak 1815.8 vs 1835.4 N (1.1 %
 the ground) passes, mean 472.6 vs 631.7 N (25 %) fails. The stem cut below the ground is rate
 dependent between the two speeds (max below the ground 506.8 vs 1196.8 N); from about 60 mm of cut
 on the two runs agree within the samples' scatter. 0.25 m/s is slow enough (2026-12-25, solver of
-9606052, not among this module's rows): ``--speed 0.125 --stroke-mm 60`` against ``--speed 0.25
---stroke-mm 60`` over the common 0–148.9 mm of travel (the stem above the ground and the first 60 mm
-of cut) gives peak 1766.1 vs 1808.6 N (2.4 %), mean 681.6 vs 698.6 N (2.5 %), KE/IE max 0.024 and
-0.032 — both criteria pass; the 0.25 m/s run's whole stroke (extended by ``--resume``) has KE/IE
+9606052; since the per-case default speeds these are this module's site I rows): ``--speed 0.125
+--stroke-mm 60`` against ``--speed 0.25 --stroke-mm 60`` over the common 0–148.9 mm of travel (the
+stem above the ground and the first 60 mm of cut) gives peak 1766.1 vs 1808.6 N (2.3 % of the
+0.25 m/s run's, as E3 reports it), mean 681.6 vs 698.6 N (2.4 %; 2.5 % against the whole-stroke
+0.25 m/s run, E3's base), KE/IE max 0.024 and 0.032 — both criteria pass; the 0.25 m/s run's whole stroke (extended by ``--resume``) has KE/IE
 max 0.032 and balance error 1.0e-14 (docs/shear.md, *The three cases at the default mesh*).
 
 Site II, fine mesh (the rows with ``SPGFEM_VERIFY_COMPOSITE_FINE=1`` as well; 2026-12-24): at
@@ -86,28 +99,45 @@ def _energy_rows(s, label: str) -> list:
                             0.0, source=SOURCE, mode="le", note=f"resolution {res}")]
 
 
-def _two_speed_rows(ctx, site: str, res: str | None = None, label: str = "", **kw) -> tuple[list, dict]:
-    """Peak and mean force rows of the two-speed check (half the default speed against it) at the
-    verification's resolution or ``res``, with the ShearConfig fields ``kw`` (``label`` ends the
-    row's name); returns the rows and the slow run's summary."""
+def _two_speed_rows(ctx, site: str, res: str | None = None, label: str = "", factor: float = 0.5,
+                    other: dict | None = None, **kw) -> tuple[list, dict]:
+    """Peak and mean force rows of the two-speed check of the case's default-speed run against a run
+    at ``factor`` × that speed (half by default; 2 where the faster run is the cheaper one and the
+    check is that the default's force does not change with the speed) at the verification's
+    resolution or ``res``, with the ShearConfig fields ``kw`` (the other run also with ``other``,
+    e.g. a shorter stroke: the comparison is over the common range); ``label`` ends the row's name;
+    the differences are relative to the default-speed run's. Returns the rows and the other run's
+    summary."""
     from spgfem.quasistatic import force_difference
     from spgfem.shear import ShearRecord
 
     res = res or resolution()
     base = shear_run(ctx, site, res, **kw)
     v0 = float(base["inputs"]["config"]["speed"])
-    slow = shear_run(ctx, site, res, speed=0.5 * v0, **kw)
+    v1 = factor * v0
+    run1 = shear_run(ctx, site, res, speed=v1, **dict(kw, **(other or {})))
     a = ShearRecord.read_csv(Path(base["out_dir"]) / "force_displacement.csv").arrays()
-    b = ShearRecord.read_csv(Path(slow["out_dir"]) / "force_displacement.csv").arrays()
+    b = ShearRecord.read_csv(Path(run1["out_dir"]) / "force_displacement.csv").arrays()
     cmp = force_difference(a["displacement"], a["force"], b["displacement"], b["force"])
-    note = (f"resolution {res}: {v0:g} m/s peak {cmp['peak_a']:.1f} N, mean {cmp['mean_a']:.1f} N; "
-            f"{0.5 * v0:g} m/s peak {cmp['peak_b']:.1f} N, mean {cmp['mean_b']:.1f} N (common displacement range); "
-            f"KE/IE max {slow['quasi_static']['energy_ratio'].get('ke_ie_max', float('nan')):.3g} at {0.5 * v0:g} m/s")
+    note = (f"resolution {res}: {v0:g} m/s (default) peak {cmp['peak_a']:.1f} N, mean {cmp['mean_a']:.1f} N; "
+            f"{v1:g} m/s peak {cmp['peak_b']:.1f} N, mean {cmp['mean_b']:.1f} N (common displacement range); "
+            f"KE/IE max {run1['quasi_static']['energy_ratio'].get('ke_ie_max', float('nan')):.3g} at {v1:g} m/s")
     where = site if res == resolution() else f"{site} {res}"
-    rows = [harness.compare("E3_quasi_static", f"two-speed check, {where}: {q} force {0.5 * v0:g} vs {v0:g} m/s{label}",
+    lo, hi = sorted((v0, v1))
+    rows = [harness.compare("E3_quasi_static", f"two-speed check, {where}: {q} force {lo:g} vs {hi:g} m/s{label}",
                             cmp[f"{q}_diff"], cmp["limit"], 0.0, source=SOURCE, mode="le", note=note)
             for q in ("peak", "mean")]
-    return rows, slow
+    return rows, run1
+
+
+def _above_limit_row(s, label: str) -> object:
+    """Informative: a run at a speed above the case's default is still not quasi-static (KE/IE max
+    > 0.05) — why the default is the slower speed; the row fails, and flags, when the faster speed
+    would pass the energy criterion."""
+    qs = s["quasi_static"]["energy_ratio"]
+    return harness.compare("E3_quasi_static", f"max KE/IE above 0.05, {label} (why the default is slower; informative)",
+                           qs.get("ke_ie_max", float("nan")), 0.05, 0.0, source=SOURCE, mode="ge",
+                           note=f"resolution {s['inputs']['config']['resolution']}, v_sim {s['inputs']['config']['speed']} m/s")
 
 
 def _cut_band_rows(ctx, sites) -> list:
@@ -133,6 +163,23 @@ def _cut_band_rows(ctx, sites) -> list:
     return rows
 
 
+SITE_I_CHECK_STROKE = 0.06   # m of cut: the stem cut, where site I's 0.5 and 0.25 m/s runs differ
+
+
+def _site_I_rows(ctx) -> list:
+    """Site I at its default 0.25 m/s (its energy rows are run()'s): the two-speed check of its
+    whole-stroke run against 0.125 m/s over the first :data:`SITE_I_CHECK_STROKE` of cut — the stem
+    cut, where 0.5 and 0.25 m/s differ; beyond it they agree within the samples' scatter, and the
+    whole stroke at 0.125 m/s would take about 3 h — with the 0.125 m/s run's energy rows, and the
+    0.5 m/s run's KE/IE above 0.05 (informative: why the default is 0.25 m/s)."""
+    label = f", first {SITE_I_CHECK_STROKE * 1e3:g} mm of cut"
+    two, slow = _two_speed_rows(ctx, "I", label=label, other=dict(stroke=SITE_I_CHECK_STROKE))
+    v0 = shear_run(ctx, "I")["inputs"]["config"]["speed"]
+    fast = shear_run(ctx, "I", speed=2.0 * v0)
+    return (_energy_rows(slow, f"I at {slow['inputs']['config']['speed']:g} m/s{label}") + two
+            + [_above_limit_row(fast, f"I at {2.0 * v0:g} m/s")])
+
+
 def run(ctx):
     import os
 
@@ -148,14 +195,15 @@ def run(ctx):
     rows += _two_speed_rows(ctx, "soil-only", label=", length-scaled FS (informative)",
                             bond_fs_length=PAPER_PARTICLE_SPACING)[0]
     rows += _cut_band_rows(ctx, ("soil-only", "II") if composite else ("soil-only",))
-    # site II is the main job's case; site I is not quasi-static at 0.5 m/s (docstring): for both the
-    # half-speed run's energy rows are reported beside the two-speed rows
-    for site in ("II", "I") if composite else ():
-        two, slow = _two_speed_rows(ctx, site)
-        rows += _energy_rows(slow, f"{site} at {slow['inputs']['config']['speed']:g} m/s") + two
-    # the fine mesh of site II (E4's default → fine run) at both speeds: about 1.5 h + 1.6 h on 2 cores
+    # site II is the main job's case: its default speed (0.5 m/s on the default mesh) against half of
+    # it, with the half-speed run's energy rows
+    if composite:
+        two, slow = _two_speed_rows(ctx, "II")
+        rows += _energy_rows(slow, f"II at {slow['inputs']['config']['speed']:g} m/s") + two
+        rows += _site_I_rows(ctx)
+    # site II's fine mesh (E4's fine run), at its default 0.25 m/s against 0.5 m/s: about 2.3 h + 1.5 h on 2 cores
     if composite and os.environ.get("SPGFEM_VERIFY_COMPOSITE_FINE") == "1" and resolution() != "fine":
         rows += _energy_rows(shear_run(ctx, "II", "fine"), "II fine")
-        two, slow = _two_speed_rows(ctx, "II", "fine")
-        rows += _energy_rows(slow, f"II fine at {slow['inputs']['config']['speed']:g} m/s") + two
+        two, fast = _two_speed_rows(ctx, "II", "fine", factor=2.0)
+        rows += [_above_limit_row(fast, f"II fine at {fast['inputs']['config']['speed']:g} m/s")] + two
     return rows

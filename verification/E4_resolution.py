@@ -1,7 +1,11 @@
 """E4 — resolution: the maximum blade force changes by < 10 % between the default and the next finer
 resolution (VERIFICATION.md E4); soil only, and site II on request.
 
-Rows: coarse → default (informative) and default → fine (the bar). The soil-only fine mesh has
+Rows: coarse → default (informative) and default → fine (the bar). Each mesh runs at its default
+speed (:func:`spgfem.shear.default_speed`, since 2026-12-25): the soil-only coarse mesh and site
+II's coarse and fine meshes at 0.25 m/s, where they are quasi-static, the others at 0.5 m/s (soil
+only coarse → default is then 175.5 → 224.7 N, +28.0 %; at 0.5 m/s 183.6 N, +22.4 %; the bar's
+default → fine is unchanged). The soil-only fine mesh has
 37 390 particles (201 758 tetrahedra) and runs the whole stroke in about 4–10 min on one thread, so
 it is part of the case; ``SPGFEM_VERIFY_FINE=0`` skips it (reported as not run). With it come four
 informative rows: whether the fine and the default force behave as a plastic limit load (K, G × 2
@@ -150,13 +154,16 @@ SOURCE = "VERIFICATION.md E4"
 
 def run(ctx):
     rows = []
-    coarse = shear_run(ctx, "soil-only", "coarse")["results"]["max_force_N"]
-    default = shear_run(ctx, "soil-only", "default")["results"]["max_force_N"]
+    runs = {res: shear_run(ctx, "soil-only", res) for res in ("coarse", "default")}
+    coarse, default = (runs[res]["results"]["max_force_N"] for res in ("coarse", "default"))
     rows.append(harness.compare("E4_resolution", "max force coarse → default (informative)", default, coarse, 0.10,
-                                unit="N", source=SOURCE, note="the bar itself is default → fine"))
+                                unit="N", source=SOURCE,
+                                note=f"the bar itself is default → fine; {_speeds(runs)}"))
     if os.environ.get("SPGFEM_VERIFY_FINE") != "0":
-        fine = shear_run(ctx, "soil-only", "fine")["results"]["max_force_N"]
-        rows.append(harness.compare("E4_resolution", "max force default → fine", fine, default, 0.10, unit="N", source=SOURCE))
+        runs["fine"] = shear_run(ctx, "soil-only", "fine")
+        fine = runs["fine"]["results"]["max_force_N"]
+        rows.append(harness.compare("E4_resolution", "max force default → fine", fine, default, 0.10, unit="N",
+                                    source=SOURCE, note=_speeds({res: runs[res] for res in ("default", "fine")})))
         rows += _limit_load_rows(ctx)
         rows += _finer_rows(ctx, fine)
         rows += _length_scaled_rows(ctx)
@@ -167,6 +174,13 @@ def run(ctx):
                  for q in FINER_QUANTITIES + LENGTH_SCALED_QUANTITIES]
     rows += _composite_rows(ctx)
     return rows
+
+
+def _speeds(runs: dict) -> str:
+    """``coarse / default at 0.25 / 0.5 m/s``: the speeds of the runs {resolution: summary} (each
+    resolution's default, spgfem.shear.default_speed)."""
+    return (" / ".join(runs) + " at " + " / ".join(f"{s['inputs']['config']['speed']:g}" for s in runs.values())
+            + " m/s")
 
 
 def _limit_load_rows(ctx):
@@ -264,22 +278,24 @@ def _length_scaled_rows(ctx):
 
 def _composite_rows(ctx):
     """Site II, the composite: coarse → default with ``SPGFEM_VERIFY_COMPOSITE=1`` (the default run
-    is E2's), default → fine with ``SPGFEM_VERIFY_COMPOSITE_FINE=1`` as well (1.5 h on 2 cores)."""
+    is E2's), default → fine with ``SPGFEM_VERIFY_COMPOSITE_FINE=1`` as well (about 2.3 h on 2 cores
+    at the fine mesh's default 0.25 m/s)."""
     if os.environ.get("SPGFEM_VERIFY_COMPOSITE") != "1":
-        reason = ("composite runs (site II coarse and default, about 15 min each on 2 cores); "
+        reason = ("composite runs (site II coarse at 0.25 m/s and default at 0.5 m/s, about 30 and 15 min on 2 cores); "
                   "set SPGFEM_VERIFY_COMPOSITE=1 to run them")
         return [harness.not_run("E4_resolution", reason, q) for q in
                 ("site II max force coarse → default", "site II max force default → fine")]
-    coarse = shear_run(ctx, "II", "coarse")["results"]["max_force_N"]
-    default = shear_run(ctx, "II", "default")["results"]["max_force_N"]
+    runs = {res: shear_run(ctx, "II", res) for res in ("coarse", "default")}
+    coarse, default = (runs[res]["results"]["max_force_N"] for res in ("coarse", "default"))
     rows = [harness.compare("E4_resolution", "site II max force coarse → default (informative)", default, coarse,
-                            0.10, unit="N", source=SOURCE, note="the bar itself is default → fine")]
+                            0.10, unit="N", source=SOURCE, note=f"the bar itself is default → fine; {_speeds(runs)}")]
     if os.environ.get("SPGFEM_VERIFY_COMPOSITE_FINE") == "1":
-        fine = shear_run(ctx, "II", "fine")["results"]["max_force_N"]
+        runs["fine"] = shear_run(ctx, "II", "fine")
+        fine = runs["fine"]["results"]["max_force_N"]
         rows.append(harness.compare("E4_resolution", "site II max force default → fine", fine, default, 0.10,
-                                    unit="N", source=SOURCE))
+                                    unit="N", source=SOURCE, note=_speeds({res: runs[res] for res in ("default", "fine")})))
     else:
-        rows.append(harness.not_run("E4_resolution", "site II fine run (386 595 particles, 1.5 h on 2 cores); set "
+        rows.append(harness.not_run("E4_resolution", "site II fine run (386 595 particles, 0.25 m/s, about 2.3 h on 2 cores); set "
                                     "SPGFEM_VERIFY_COMPOSITE_FINE=1 as well to run it",
                                     "site II max force default → fine"))
     return rows

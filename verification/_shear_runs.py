@@ -3,7 +3,9 @@
 The runs are the packaged default case (:mod:`spgfem.shear`) at the resolution named by
 ``SPGFEM_VERIFY_SHEAR_RESOLUTION`` (default ``default``; ``coarse`` for a cheaper report). Each
 run's directory ``<out>/shear/<site>_<resolution>[_<field><value>...]/`` keeps its outputs (the
-suffix names the ShearConfig fields given, e.g. ``_speed0.25``); a finished run (summary with
+suffix names the ShearConfig fields given, e.g. ``_stroke0.06``, and the speed when it is not
+0.5 m/s, given or the case's default: site I's default run is ``I_default_speed0.25``, as its
+0.25 m/s run was before the per-case default speeds); a finished run (summary with
 status ``completed`` and the same configuration) is reused instead of being run again; its
 ``results`` are recomputed from its ``force_displacement.csv`` with the current
 :func:`spgfem.shear.analyse`, so that a run made before a new result key still reports it (a
@@ -30,7 +32,12 @@ def shear_run(ctx, site: str, res: str | None = None, **kw) -> dict:
     key = json.dumps(cfg.fingerprint_inputs(), sort_keys=True, default=str)
     if key in _MEMO:
         return _MEMO[key]
-    tag = "".join(_tag(k, v) for k, v in sorted(kw.items()))
+    # the speed is named when it is not 0.5 m/s, given or the case's default (spgfem.shear.default_speed),
+    # as before the per-case defaults of 2026-12-25: a directory keeps meaning one speed
+    named = {k: v for k, v in kw.items() if k != "speed"}
+    if cfg.speed != 0.5:
+        named["speed"] = cfg.speed
+    tag = "".join(_tag(k, v) for k, v in sorted(named.items()))
     out = Path(ctx.out_dir) / "shear" / f"{site}_{res}{tag}"
     summ = out / "summary.json"
     if summ.is_file() and (out / "config.json").is_file():

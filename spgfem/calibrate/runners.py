@@ -352,6 +352,17 @@ class ShearRunner:
                 raise UserError(f"[runner.shear] {k!r} is not a shear-test field{_closest(k, fields)}; "
                                 f"fields: {', '.join(sorted(fields))}")
         self.table = table
+        # one speed for every point of the study: the case's default (spgfem.shear.default_speed) when
+        # the table gives none, resolved from the table, not per point (a shear.offset factor may cross
+        # the stem); named in the key when it is not 0.5 m/s, the default of every case before
+        # 2026-12-25, so that a study's finished points of another speed are not reused
+        self.default_speed = None
+        if "speed" not in table:
+            from spgfem.shear import RESOLUTIONS, SITES, default_speed
+
+            site, res = table.get("site", "II"), table.get("resolution", "default")
+            if site in SITES and res in RESOLUTIONS:
+                self.default_speed = default_speed(site, res, table.get("offset"))
         self.quantities = {}
         for n, r in responses.items():
             extra = [k for k in r if k != "quantity"]
@@ -362,7 +373,8 @@ class ShearRunner:
 
     @property
     def key(self) -> str:
-        return f"shear:{sorted((k, repr(v)) for k, v in self.table.items())}:{sorted(self.quantities.items())}"
+        speed = "" if self.default_speed in (None, 0.5) else f":default speed {self.default_speed!r}"
+        return f"shear:{sorted((k, repr(v)) for k, v in self.table.items())}:{sorted(self.quantities.items())}{speed}"
 
     def config(self, values: dict):
         """The ShearConfig of one design point (validated)."""
@@ -372,6 +384,8 @@ class ShearRunner:
 
         kw = dict(self.table)
         kw.setdefault("vtu", False)
+        if self.default_speed is not None:
+            kw.setdefault("speed", self.default_speed)
         soil = dict(kw.pop("soil", {}) or {})
         numeric = {f.name for f in dataclasses.fields(ShearConfig)
                    if f.type in ("float", "int", "float | None", "int | None")}

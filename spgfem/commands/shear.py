@@ -16,7 +16,9 @@ def register(sub) -> None:
                    help="cutting plane distance from the stem axis in mm (overrides the site's offset)")
     p.add_argument("--resolution", default="default", choices=["tiny", "coarse", "default", "fine"],
                    help="mesh resolution preset (default: default; tiny is for tests)")
-    p.add_argument("--speed", type=float, default=0.5, help="simulated blade speed, m/s (default 0.5)")
+    p.add_argument("--speed", type=float, default=None,
+                   help="simulated blade speed, m/s (default: the case's measured quasi-static speed, 0.5 for soil only "
+                        "(default, fine) and site II (default), 0.25 for site I and the other meshes)")
     p.add_argument("--stroke-mm", type=float, default=150.0, help="final cut depth, mm (default 150)")
     p.add_argument("--outer-soil", default="rigid", choices=["rigid", "particles", "none"],
                    help="outer soil across the 2 mm gap: rigid confining wall (default), SPG particles, none")
@@ -140,13 +142,16 @@ def _run(args) -> int:
 
 
 def default_out_name(cfg) -> str:
-    """``SITE_RESOLUTION``, with ``_soilXmm`` when the soil mesh size is set in place of the preset's and
+    """``SITE_RESOLUTION``, with ``_vX`` when the blade speed is not the case's default (X m/s;
+    :func:`spgfem.shear.default_speed`), ``_soilXmm`` when the soil mesh size is set in place of the preset's and
     ``_fsLpaper`` or ``_fsLXmm`` with a length-scaled bond failure (X to 6 digits: two lengths that
     share a directory would refuse each other's resume), ``_bandXmm`` with a refinement band
     along the cutting plane and ``_sdCOEF`` with stiffness damping of the stubble."""
-    from spgfem.shear import PAPER_PARTICLE_SPACING
+    from spgfem.shear import PAPER_PARTICLE_SPACING, default_speed
 
     name = f"{cfg.site}_{cfg.resolution}"
+    if cfg.speed != default_speed(cfg.site, cfg.resolution, cfg.offset):
+        name += f"_v{cfg.speed:g}"
     if cfg.soil_size is not None:
         name += f"_soil{cfg.soil_size * 1e3:g}mm"
     if cfg.bond_fs_length is not None:
@@ -163,8 +168,11 @@ def report_lines(s: dict, cfg, out) -> list[str]:
     gets the advice to rerun it slower and compare (E3)."""
     r = s["results"]
     qs = s["quasi_static"]["energy_ratio"]
-    lines = [f"{s['status']}: site {cfg.site}, {s['counts']['particles']} particles, {s['counts']['elements']} "
-             f"elements, {s['steps']} steps, {s['run_wall_time_s']:.0f} s"]
+    from spgfem.shear import default_speed
+
+    default = " (the case's default)" if cfg.speed == default_speed(cfg.site, cfg.resolution, cfg.offset) else ""
+    lines = [f"{s['status']}: site {cfg.site} at {cfg.speed:g} m/s{default}, {s['counts']['particles']} particles, "
+             f"{s['counts']['elements']} elements, {s['steps']} steps, {s['run_wall_time_s']:.0f} s"]
     below = r.get("max_force_below_ground_N", float("nan"))
     extra = f" (below the ground {below:.1f} N)" if below == below and below < r["max_force_N"] else ""
     lines.append(f"  max force {r['max_force_N']:.1f} N{extra}, mean force {r['mean_force_N']:.1f} N, peak shear "
