@@ -84,7 +84,6 @@ MAX_STIFFNESS_DAMPING = 0.25   # ShearConfig.stiffness_damping: the top of LS-DY
 BLADE_SURFACE_SIZE = 4.0 * MM   # flat faces; the arc edge's chord error at 4 mm is 0.015 mm (R = 130 mm)
 BLADE_SDF_SPACING = 1.0 * MM
 BLADE_SDF_BAND = 4.0 * MM       # ≥ half the blade thickness (the tool's inner depth)
-BLADE_THICKNESS = 5.0 * MM      # geometry.blade.BladeParams.thickness (the paper's blade)
 
 
 def default_speed(site: str, resolution: str = "default", offset: float | None = None) -> float:
@@ -325,8 +324,10 @@ class ShearConfig:
             bad("stroke", self.stroke, "(0, 0.2] m (the soil is 0.2 m deep)")
         if not (0 < self.clearance <= 0.05):
             bad("clearance", self.clearance, "(0, 0.05] m (the blade must start outside the soil)")
+        from geometry.blade import BladeParams
+
         off = self.blade_offset
-        half_t = 0.5 * BLADE_THICKNESS
+        half_t = 0.5 * BladeParams().thickness
         if not (abs(off) + half_t < 100.0 * MM):
             raise UserError(f"shear: blade offset {off * 1e3:g} mm puts the blade outside the composite "
                             f"(|offset| + half thickness must be < 100 mm, the soil radius)")
@@ -423,6 +424,11 @@ class ShearConfig:
     @property
     def blade_offset(self) -> float:
         return SITES[self.site] if self.offset is None else float(self.offset)
+
+    @property
+    def speed_is_default(self) -> bool:
+        """Whether the blade speed is the case's default (:func:`default_speed`)."""
+        return self.speed == default_speed(self.site, self.resolution, self.offset)
 
     @property
     def mesh_label(self) -> str:
@@ -1139,8 +1145,7 @@ def run(cfg: ShearConfig, out_dir: Path | str | None, resume: Path | str | None 
                 diff = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
                 if diff != ["stroke"]:
                     hint = ""
-                    if "speed" in diff and old.get("speed") == 0.5 and cfg.speed == default_speed(
-                            cfg.site, cfg.resolution, cfg.offset) != 0.5:
+                    if "speed" in diff and old.get("speed") == 0.5 and cfg.speed_is_default:
                         hint = (f"; the default speed of this case is {cfg.speed:g} m/s since 2026-12-25 (it was "
                                 f"0.5 m/s): give --speed 0.5 to continue this run")
                     raise UserError(f"shear: resume directory {str(resume_dir)!r} is from another case (differs in "

@@ -356,13 +356,10 @@ class ShearRunner:
         # the table gives none, resolved from the table, not per point (a shear.offset factor may cross
         # the stem); named in the key when it is not 0.5 m/s, the default of every case before
         # 2026-12-25, so that a study's finished points of another speed are not reused
-        self.default_speed = None
+        self.default_speed = None   # None also for a bad site or resolution, which config() refuses
         if "speed" not in table:
-            from spgfem.shear import RESOLUTIONS, SITES, default_speed
-
-            site, res = table.get("site", "II"), table.get("resolution", "default")
-            if site in SITES and res in RESOLUTIONS:
-                self.default_speed = default_speed(site, res, table.get("offset"))
+            case = {k: table[k] for k in ("site", "resolution", "offset") if k in table}
+            self.default_speed = ShearConfig(**case).speed
         self.quantities = {}
         for n, r in responses.items():
             extra = [k for k in r if k != "quantity"]

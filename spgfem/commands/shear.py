@@ -147,10 +147,10 @@ def default_out_name(cfg) -> str:
     ``_fsLpaper`` or ``_fsLXmm`` with a length-scaled bond failure (X to 6 digits: two lengths that
     share a directory would refuse each other's resume), ``_bandXmm`` with a refinement band
     along the cutting plane and ``_sdCOEF`` with stiffness damping of the stubble."""
-    from spgfem.shear import PAPER_PARTICLE_SPACING, default_speed
+    from spgfem.shear import PAPER_PARTICLE_SPACING
 
     name = f"{cfg.site}_{cfg.resolution}"
-    if cfg.speed != default_speed(cfg.site, cfg.resolution, cfg.offset):
+    if not cfg.speed_is_default:
         name += f"_v{cfg.speed:g}"
     if cfg.soil_size is not None:
         name += f"_soil{cfg.soil_size * 1e3:g}mm"
@@ -168,9 +168,7 @@ def report_lines(s: dict, cfg, out) -> list[str]:
     gets the advice to rerun it slower and compare (E3)."""
     r = s["results"]
     qs = s["quasi_static"]["energy_ratio"]
-    from spgfem.shear import default_speed
-
-    default = " (the case's default)" if cfg.speed == default_speed(cfg.site, cfg.resolution, cfg.offset) else ""
+    default = " (the case's default)" if cfg.speed_is_default else ""
     lines = [f"{s['status']}: site {cfg.site} at {cfg.speed:g} m/s{default}, {s['counts']['particles']} particles, "
              f"{s['counts']['elements']} elements, {s['steps']} steps, {s['run_wall_time_s']:.0f} s"]
     below = r.get("max_force_below_ground_N", float("nan"))
