@@ -35,6 +35,7 @@ import numpy as np
 from numba import njit
 
 from .errors import UserError
+from .setops import unique_sorted
 
 
 def element_added_mass(target_dt: float, dt_el: np.ndarray, m_el: np.ndarray) -> np.ndarray:
@@ -429,7 +430,7 @@ class SelectiveMassScaling:
     @property
     def nodes(self) -> np.ndarray:
         """Global ids of the nodes R coupled by the added matrix."""
-        return np.unique(self.cells)
+        return unique_sorted(self.cells)
 
     @property
     def total_added(self) -> float:

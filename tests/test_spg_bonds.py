@@ -315,6 +315,31 @@ def test_alive_mask_of_a_new_pattern_matches_the_pair_keys():
     assert np.array_equal(ent, np.flatnonzero(np.isin(rows, [0, 5, 17]) & (rows != cols)))
 
 
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_broken_partners_counting_sort_matches_the_sort(seed):
+    """Sorted, distinct keys take the counting sort; shuffled or repeated keys the sort of all
+    entries. Both give the partners of each particle in ascending order, both directions listed."""
+    from spgfem.spg import bonds
+
+    n = 300
+    rng = np.random.default_rng(seed)
+    i = rng.integers(0, n, 4000)
+    j = rng.integers(0, n, 4000)
+    keys = np.unique(bonds.pair_keys(i[i != j], j[i != j], n))
+    bptr, bcol = bonds.broken_partners(keys, n)
+    shuffled = keys.copy()
+    rng.shuffle(shuffled)
+    bptr2, bcol2 = bonds.broken_partners(shuffled, n)
+    assert np.array_equal(bptr, bptr2) and np.array_equal(bcol, bcol2)
+    lo, hi = np.divmod(keys, n)
+    for r in (0, 17, 150, n - 1):
+        expect = np.sort(np.concatenate([hi[lo == r], lo[hi == r]]))
+        assert np.array_equal(bcol[bptr[r]:bptr[r + 1]], expect)
+    assert bptr[-1] == 2 * keys.size and bcol.dtype == np.int64
+    e_ptr, e_col = bonds.broken_partners(np.zeros(0, dtype=np.int64), n)
+    assert e_ptr.shape == (n + 1,) and not e_ptr.any() and e_col.size == 0
+
 def _one_sided(dilation):
     """The centre particle of a 7³ lattice keeps only its bonds in the plane x = x_i and one to the
     (+h, +h, +h) corner, which at dilation 1.44 lies near the edge of its support: the moment

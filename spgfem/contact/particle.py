@@ -41,6 +41,7 @@ from numba import njit, prange
 
 from spgfem.errors import UserError
 from spgfem.providers import ForceProvider, State
+from spgfem.setops import unique_sorted
 
 from .friction import penalty_friction
 
@@ -70,7 +71,7 @@ def spg_bonded_keys(part, n_nodes: int) -> Callable[[], np.ndarray]:
         ok = (ops.alive != 0) & (rows != cols)
         gi = part.node_ids[rows[ok]]
         gj = part.node_ids[cols[ok]]
-        return np.unique(np.minimum(gi, gj) * n_nodes + np.maximum(gi, gj))
+        return unique_sorted(np.minimum(gi, gj) * n_nodes + np.maximum(gi, gj))
 
     return keys
 
@@ -342,7 +343,7 @@ class ParticleContact(ForceProvider):
             if g.self_contact and g.bonded is not None:
                 k = g.bonded() if callable(g.bonded) else g.bonded
                 keys.append(np.asarray(k, np.int64).ravel())
-        return np.unique(np.concatenate(keys)) if keys else np.empty(0, np.int64)
+        return unique_sorted(np.concatenate(keys)) if keys else np.empty(0, np.int64)
 
     def rebuild(self, state: State) -> None:
         """Neighbour search on the current positions; carries the tangential states by pair key."""

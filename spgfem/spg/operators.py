@@ -19,6 +19,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from spgfem.errors import ModelError
+from spgfem.setops import unique_sorted
 
 from . import kernels, rk
 
@@ -99,7 +100,7 @@ class SPGOperators:
     def rebuild_rows(self, rows: np.ndarray) -> None:
         """Rebuild the compact records (S, G) and κ₁ of ``rows``; a row listed twice is built once
         (no two parallel iterations may write the same entries)."""
-        rows = np.unique(np.asarray(rows, dtype=np.int64))
+        rows = unique_sorted(np.asarray(rows, dtype=np.int64))
         rk.compact_shape_functions(self.X, self.a, self.sphere, self.sptr, self.sind, self.spos, self.cinv,
                                    self.alive, self.SGr, self.SGc, self.cond, rows=rows)
 

@@ -25,6 +25,7 @@ import numpy as np
 import materials
 from spgfem.errors import ModelError, UserError
 from spgfem.providers import ForceProvider, State, first_nonfinite_row
+from spgfem.setops import union_sorted, unique_sorted
 
 from . import bonds, kernels, particles, visibility
 from .operators import SPGOperators, support_sizes
@@ -202,7 +203,7 @@ class SPGPart(ForceProvider):
     def _merged_broken_keys(self) -> np.ndarray:
         """The sorted keys of all broken bonds (the pending ones merged in once, not per break)."""
         if self._pending_keys:
-            self._broken_keys = np.union1d(self._broken_keys, np.concatenate(self._pending_keys))
+            self._broken_keys = union_sorted(self._broken_keys, np.concatenate(self._pending_keys))
             self._pending_keys.clear()
         return self._broken_keys
 
@@ -245,7 +246,7 @@ class SPGPart(ForceProvider):
         ent = self._row_entries(bad)
         ops.alive[ent] = 0
         ops.alive[ops.tpos[ent]] = 0
-        nb = np.unique(ops.indices[ent].astype(np.int64))
+        nb = unique_sorted(ops.indices[ent].astype(np.int64))
         if hasattr(self, "stress"):
             self.stress[bad] = 0.0
             # a free row has no gradient: F = I from the next evaluation on; set it now, so that a
@@ -430,7 +431,7 @@ class SPGPart(ForceProvider):
         nb = self._make_free(bad)
         rebuilt = self._free_cascade(nb)
         self._update_weights()
-        rows = np.unique(np.concatenate([bad, nb] + rebuilt))
+        rows = unique_sorted(np.concatenate([bad, nb] + rebuilt))
         self._refresh_F_prev(rows)
         self._row_changed[rows] = 1
         self._any_row_changed = True
@@ -575,7 +576,7 @@ class SPGPart(ForceProvider):
         ops.alive[ent] = 0
         ops.alive[ops.tpos[ent]] = 0
         self._pending_keys.append(bonds.pair_keys(rows, cols, self.n))
-        self._rows_changed(np.unique(np.concatenate([rows, cols])))
+        self._rows_changed(unique_sorted(np.concatenate([rows, cols])))
 
     def _rows_changed(self, affected: np.ndarray) -> None:
         """After entries of the rows ``affected`` died: rebuild them, free the particles left with a
@@ -584,7 +585,7 @@ class SPGPart(ForceProvider):
         self.ops.rebuild_rows(affected)
         rebuilt = self._free_cascade(affected)
         self._update_weights()
-        rows = np.unique(np.concatenate([affected] + rebuilt)) if rebuilt else affected
+        rows = unique_sorted(np.concatenate([affected] + rebuilt)) if rebuilt else affected
         self._refresh_F_prev(rows)
         self._row_changed[rows] = 1
         self._any_row_changed = True

@@ -1,0 +1,49 @@
+"""Set operations on 1-D integer arrays for the time loop: sorted unique values and the union with
+a sorted set, by sorting instead of ``np.unique``.
+
+Why not ``np.unique`` / ``np.union1d``: since numpy 2.3 ``np.unique`` without ``return_index``,
+``return_inverse`` or ``return_counts`` finds the values with a hash table and sorts them after,
+which on this project's int64 pair keys and row ids is 10–40 times slower than a sort (numpy 2.4.6,
+2 threads, 2026-12-25: 1 000 000 random int64 keys 0.70 s against 0.016 s for ``np.sort``; 20 000
+row ids 3.2 ms against 0.2 ms). ``np.union1d`` calls it on the concatenation. In the blade shear the
+set of broken bonds of the soil reaches 4.7 million keys at site I, and merging the newly broken
+ones into it at every reference update took 4.1 s of a 5.7 s update (``spgfem bench shear_profile
+--site I --checkpoint …`` at the end of the stroke).
+
+The results are the same values, in the same (ascending) order, as ``np.unique`` and
+``np.union1d`` give, so replacing them changes no bit of a run.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+def unique_sorted(values: np.ndarray) -> np.ndarray:
+    """The distinct values of a 1-D array in ascending order (``np.unique(values)``), by a sort and a
+    mask of the first of each run of equal values. A new array; ``values`` is not changed."""
+    a = np.sort(np.asarray(values).ravel())
+    if a.size < 2:
+        return a
+    keep = np.empty(a.size, dtype=bool)
+    keep[0] = True
+    np.not_equal(a[1:], a[:-1], out=keep[1:])
+    return a[keep]
+
+
+def union_sorted(sorted_unique: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """``np.union1d(sorted_unique, values)`` for a first argument that is already sorted and free of
+    repeats (e.g. a set kept across steps) and a second one of any order, usually much smaller: the
+    new values are made unique, then the two sorted runs are merged by a stable sort (numpy's
+    timsort/radix sort finds the two runs, so the merge is linear in the length of the set) and
+    repeated values dropped."""
+    a = np.asarray(sorted_unique)
+    b = unique_sorted(values)
+    if b.size == 0:
+        return a.copy()
+    if a.size == 0:
+        return b
+    merged = np.sort(np.concatenate([a, b]), kind="stable")
+    keep = np.empty(merged.size, dtype=bool)
+    keep[0] = True
+    np.not_equal(merged[1:], merged[:-1], out=keep[1:])
+    return merged[keep]
