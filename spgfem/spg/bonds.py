@@ -212,9 +212,9 @@ def broken_partners(keys: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
     the pair keys min·n + max (:func:`pair_keys`); each row's columns sorted ascending.
 
     Strictly ascending keys (the sorted set a part keeps) take a linear counting sort
-    (:func:`_partners_fill`: 0.05 s for the 4.7 million broken bonds at the end of a site I run,
-    against 0.7 s for the stable argsort of all 9.3 million entries); any other input is sorted
-    first. Both give the same arrays."""
+    (:func:`_partners_fill`; for the 4.7 million broken bonds at the end of a site I run the whole
+    call takes 0.17 s, against 0.7–0.9 s with the stable argsort of all 9.3 million entries); any
+    other input is sorted first. Both give the same arrays."""
     keys = np.asarray(keys, dtype=np.int64)
     lo, hi = np.divmod(keys, n)
     bptr = np.zeros(n + 1, dtype=np.int64)
