@@ -73,12 +73,16 @@ LENGTH_SCALED_CUT_BAND = {"default": 6e-3, "fine": 4e-3}
 # the default mesh — and 0.25 m/s for every other case, where 0.5 m/s failed or was not measured:
 # the coarse meshes (soil only KE/IE max 0.066 and its mean force 12.6 % lower at 0.25 m/s; site II
 # 0.075), site II's fine mesh (0.055), site I (0.098; its stem cut is rate dependent at 0.5 m/s; 0.25 against
-# 0.125 m/s over it: peak 2.3 %, mean 2.5 %, KE/IE max 0.032 / 0.024), other planes (not measured).
+# 0.125 m/s over it: peak 2.3 %, mean 2.5 %, KE/IE max 0.032 / 0.024), other planes (not measured) —
+# except site I on the coarse mesh, 0.125 m/s: 0.25 m/s failed there too (KE/IE max 0.053 over the
+# first 60 mm of cut; 0.104 at 0.5 m/s), 0.125 m/s passes (0.028; against 0.25 m/s peak 5.2 %,
+# mean 9.6 %).
 # The cases are the presets with the default model options; a cut band, a length-scaled bond
 # failure or another soil size keeps its preset's default (check it with a two-speed study).
 DEFAULT_SPEED = 0.5
 SLOW_SPEED = 0.25
-FAST_CASES = {("soil-only", "default"), ("soil-only", "fine"), ("II", "default")}   # (site, resolution) at DEFAULT_SPEED
+CASE_SPEEDS = {("soil-only", "default"): DEFAULT_SPEED, ("soil-only", "fine"): DEFAULT_SPEED,
+               ("II", "default"): DEFAULT_SPEED, ("I", "coarse"): 0.125}   # (site, resolution) -> m/s; else SLOW_SPEED
 RESOLUTIONS = ("tiny", "coarse", "default", "fine")
 MAX_STIFFNESS_DAMPING = 0.25   # ShearConfig.stiffness_damping: the top of LS-DYNA's recommended COEF range
 BLADE_SURFACE_SIZE = 4.0 * MM   # flat faces; the arc edge's chord error at 4 mm is 0.015 mm (R = 130 mm)
@@ -87,19 +91,19 @@ BLADE_SDF_BAND = 4.0 * MM       # ≥ half the blade thickness (the tool's inner
 
 
 def default_speed(site: str, resolution: str = "default", offset: float | None = None) -> float:
-    """The default blade speed of a case, m/s: :data:`DEFAULT_SPEED` for the (site, resolution)
-    pairs of :data:`FAST_CASES`, measured quasi-static at it, and :data:`SLOW_SPEED` for every other
-    case. A composite case is its cutting plane: ``offset`` (m; None: the site's) is matched to the
-    sites' planes (site I's, 0 mm, through the stem: its rate dependence lies in the stem cut; site
-    II's, 40 mm), and a plane of neither is SLOW_SPEED (not measured). The test preset ``tiny``
-    runs at DEFAULT_SPEED."""
+    """The default blade speed of a case, m/s: its entry in :data:`CASE_SPEEDS` (0.5 m/s for the
+    (site, resolution) pairs measured quasi-static at it, 0.125 m/s for site I's coarse mesh) and
+    :data:`SLOW_SPEED` for every other case. A composite case is its cutting plane: ``offset`` (m;
+    None: the site's) is matched to the sites' planes (site I's, 0 mm, through the stem: its rate
+    dependence lies in the stem cut; site II's, 40 mm), and a plane of neither is SLOW_SPEED (not
+    measured). The test preset ``tiny`` runs at DEFAULT_SPEED."""
     if resolution == "tiny":
         return DEFAULT_SPEED
     if site != "soil-only":
         plane = SITES[site] if offset is None else float(offset)
         site = next((name for name, off in SITES.items() if name != "soil-only" and math.isclose(plane, off, abs_tol=1e-9)),
                     None)
-    return DEFAULT_SPEED if (site, resolution) in FAST_CASES else SLOW_SPEED
+    return CASE_SPEEDS.get((site, resolution), SLOW_SPEED)
 
 
 @dataclass
@@ -112,9 +116,9 @@ class ShearConfig:
         few roots).
     speed : simulated blade speed v_sim, m/s (> 0; the real test: 0.002 m/s). None (default): the
         case's default speed, :func:`default_speed` — 0.5 m/s for soil only (default and fine
-        meshes) and site II (default mesh), measured quasi-static there; 0.25 m/s for site I and
-        every other case, where 0.5 m/s failed or was not measured (E3; docs/shear.md, *The
-        default speed of each case*). Resolved when the config is made:
+        meshes) and site II (default mesh), measured quasi-static there; 0.125 m/s for site I on
+        the coarse mesh, where 0.25 m/s failed; 0.25 m/s for site I and every other case, where
+        0.5 m/s failed or was not measured (E3; docs/shear.md, *The default speed of each case*). Resolved when the config is made:
         ``dataclasses.replace(cfg, site=...)`` (or ``resolution``, ``offset``) keeps the speed of
         ``cfg``; pass ``speed=None`` with it to take the new case's default.
     stroke : final cut depth of the edge centre below the ground, m.

@@ -267,7 +267,7 @@ def test_bad_input_is_refused_before_any_work(kw, match):
     (dict(site="soil-only"), 0.5), (dict(site="soil-only", resolution="fine"), 0.5),
     (dict(site="soil-only", resolution="coarse"), 0.25), (dict(site="II"), 0.5),
     (dict(site="II", resolution="coarse"), 0.25), (dict(site="II", resolution="fine"), 0.25),
-    (dict(site="I"), 0.25), (dict(site="I", resolution="coarse"), 0.25), (dict(site="I", resolution="fine"), 0.25),
+    (dict(site="I"), 0.25), (dict(site="I", resolution="coarse"), 0.125), (dict(site="I", resolution="fine"), 0.25),
     (dict(site="II", offset=0.02), 0.25),      # a plane of neither site: not measured
     (dict(site="II", offset=-0.04), 0.25),     # the mirror of site II's plane cuts other roots
     (dict(site="I", offset=0.04), 0.5),        # site II's plane, whatever the label
@@ -276,8 +276,9 @@ def test_bad_input_is_refused_before_any_work(kw, match):
     (dict(site="I", speed=0.5), 0.5), (dict(site="soil-only", speed=1.5), 1.5)])
 def test_default_speed_is_the_speed_measured_quasi_static_for_the_case(kw, speed):
     """ShearConfig.speed None resolves to spgfem.shear.default_speed: 0.5 m/s where the case passed
-    E3 at it (soil only default and fine, site II's plane on the default mesh), 0.25 m/s for site I's
-    plane (through the stem), the other meshes and unmeasured planes; a given speed is kept."""
+    E3 at it (soil only default and fine, site II's plane on the default mesh), 0.125 m/s for site
+    I's plane on the coarse mesh (0.25 m/s failed there), 0.25 m/s for site I's plane (through the
+    stem) on the other meshes, the other meshes and unmeasured planes; a given speed is kept."""
     from spgfem.shear import default_speed
 
     cfg = ShearConfig(**kw).validate()

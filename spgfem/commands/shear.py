@@ -18,7 +18,7 @@ def register(sub) -> None:
                    help="mesh resolution preset (default: default; tiny is for tests)")
     p.add_argument("--speed", type=float, default=None,
                    help="simulated blade speed, m/s (default: the case's measured quasi-static speed, 0.5 for soil only "
-                        "(default, fine) and site II (default), 0.25 for site I and the other meshes)")
+                        "(default, fine) and site II (default), 0.125 for site I (coarse), 0.25 for site I and the other meshes)")
     p.add_argument("--stroke-mm", type=float, default=150.0, help="final cut depth, mm (default 150)")
     p.add_argument("--outer-soil", default="rigid", choices=["rigid", "particles", "none"],
                    help="outer soil across the 2 mm gap: rigid confining wall (default), SPG particles, none")
