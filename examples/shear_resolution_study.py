@@ -7,8 +7,9 @@ Writes OUT/force_displacement_<site>_resolutions.png with the force and the shea
 resolution. The soil-only study (the default) takes about 2 min for coarse and default and about
 10 min more with fine on one thread; the composite (``--site II --resolutions default fine``) takes about
 14 min for default and about 2.3 h for fine on two cores. Each run is at its case's default speed
-(``spgfem.shear.default_speed``: 0.25 m/s on the coarse meshes and site II's fine one, where 0.5 m/s
-is not quasi-static, and for site I, 0.125 m/s on its coarse mesh; 0.5 m/s on the others); ``--speed V`` runs them all at V. ``--soil-sizes-mm`` continues the study beyond
+(``spgfem.shear.default_speed``: 0.125 m/s for site I's coarse mesh; 0.25 m/s for the other coarse
+meshes, site I's other meshes and site II's fine one, where 0.5 m/s is not quasi-static; 0.5 m/s on
+the others); ``--speed V`` runs them all at V. ``--soil-sizes-mm`` continues the study beyond
 the presets: the last preset again with the soil meshed at each given size (``ShearConfig.soil_size``;
 soil only at 3.5 / 2.5 mm: 103 014 / 270 968 particles, about 10 / 37 min on two cores).
 """

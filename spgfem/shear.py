@@ -117,8 +117,9 @@ class ShearConfig:
     speed : simulated blade speed v_sim, m/s (> 0; the real test: 0.002 m/s). None (default): the
         case's default speed, :func:`default_speed` — 0.5 m/s for soil only (default and fine
         meshes) and site II (default mesh), measured quasi-static there; 0.125 m/s for site I on
-        the coarse mesh, where 0.25 m/s failed; 0.25 m/s for site I and every other case, where
-        0.5 m/s failed or was not measured (E3; docs/shear.md, *The default speed of each case*). Resolved when the config is made:
+        the coarse mesh, where 0.25 m/s failed; 0.25 m/s for site I's other meshes and every other
+        case, where 0.5 m/s failed or was not measured (E3; docs/shear.md, *The default speed of
+        each case*). Resolved when the config is made:
         ``dataclasses.replace(cfg, site=...)`` (or ``resolution``, ``offset``) keeps the speed of
         ``cfg``; pass ``speed=None`` with it to take the new case's default.
     stroke : final cut depth of the edge centre below the ground, m.
@@ -1149,9 +1150,12 @@ def run(cfg: ShearConfig, out_dir: Path | str | None, resume: Path | str | None 
                 diff = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
                 if diff != ["stroke"]:
                     hint = ""
-                    if "speed" in diff and old.get("speed") == 0.5 and cfg.speed_is_default:
-                        hint = (f"; the default speed of this case is {cfg.speed:g} m/s since 2026-12-25 (it was "
-                                f"0.5 m/s): give --speed 0.5 to continue this run")
+                    if "speed" in diff and isinstance(old.get("speed"), (int, float)) and cfg.speed_is_default:
+                        # the run was made at another speed, e.g. a former default of the case (0.5 m/s
+                        # for every case before 2026-12-25; 0.25 m/s for site I's coarse mesh until late
+                        # that day)
+                        hint = (f"; this run used {old['speed']:g} m/s and the case's default speed is now "
+                                f"{cfg.speed:g} m/s: give --speed {old['speed']:g} to continue this run")
                     raise UserError(f"shear: resume directory {str(resume_dir)!r} is from another case (differs in "
                                     + ", ".join(f"{k}: {old.get(k)!r} there, {new.get(k)!r} here" for k in diff)
                                     + ")" + hint)

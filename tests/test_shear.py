@@ -216,13 +216,18 @@ def test_resume_from_another_case_is_refused(tmp_path, mesh_cache):
 
 
 def test_resume_of_a_run_at_the_old_default_speed_names_the_option(tmp_path, mesh_cache, monkeypatch):
-    """A run made at 0.5 m/s, every case's default before 2026-12-25, resumed without a speed where
-    the case's default is now another: the refusal says that the default changed and how to continue
-    the run; a speed given by the user gets no such hint."""
+    """A run made at a former default speed (0.5 m/s for every case before 2026-12-25, 0.25 m/s for
+    site I's coarse mesh until late that day), resumed without a speed where the case's default is
+    now another: the refusal names the run's speed, the new default and how to continue the run; a
+    speed given by the user gets no such hint."""
     run(tiny(mesh_cache, vtu=False, speed=0.5, max_steps=2), tmp_path, progress=False)
     monkeypatch.setattr("spgfem.shear.default_speed", lambda *a: 0.25)   # the tiny preset's is 0.5 m/s
-    with pytest.raises(UserError, match=r"speed: 0.5 there, 0.25 here\); the default speed of this case is "
-                                        r"0.25 m/s since 2026-12-25 \(it was 0.5 m/s\): give --speed 0.5"):
+    with pytest.raises(UserError, match=r"speed: 0.5 there, 0.25 here\); this run used 0.5 m/s and the case's "
+                                        r"default speed is now 0.25 m/s: give --speed 0.5 to continue this run$"):
+        run(tiny(mesh_cache, vtu=False, speed=None), None, resume=tmp_path, progress=False)
+    monkeypatch.setattr("spgfem.shear.default_speed", lambda *a: 0.125)   # site I coarse: 0.25 -> 0.125 m/s
+    with pytest.raises(UserError, match=r"this run used 0.5 m/s and the case's default speed is now 0.125 m/s: "
+                                        r"give --speed 0.5"):
         run(tiny(mesh_cache, vtu=False, speed=None), None, resume=tmp_path, progress=False)
     with pytest.raises(UserError, match=r"speed: 0.5 there, 1.0 here\)$"):
         run(tiny(mesh_cache, vtu=False, speed=1.0), None, resume=tmp_path, progress=False)
@@ -272,6 +277,7 @@ def test_bad_input_is_refused_before_any_work(kw, match):
     (dict(site="II", offset=-0.04), 0.25),     # the mirror of site II's plane cuts other roots
     (dict(site="I", offset=0.04), 0.5),        # site II's plane, whatever the label
     (dict(site="II", offset=0.0), 0.25),       # site I's plane, through the stem
+    (dict(site="II", offset=0.0, resolution="coarse"), 0.125),   # ... on the coarse mesh
     (dict(site="I", resolution="tiny"), 0.5),  # the test preset
     (dict(site="I", speed=0.5), 0.5), (dict(site="soil-only", speed=1.5), 1.5)])
 def test_default_speed_is_the_speed_measured_quasi_static_for_the_case(kw, speed):
@@ -313,6 +319,7 @@ def test_cli_takes_the_case_default_speed_unless_given():
         return config_from_args(build_parser().parse_args(["shear", *argv]))
 
     assert cfg().speed == 0.5 and cfg("--site", "I").speed == 0.25
+    assert cfg("--site", "I", "--resolution", "coarse").speed == 0.125
     assert cfg("--resolution", "fine").speed == 0.25 and cfg("--site", "I", "--speed", "0.5").speed == 0.5
     assert cfg("--offset-mm", "10").speed == 0.25   # a plane through the stem
     assert cfg("--site", "I", "--offset-mm", "40").speed == 0.5   # site II's plane

@@ -12,7 +12,7 @@ from verification._shear_runs import _MEMO, shear_run
 
 def test_a_finished_run_is_reused_with_its_results_recomputed(tmp_path):
     cfg = ShearConfig(site="I", resolution="coarse", vtu=False)
-    out = tmp_path / "shear" / "I_coarse_speed0.25"   # the case's default speed, named as it is not 0.5 m/s
+    out = tmp_path / "shear" / "I_coarse_speed0.125"   # the case's default speed, named as it is not 0.5 m/s
     out.mkdir(parents=True)
     (out / "config.json").write_text(json.dumps(cfg.fingerprint_inputs(), default=str))
     rec = ShearRecord()
