@@ -7,8 +7,9 @@ their common displacement range (:func:`spgfem.quasistatic.force_difference`).
 
 Each case runs at its default speed (:func:`spgfem.shear.default_speed`, since 2026-12-25): 0.5 m/s
 for soil only on the default and fine meshes and for site II on the default mesh, measured
-quasi-static there, and 0.25 m/s for site I and every other case, where 0.5 m/s failed or was not
-measured (docs/shear.md, *The default speed of each case*). With ``SPGFEM_VERIFY_COMPOSITE=1`` the rows are: site II against
+quasi-static there, 0.125 m/s for site I on the coarse mesh, and 0.25 m/s for site I on the other
+meshes and every other case, where 0.5 m/s failed or was not measured (docs/shear.md, *The default
+speed of each case*); the figures below are those of the default mesh. With ``SPGFEM_VERIFY_COMPOSITE=1`` the rows are: site II against
 0.25 m/s; site I's whole stroke at 0.25 m/s against 0.125 m/s over the stem cut (the first
 :data:`SITE_I_CHECK_STROKE` of cut; the 0.125 m/s whole stroke would take about 3 h for the part
 where the 0.5 and 0.25 m/s runs already agree), with an informative row that site I's KE/IE at
@@ -167,7 +168,8 @@ SITE_I_CHECK_STROKE = 0.06   # m of cut: the stem cut, where site I's 0.5 and 0.
 
 
 def _site_I_rows(ctx) -> list:
-    """Site I at its default 0.25 m/s (its energy rows are run()'s): the two-speed check of its
+    """Site I at its default speed, 0.25 m/s on the default mesh (its energy rows are run()'s; on the
+    coarse mesh 0.125 m/s against 0.0625 m/s): the two-speed check of its
     whole-stroke run against 0.125 m/s over the first :data:`SITE_I_CHECK_STROKE` of cut — the stem
     cut, where 0.5 and 0.25 m/s differ; beyond it they agree within the samples' scatter, and the
     whole stroke at 0.125 m/s would take about 3 h — with the 0.125 m/s run's energy rows, and the
