@@ -75,8 +75,8 @@ LENGTH_SCALED_CUT_BAND = {"default": 6e-3, "fine": 4e-3}
 # 0.075), site II's fine mesh (0.055), site I (0.098; its stem cut is rate dependent at 0.5 m/s; 0.25 against
 # 0.125 m/s over it: peak 2.3 %, mean 2.5 %, KE/IE max 0.032 / 0.024), other planes (not measured) —
 # except site I on the coarse mesh, 0.125 m/s: 0.25 m/s failed there too (KE/IE max 0.053 over the
-# first 60 mm of cut; 0.104 at 0.5 m/s), 0.125 m/s passes (0.028; against 0.25 m/s peak 5.2 %,
-# mean 9.6 %).
+# first 60 mm of cut; 0.104 at 0.5 m/s), 0.125 m/s passes (0.028; against 0.0625 m/s over the
+# first 60 mm of cut peak 4.1 %, mean 3.5 %).
 # The cases are the presets with the default model options; a cut band, a length-scaled bond
 # failure or another soil size keeps its preset's default (check it with a two-speed study).
 DEFAULT_SPEED = 0.5
