@@ -225,7 +225,7 @@ def test_resume_of_a_run_at_the_old_default_speed_names_the_option(tmp_path, mes
     with pytest.raises(UserError, match=r"speed: 0.5 there, 0.25 here\); this run used 0.5 m/s and the case's "
                                         r"default speed is now 0.25 m/s: give --speed 0.5 to continue this run$"):
         run(tiny(mesh_cache, vtu=False, speed=None), None, resume=tmp_path, progress=False)
-    monkeypatch.setattr("spgfem.shear.default_speed", lambda *a: 0.125)   # site I coarse: 0.25 -> 0.125 m/s
+    monkeypatch.setattr("spgfem.shear.default_speed", lambda *a: 0.125)   # a default changed again (site I coarse)
     with pytest.raises(UserError, match=r"this run used 0.5 m/s and the case's default speed is now 0.125 m/s: "
                                         r"give --speed 0.5"):
         run(tiny(mesh_cache, vtu=False, speed=None), None, resume=tmp_path, progress=False)

@@ -315,11 +315,10 @@ def test_alive_mask_of_a_new_pattern_matches_the_pair_keys():
     assert np.array_equal(ent, np.flatnonzero(np.isin(rows, [0, 5, 17]) & (rows != cols)))
 
 
-
 @pytest.mark.parametrize("seed", [0, 1])
 def test_broken_partners_counting_sort_matches_the_sort(seed):
-    """Sorted, distinct keys take the counting sort; shuffled or repeated keys the sort of all
-    entries. Both give the partners of each particle in ascending order, both directions listed."""
+    """Sorted keys go straight to the counting sort, shuffled ones are sorted first; both give the
+    partners of each particle in ascending order, both directions listed, a repeated key twice."""
     from spgfem.spg import bonds
 
     n = 300
@@ -339,6 +338,14 @@ def test_broken_partners_counting_sort_matches_the_sort(seed):
     assert bptr[-1] == 2 * keys.size and bcol.dtype == np.int64
     e_ptr, e_col = bonds.broken_partners(np.zeros(0, dtype=np.int64), n)
     assert e_ptr.shape == (n + 1,) and not e_ptr.any() and e_col.size == 0
+    twice = np.concatenate([keys, keys[:50]])
+    rng.shuffle(twice)
+    t_ptr, t_col = bonds.broken_partners(twice, n)
+    lo2, hi2 = np.divmod(twice, n)
+    for r in range(n):
+        expect = np.sort(np.concatenate([hi2[lo2 == r], lo2[hi2 == r]]))
+        assert np.array_equal(t_col[t_ptr[r]:t_ptr[r + 1]], expect)
+
 
 def _one_sided(dilation):
     """The centre particle of a 7³ lattice keeps only its bonds in the plane x = x_i and one to the

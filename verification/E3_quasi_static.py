@@ -168,9 +168,9 @@ SITE_I_CHECK_STROKE = 0.06   # m of cut: the stem cut, where site I's 0.5 and 0.
 
 
 def _site_I_rows(ctx) -> list:
-    """Site I at its default speed, 0.25 m/s on the default mesh (its energy rows are run()'s; on the
-    coarse mesh 0.125 m/s against 0.0625 m/s): the two-speed check of its
-    whole-stroke run against 0.125 m/s over the first :data:`SITE_I_CHECK_STROKE` of cut — the stem
+    """Site I at its default speed (its energy rows are run()'s), as on the default mesh: the
+    two-speed check of its whole-stroke 0.25 m/s run against 0.125 m/s (on the coarse mesh 0.125
+    against 0.0625 m/s) over the first :data:`SITE_I_CHECK_STROKE` of cut — the stem
     cut, where 0.5 and 0.25 m/s differ; beyond it they agree within the samples' scatter, and the
     whole stroke at 0.125 m/s would take about 3 h — with the 0.125 m/s run's energy rows, and the
     0.5 m/s run's KE/IE above 0.05 (informative: why the default is 0.25 m/s)."""

@@ -211,22 +211,20 @@ def broken_partners(keys: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
     """Per-particle CSR (bptr int64 (n+1), bcol int64) of the broken partners of each particle, from
     the pair keys min·n + max (:func:`pair_keys`); each row's columns sorted ascending.
 
-    Strictly ascending keys (the sorted set a part keeps) take a linear counting sort
+    The rows are filled by a linear counting sort of the keys in ascending order
     (:func:`_partners_fill`; for the 4.7 million broken bonds at the end of a site I run the whole
-    call takes 0.17 s, against 0.7–0.9 s with the stable argsort of all 9.3 million entries); any
-    other input is sorted first. Both give the same arrays."""
-    keys = np.asarray(keys, dtype=np.int64)
+    call takes 0.17 s, against 0.7–0.9 s with a stable argsort of all 9.3 million entries); keys
+    in another order (the set a part keeps is sorted already) are sorted first. A key given twice
+    lists its partners twice."""
+    keys = np.asarray(keys, dtype=np.int64).ravel()
+    if keys.size > 1 and not bool(np.all(keys[1:] >= keys[:-1])):
+        keys = np.sort(keys)
     lo, hi = np.divmod(keys, n)
     bptr = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(np.bincount(lo, minlength=n) + np.bincount(hi, minlength=n), out=bptr[1:])
-    if keys.size < 2 or bool(np.all(keys[1:] > keys[:-1])):
-        bcol = np.empty(2 * keys.size, dtype=np.int64)
-        _partners_fill(lo, hi, bptr, bcol)
-        return bptr, bcol
-    rows = np.concatenate([lo, hi])
-    cols = np.concatenate([hi, lo])
-    order = np.argsort(rows * n + cols, kind="stable")
-    return bptr, np.ascontiguousarray(cols[order])
+    bcol = np.empty(2 * keys.size, dtype=np.int64)
+    _partners_fill(lo, hi, bptr, bcol)
+    return bptr, bcol
 
 
 def pair_keys(rows: np.ndarray, cols: np.ndarray, n: int) -> np.ndarray:
